@@ -1,0 +1,321 @@
+//! `treadmap info FILE…`: what a file holds, as a user checking a scan before a run wants to
+//! know it — format, counts, bounds, properties, memory and a units guess.
+
+use anyhow::Result;
+use clap::Args;
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+use treadmap::units::{UnitsGuess, guess_units};
+use treadmap::{Bounds, ScalarType};
+use treadmap_io::{FileKind, ply::scalar_type_name};
+
+#[derive(Args)]
+pub struct InfoArgs {
+    /// Files to describe (PLY, OBJ, STL, XYZ/CSV/TXT clouds, tag lists, curves).
+    #[arg(required = true)]
+    files: Vec<PathBuf>,
+    /// Print one JSON object per file instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Serialize)]
+struct PropertyInfo {
+    name: String,
+    #[serde(rename = "type")]
+    scalar_type: &'static str,
+    /// Smallest and largest finite value.
+    range: Option<(f64, f64)>,
+}
+
+#[derive(Serialize)]
+#[serde(tag = "kind", rename_all = "lowercase")]
+enum Description {
+    Scan {
+        file: PathBuf,
+        format: &'static str,
+        vertices: usize,
+        faces: usize,
+        polygons_triangulated: usize,
+        degenerate_faces: usize,
+        bounds: Option<Bounds>,
+        has_normals: bool,
+        properties: Vec<PropertyInfo>,
+        comments: Vec<String>,
+        obj_info: Vec<String>,
+        ignored: Vec<String>,
+        surface_area_mm2: Option<f64>,
+        memory_bytes: usize,
+        units: Option<UnitsGuess>,
+    },
+    Tags {
+        file: PathBuf,
+        tags: usize,
+        ids: Vec<u32>,
+        bounds: Option<Bounds>,
+        units: Option<UnitsGuess>,
+    },
+    Curve {
+        file: PathBuf,
+        points: usize,
+        polyline_length_mm: f64,
+        bounds: Option<Bounds>,
+    },
+}
+
+fn describe(path: &Path) -> Result<Description> {
+    Ok(match FileKind::detect(path)? {
+        FileKind::Scan => {
+            let scan = treadmap_io::read_scan(path)?;
+            let cloud = &scan.mesh.vertices;
+            let bounds = cloud.bounds();
+            let mut properties = vec![PropertyInfo {
+                name: "x y z".into(),
+                scalar_type: scalar_type_name(scan.source.position_type),
+                range: None,
+            }];
+            if cloud.normals.is_some() {
+                properties.push(PropertyInfo {
+                    name: "nx ny nz".into(),
+                    scalar_type: scalar_type_name(
+                        scan.source.normal_type.unwrap_or(ScalarType::F32),
+                    ),
+                    range: None,
+                });
+            }
+            properties.extend(cloud.fields.iter().map(|f| PropertyInfo {
+                name: f.name.clone(),
+                scalar_type: scalar_type_name(f.scalar_type),
+                range: f.finite_range(),
+            }));
+            Description::Scan {
+                file: path.to_path_buf(),
+                format: scan.source.format.describe(),
+                vertices: cloud.len(),
+                faces: scan.mesh.faces.len(),
+                polygons_triangulated: scan.source.polygons_triangulated,
+                degenerate_faces: scan.source.degenerate_faces,
+                bounds,
+                has_normals: cloud.normals.is_some(),
+                properties,
+                comments: scan.source.comments.clone(),
+                obj_info: scan.source.obj_info.clone(),
+                ignored: scan.source.ignored.clone(),
+                surface_area_mm2: (!scan.mesh.faces.is_empty()).then(|| scan.mesh.area()),
+                memory_bytes: scan.mesh.memory_bytes(),
+                units: bounds.as_ref().map(guess_units),
+            }
+        }
+        FileKind::Tags => {
+            let tags = treadmap_io::read_tags(path)?;
+            let bounds = tags.bounds();
+            Description::Tags {
+                file: path.to_path_buf(),
+                tags: tags.len(),
+                ids: tags.iter().map(|t| t.id).collect(),
+                bounds,
+                units: bounds.as_ref().map(guess_units),
+            }
+        }
+        FileKind::Curve => {
+            let curve = treadmap_io::read_curve(path)?;
+            let bounds = Bounds::of_points(
+                curve
+                    .points
+                    .iter()
+                    .map(|p| treadmap::Point::new(p.x, p.y, 0.0))
+                    .collect::<Vec<_>>()
+                    .iter(),
+            );
+            Description::Curve {
+                file: path.to_path_buf(),
+                points: curve.len(),
+                polyline_length_mm: curve.polyline_length(),
+                bounds,
+            }
+        }
+    })
+}
+
+/// `1234567` → `1,234,567`.
+pub fn thousands(n: usize) -> String {
+    let digits = n.to_string();
+    let mut out = String::new();
+    for (i, c) in digits.chars().enumerate() {
+        if i > 0 && (digits.len() - i) % 3 == 0 {
+            out.push(',');
+        }
+        out.push(c);
+    }
+    out
+}
+
+fn bytes(n: usize) -> String {
+    const MB: f64 = 1024.0 * 1024.0;
+    if n as f64 >= MB {
+        format!("{:.1} MB", n as f64 / MB)
+    } else {
+        format!("{:.1} kB", n as f64 / 1024.0)
+    }
+}
+
+fn bounds_lines(bounds: &Option<Bounds>, out: &mut String) {
+    if let Some(b) = bounds {
+        out.push_str(&format!(
+            "  bounds (mm)  x {:.3} … {:.3}   y {:.3} … {:.3}   z {:.3} … {:.3}\n",
+            b.min[0], b.max[0], b.min[1], b.max[1], b.min[2], b.max[2]
+        ));
+        let [sx, sy, sz] = b.size();
+        out.push_str(&format!("  size (mm)    {sx:.3} × {sy:.3} × {sz:.3}\n"));
+    }
+}
+
+fn units_line(units: &Option<UnitsGuess>, out: &mut String) {
+    if let Some(u) = units {
+        if u.is_millimetres() {
+            out.push_str(&format!(
+                "  units        millimetres (largest extent {:.1})\n",
+                u.largest_extent
+            ));
+        } else {
+            out.push_str(&format!(
+                "  units        looks like {} (largest extent {:.3}); treadmap works in mm: \
+`treadmap convert IN OUT --units {}`\n",
+                match u.unit.symbol() {
+                    "m" => "metres",
+                    other => other,
+                },
+                u.largest_extent,
+                u.unit.symbol()
+            ));
+        }
+    }
+}
+
+fn render_text(d: &Description) -> String {
+    let mut out = String::new();
+    match d {
+        Description::Scan {
+            file,
+            format,
+            vertices,
+            faces,
+            polygons_triangulated,
+            degenerate_faces,
+            bounds,
+            properties,
+            comments,
+            obj_info,
+            ignored,
+            surface_area_mm2,
+            memory_bytes,
+            units,
+            ..
+        } => {
+            out.push_str(&format!("{}: {format}\n", file.display()));
+            out.push_str(&format!("  vertices     {}\n", thousands(*vertices)));
+            let mut face_line = format!("  faces        {} triangles", thousands(*faces));
+            if *polygons_triangulated > 0 {
+                face_line.push_str(&format!(
+                    " ({} polygons triangulated)",
+                    thousands(*polygons_triangulated)
+                ));
+            }
+            if *degenerate_faces > 0 {
+                face_line.push_str(&format!(
+                    " ({} degenerate dropped)",
+                    thousands(*degenerate_faces)
+                ));
+            }
+            out.push_str(&face_line);
+            out.push('\n');
+            bounds_lines(bounds, &mut out);
+            if let Some(area) = surface_area_mm2 {
+                out.push_str(&format!("  area (mm²)   {area:.1}\n"));
+            }
+            let props: Vec<String> = properties
+                .iter()
+                .map(|p| match p.range {
+                    Some((lo, hi)) => format!("{} ({}, {lo} … {hi})", p.name, p.scalar_type),
+                    None => format!("{} ({})", p.name, p.scalar_type),
+                })
+                .collect();
+            out.push_str(&format!("  properties   {}\n", props.join(", ")));
+            for c in comments {
+                out.push_str(&format!("  comment      {c}\n"));
+            }
+            for c in obj_info {
+                out.push_str(&format!("  obj_info     {c}\n"));
+            }
+            if !ignored.is_empty() {
+                out.push_str(&format!("  ignored      {}\n", ignored.join(", ")));
+            }
+            out.push_str(&format!("  memory       {}\n", bytes(*memory_bytes)));
+            units_line(units, &mut out);
+        }
+        Description::Tags {
+            file,
+            tags,
+            ids,
+            bounds,
+            units,
+        } => {
+            out.push_str(&format!("{}: tag list\n", file.display()));
+            let range = match (ids.first(), ids.last()) {
+                (Some(a), Some(b)) => format!(" (ids {a} … {b})"),
+                _ => String::new(),
+            };
+            out.push_str(&format!("  tags         {tags}{range}\n"));
+            bounds_lines(bounds, &mut out);
+            units_line(units, &mut out);
+        }
+        Description::Curve {
+            file,
+            points,
+            polyline_length_mm,
+            bounds,
+        } => {
+            out.push_str(&format!("{}: cross-section curve\n", file.display()));
+            out.push_str(&format!("  points       {points}\n"));
+            out.push_str(&format!("  length (mm)  {polyline_length_mm:.3}\n"));
+            if let Some(b) = bounds {
+                out.push_str(&format!(
+                    "  bounds (mm)  x {:.3} … {:.3}   y {:.3} … {:.3}\n",
+                    b.min[0], b.max[0], b.min[1], b.max[1]
+                ));
+            }
+        }
+    }
+    out
+}
+
+pub fn run(args: InfoArgs) -> Result<()> {
+    // Describe every file before printing, so a bad file fails the command without a
+    // half-printed listing.
+    let descriptions = args
+        .files
+        .iter()
+        .map(|f| describe(f))
+        .collect::<Result<Vec<_>>>()?;
+    for d in &descriptions {
+        if args.json {
+            println!("{}", serde_json::to_string(d)?);
+        } else {
+            print!("{}", render_text(d));
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::thousands;
+
+    #[test]
+    fn thousands_separators() {
+        assert_eq!(thousands(0), "0");
+        assert_eq!(thousands(999), "999");
+        assert_eq!(thousands(1000), "1,000");
+        assert_eq!(thousands(1234567), "1,234,567");
+    }
+}

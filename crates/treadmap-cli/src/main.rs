@@ -1,0 +1,38 @@
+//! `treadmap`: the command-line front end. Arguments are parsed by clap, checked into a
+//! validated form before any work starts, and handed to the library crates.
+
+mod commands;
+mod paths;
+
+use clap::{Parser, Subcommand};
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(name = "treadmap", version, about = "Deformed tyre tread from the inside of a loaded tyre", long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Describe scans, tag lists and curves: format, counts, bounds, properties, units.
+    Info(commands::info::InfoArgs),
+    /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
+    Convert(commands::convert::ConvertArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Info(args) => commands::info::run(args),
+        Command::Convert(args) => commands::convert::run(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(1)
+        }
+    }
+}

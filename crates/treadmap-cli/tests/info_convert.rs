@@ -1,0 +1,112 @@
+//! `info` and `convert` on real files, as a user runs them.
+
+mod common;
+
+use common::treadmap;
+
+const SQUARE_M: &str = "ply\nformat ascii 1.0\ncomment scanned in metres\nelement vertex 4\nproperty double x\nproperty double y\n\
+property double z\nproperty uchar red\nelement face 1\nproperty list uchar int vertex_indices\nend_header\n\
+0 0 0 10\n0.8 0 0 20\n0.8 0.8 0.28 30\n0 0.8 0.28 40\n4 0 1 2 3\n";
+
+#[test]
+fn info_describes_a_scan_and_spots_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tyre.ply"), SQUARE_M).unwrap();
+    let out = treadmap(&["info", "tyre.ply"], dir.path());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for needle in [
+        "tyre.ply: PLY ascii",
+        "vertices     4",
+        "faces        2 triangles (1 polygons triangulated)",
+        "x y z (double)",
+        "red (uchar, 10 … 40)",
+        "comment      scanned in metres",
+        "looks like metres (largest extent 0.800)",
+        "--units m",
+    ] {
+        assert!(
+            out.stdout.contains(needle),
+            "missing `{needle}` in:\n{}",
+            out.stdout
+        );
+    }
+}
+
+#[test]
+fn convert_units_and_formats() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tyre.ply"), SQUARE_M).unwrap();
+    let out = treadmap(
+        &["convert", "tyre.ply", "tyre_mm.obj", "--units", "m"],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(!out.stderr.contains("warning"), "{}", out.stderr);
+    let out = treadmap(&["info", "--json", "tyre_mm.obj"], dir.path());
+    let json: serde_json::Value = serde_json::from_str(out.stdout.trim()).unwrap();
+    assert_eq!(json["kind"], "scan");
+    assert_eq!(json["faces"], 2);
+    assert_eq!(json["bounds"]["max"][0], 800.0);
+    assert_eq!(json["units"]["unit"], "Millimetre");
+    // Without --units the conversion works but warns that the data look like metres.
+    let out = treadmap(
+        &[
+            "convert",
+            "tyre.ply",
+            "copy.ply",
+            "--ply-encoding",
+            "binary-be",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0);
+    assert!(
+        out.stderr.contains("warning") && out.stderr.contains("--units m"),
+        "{}",
+        out.stderr
+    );
+    let out = treadmap(&["info", "copy.ply"], dir.path());
+    assert!(
+        out.stdout.contains("PLY binary big-endian"),
+        "{}",
+        out.stdout
+    );
+    assert!(
+        out.stdout.contains("comment      scanned in metres"),
+        "{}",
+        out.stdout
+    );
+}
+
+#[test]
+fn convert_reports_what_the_target_cannot_hold() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tyre.ply"), SQUARE_M).unwrap();
+    let out = treadmap(&["convert", "tyre.ply", "tyre.stl"], dir.path());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stdout
+            .contains("not kept (the format cannot hold them): field red"),
+        "{}",
+        out.stdout
+    );
+}
+
+#[test]
+fn info_on_tags_and_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("tags.csv"),
+        "# detector output\nid,x,y,z,margin\n3,0,0,0,1\n4,40,0,0,1\n",
+    )
+    .unwrap();
+    std::fs::write(dir.path().join("inner.csv"), "x,y\n0,0\n3,4\n").unwrap();
+    let out = treadmap(&["info", "tags.csv", "inner.csv"], dir.path());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("tags         2 (ids 3 … 4)"),
+        "{}",
+        out.stdout
+    );
+    assert!(out.stdout.contains("length (mm)  5.000"), "{}", out.stdout);
+}

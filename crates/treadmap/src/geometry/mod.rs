@@ -1,0 +1,27 @@
+//! Geometry types shared by every stage. Millimetres, in whatever frame the data came in; the
+//! frame of a value is named where it matters (`wheel_from_camera`, …).
+//!
+//! Storage is `f64`. At a 400 mm radius an `f32` step is 3e-5 mm, which would be enough for
+//! a single scan, but scanner frames put tyres far from the origin, transforms are chained
+//! (scanner → wheel → camera) and several checks compare results to 1e-6 mm. The memory price
+//! is small against the data we see: 5 M points with normals take 240 MB in `f64` (120 MB in
+//! `f32`) on a 24 GB workstation.
+
+mod bounds;
+mod cloud;
+mod curve;
+mod fields;
+mod mesh;
+mod tags;
+
+pub use bounds::Bounds;
+pub use cloud::PointCloud;
+pub use curve::Curve2;
+pub use fields::{ScalarField, ScalarType};
+pub use mesh::TriangleMesh;
+pub use tags::{Tag, TagSet, TagSetError};
+
+/// A position in millimetres.
+pub type Point = nalgebra::Point3<f64>;
+/// A direction or displacement in millimetres.
+pub type Vector = nalgebra::Vector3<f64>;

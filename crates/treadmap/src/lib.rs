@@ -1,0 +1,19 @@
+//! treadmap: estimate the deformed outer tread of a loaded tyre from a measurement of its
+//! inner surface.
+//!
+//! The modules follow the pipeline:
+//!
+//! 1. [`geometry`] — the data: point clouds, triangle meshes, tags, cross-section curves (mm).
+//! 2. [`units`] — millimetres everywhere; recognising scans that were saved in metres.
+//!
+//! Later stages (frame fit, chart, bake, apply, compare, contact) are added as modules in that
+//! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
+//! binary.
+
+pub mod geometry;
+pub mod units;
+
+pub use geometry::{
+    Bounds, Curve2, Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TagSetError,
+    TriangleMesh, Vector,
+};
