@@ -52,8 +52,27 @@ where
         write(&mut writer).map_err(|k| k.at(path))?;
         writer.flush().map_err(|e| WriteErrorKind::Io(e).at(path))?;
     }
+    set_output_permissions(temp.path(), path).map_err(|e| WriteErrorKind::Io(e).at(path))?;
     temp.persist(path)
         .map_err(|e| WriteErrorKind::Io(e.error).at(path))?;
+    Ok(())
+}
+
+/// Temporary files are created private (0600); a finished output gets the permissions of the
+/// file it replaces, or the usual rw-r--r-- for a new one.
+fn set_output_permissions(temp: &Path, target: &Path) -> io::Result<()> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        const NEW_FILE_MODE: u32 = 0o644;
+        let permissions = match std::fs::metadata(target) {
+            Ok(existing) => existing.permissions(),
+            Err(_) => std::fs::Permissions::from_mode(NEW_FILE_MODE),
+        };
+        std::fs::set_permissions(temp, permissions)?;
+    }
+    #[cfg(not(unix))]
+    let _ = (temp, target);
     Ok(())
 }
 
@@ -86,6 +105,17 @@ mod tests {
         std::fs::write(&path, b"old").unwrap();
         write_atomically(&path, |_| Err(io::Error::other("boom"))).unwrap_err();
         assert_eq!(std::fs::read(&path).unwrap(), b"old");
+    }
+
+    #[test]
+    #[cfg(unix)]
+    fn new_files_are_readable_by_others() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("out.txt");
+        write_bytes_atomically(&path, b"x").unwrap();
+        let mode = std::fs::metadata(&path).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o644);
     }
 
     #[test]

@@ -6,6 +6,7 @@ mod chunks;
 mod columns;
 pub mod curve;
 mod error;
+pub mod image;
 pub mod obj;
 pub mod ply;
 pub mod stl;
