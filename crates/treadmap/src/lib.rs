@@ -10,6 +10,7 @@
 //! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
 //! binary.
 
+pub mod apply;
 pub mod geometry;
 pub mod units;
 

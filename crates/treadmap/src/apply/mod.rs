@@ -1,0 +1,9 @@
+//! Apply: estimate the deformed outer tread from a measured inner surface.
+
+pub mod deformed_chart;
+pub mod fast_math;
+pub mod polar_profile;
+pub mod surface_grid;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,605 @@
+//! The measured inner surface of one frame as a smoothed height field `w(θ, φ)` over the
+//! reference profile: every point is binned once into a (θ, φ) grid, the bins are smoothed by
+//! normalised Gaussian convolution (gaps up to a set size are bridged, larger ones stay empty),
+//! outliers are rejected against the smooth surface and the bins rebuilt.
+//!
+//! This is the per-frame hot path (300k points at 300 frames/s): the passes over points are
+//! structure-of-arrays `f32` loops without data-dependent branches so that they vectorise, all
+//! buffers live in the grid and are reused frame after frame, and nothing here allocates once
+//! the first frame has sized them.
+//!
+//! Frames: points come in the camera frame and are taken into the *view frame* — the wheel
+//! frame turned about the axle so that the middle of the field of view is at θ = 0 (no
+//! wrap-around inside the grid).
+
+use crate::apply::fast_math::fast_atan2_f32;
+use crate::apply::polar_profile::PolarProfile;
+use crate::geometry::Point;
+use nalgebra::Isometry3;
+use rayon::prelude::*;
+
+/// Points per parallel work item: large enough to amortise scheduling, small enough that the
+/// per-chunk buffers stay in L1.
+const CHUNK: usize = 2048;
+
+/// How the grid bins and smooths one frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SurfaceGridSettings {
+    /// Bin size on the surface (mm), in both directions at the crown.
+    pub cell_mm: f64,
+    /// Standard deviation of the Gaussian smoothing (mm).
+    pub smoothing_mm: f64,
+    /// Largest gap in the data (mm) the smooth surface may bridge; beyond it nodes are holes.
+    pub max_gap_mm: f64,
+    /// Points farther than this from the reference surface are not the liner (mm).
+    pub max_offset_mm: f64,
+    /// Residual cut for outliers, in robust standard deviations of the residuals.
+    pub outlier_sigmas: f64,
+    /// Residuals below this are never outliers (mm): protects a very clean cloud.
+    pub outlier_floor_mm: f64,
+}
+
+impl Default for SurfaceGridSettings {
+    fn default() -> Self {
+        SurfaceGridSettings {
+            cell_mm: 2.0,
+            smoothing_mm: 2.0,
+            max_gap_mm: 6.0,
+            max_offset_mm: 80.0,
+            outlier_sigmas: 4.0,
+            outlier_floor_mm: 0.6,
+        }
+    }
+}
+
+/// Grid geometry: θ rows × φ columns, row-major with φ contiguous. Cell (r, c) covers
+/// θ ∈ [start + r·step, start + (r+1)·step) and likewise for φ; values sit at cell centres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridShape {
+    pub theta_start: f64,
+    pub theta_step: f64,
+    pub rows: usize,
+    pub phi_start: f64,
+    pub phi_step: f64,
+    pub cols: usize,
+}
+
+/// Per-thread accumulators, reused frame after frame.
+#[derive(Clone, Debug, Default)]
+struct Partial {
+    count: Vec<f32>,
+    sum: Vec<f32>,
+    sum_sq: Vec<f32>,
+    min: Vec<f32>,
+    max: Vec<f32>,
+}
+
+/// The smoothed surface of one frame.
+#[derive(Clone, Debug, Default)]
+pub struct SurfaceGrid {
+    pub shape: Option<GridShape>,
+    /// Points per cell.
+    pub count: Vec<f32>,
+    /// Smoothed offset from the reference profile (mm); NaN where the cell is a hole.
+    pub offset: Vec<f32>,
+    /// Gaussian-weighted point count around each cell.
+    pub support: Vec<f32>,
+    /// RMS of point residuals in each cell after smoothing (mm); NaN where empty.
+    pub residual_rms: Vec<f32>,
+    /// Support below which a cell is a hole.
+    pub min_support: f32,
+    pub points_used: usize,
+    pub points_rejected: usize,
+    /// Per point: θ, φ (rad, view frame) and offset (mm; NaN when not on the liner).
+    theta: Vec<f32>,
+    phi: Vec<f32>,
+    point_offset: Vec<f32>,
+    radius_table: Vec<f32>,
+    partials: Vec<Partial>,
+    sum: Vec<f32>,
+    sum_sq: Vec<f32>,
+    min: Vec<f32>,
+    max: Vec<f32>,
+    scratch: Vec<f32>,
+    kernel: Vec<f32>,
+}
+
+/// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
+fn gaussian_kernel(sigma: f64, out: &mut Vec<f32>) {
+    out.clear();
+    let radius = (3.0 * sigma).ceil().max(1.0) as i64;
+    for k in -radius..=radius {
+        out.push((-0.5 * (k as f64 / sigma).powi(2)).exp() as f32);
+    }
+    let total: f32 = out.iter().sum();
+    for v in out.iter_mut() {
+        *v /= total;
+    }
+}
+
+/// Separable convolution of a rows × cols field in place (zero outside), using `scratch`.
+fn convolve(field: &mut [f32], rows: usize, cols: usize, kernel: &[f32], scratch: &mut Vec<f32>) {
+    scratch.resize(field.len(), 0.0);
+    let radius = kernel.len() / 2;
+    // Along φ (contiguous).
+    scratch
+        .par_chunks_mut(cols)
+        .zip(field.par_chunks(cols))
+        .for_each(|(out, row)| {
+            for (c, o) in out.iter_mut().enumerate() {
+                let lo = c.saturating_sub(radius);
+                let hi = (c + radius + 1).min(cols);
+                let k0 = lo + radius - c;
+                *o = row[lo..hi]
+                    .iter()
+                    .zip(&kernel[k0..k0 + (hi - lo)])
+                    .map(|(v, w)| v * w)
+                    .sum();
+            }
+        });
+    // Along θ: each output row is a weighted sum of input rows.
+    let src: &[f32] = scratch;
+    field.par_chunks_mut(cols).enumerate().for_each(|(r, out)| {
+        out.fill(0.0);
+        let lo = r.saturating_sub(radius);
+        let hi = (r + radius + 1).min(rows);
+        for i in lo..hi {
+            let w = kernel[i + radius - r];
+            for (o, &v) in out.iter_mut().zip(&src[i * cols..(i + 1) * cols]) {
+                *o += w * v;
+            }
+        }
+    });
+}
+
+/// Grid coordinates of a point, precomputed for the hot loops.
+#[derive(Clone, Copy)]
+struct CellMap {
+    theta_start: f32,
+    inv_theta_step: f32,
+    phi_start: f32,
+    inv_phi_step: f32,
+    rows: f32,
+    cols: f32,
+    stride: usize,
+}
+
+impl CellMap {
+    fn new(shape: &GridShape) -> Self {
+        CellMap {
+            theta_start: shape.theta_start as f32,
+            inv_theta_step: (1.0 / shape.theta_step) as f32,
+            phi_start: shape.phi_start as f32,
+            inv_phi_step: (1.0 / shape.phi_step) as f32,
+            rows: shape.rows as f32,
+            cols: shape.cols as f32,
+            stride: shape.cols,
+        }
+    }
+
+    /// Cell index, or `None` outside the grid. Bounds are tested in floating point: a
+    /// saturating float-to-int conversion per test would double the cost of the bin pass.
+    #[inline(always)]
+    fn cell(&self, theta: f32, phi: f32) -> Option<usize> {
+        let r = (theta - self.theta_start) * self.inv_theta_step;
+        let c = (phi - self.phi_start) * self.inv_phi_step;
+        (r >= 0.0 && c >= 0.0 && r < self.rows && c < self.cols)
+            .then(|| r as i32 as usize * self.stride + c as i32 as usize)
+    }
+}
+
+impl SurfaceGrid {
+    /// Bins `points` over the profile, smooths, rejects outliers, smooths again.
+    ///
+    /// `points` are in the camera frame; `view_from_camera` takes them into the view frame.
+    /// The grid covers the span of θ and φ of the points on the liner.
+    pub fn fit(
+        &mut self,
+        points: &[Point],
+        view_from_camera: &Isometry3<f64>,
+        profile: &PolarProfile,
+        settings: &SurfaceGridSettings,
+    ) {
+        let span = self.polar_pass(points, view_from_camera, profile, settings.max_offset_mm);
+        let shape = shape_for_span(span, profile, settings.cell_mm);
+        self.shape = Some(shape);
+        let map = CellMap::new(&shape);
+        self.accumulate(&map);
+        self.smooth(&shape, settings);
+        let threshold = self.outlier_threshold(settings);
+        self.reject_outliers(threshold);
+        self.smooth(&shape, settings);
+        self.residuals(&shape);
+    }
+
+    /// Polar coordinates and offset of every point; returns the span (θ min, θ max, φ min,
+    /// φ max) of the points on the liner.
+    fn polar_pass(
+        &mut self,
+        points: &[Point],
+        view_from_camera: &Isometry3<f64>,
+        profile: &PolarProfile,
+        max_offset: f64,
+    ) -> [f32; 4] {
+        let n = points.len();
+        for v in [&mut self.theta, &mut self.phi, &mut self.point_offset] {
+            v.resize(n, 0.0);
+        }
+        self.radius_table.clear();
+        self.radius_table
+            .extend(profile.radius.iter().map(|&r| r as f32));
+        let table = &self.radius_table[..];
+        let m = view_from_camera.rotation.to_rotation_matrix().into_inner();
+        let t = view_from_camera.translation.vector;
+        let m = [
+            [m[(0, 0)], m[(0, 1)], m[(0, 2)], t.x],
+            [m[(1, 0)], m[(1, 1)], m[(1, 2)], t.y],
+            [m[(2, 0)], m[(2, 1)], m[(2, 2)], t.z],
+        ];
+        let centre = profile.centre_rho as f32;
+        let phi_start = profile.phi_start as f32;
+        let inv_phi_step = (1.0 / profile.phi_step) as f32;
+        let last = (table.len() - 1) as f32;
+        let max_offset = max_offset as f32;
+        const EMPTY: [f32; 4] = [f32::MAX, f32::MIN, f32::MAX, f32::MIN];
+        self.theta
+            .par_chunks_mut(CHUNK)
+            .zip(self.phi.par_chunks_mut(CHUNK))
+            .zip(self.point_offset.par_chunks_mut(CHUNK))
+            .zip(points.par_chunks(CHUNK))
+            .map(|(((theta, phi), offset), pts)| {
+                // Rigid transform in f64 (camera frames may be far from the tyre), then f32
+                // structure-of-arrays for the vectorised part.
+                let mut x = [0f32; CHUNK];
+                let mut y = [0f32; CHUNK];
+                let mut z = [0f32; CHUNK];
+                for (k, q) in pts.iter().enumerate() {
+                    x[k] = (m[0][0] * q.x + m[0][1] * q.y + m[0][2] * q.z + m[0][3]) as f32;
+                    y[k] = (m[1][0] * q.x + m[1][1] * q.y + m[1][2] * q.z + m[1][3]) as f32;
+                    z[k] = (m[2][0] * q.x + m[2][1] * q.y + m[2][2] * q.z + m[2][3]) as f32;
+                }
+                let len = pts.len();
+                let (theta, phi, offset) = (&mut theta[..len], &mut phi[..len], &mut offset[..len]);
+                let (x, y, z) = (&x[..len], &y[..len], &z[..len]);
+                for k in 0..len {
+                    let rho = (x[k] * x[k] + y[k] * y[k]).sqrt();
+                    theta[k] = fast_atan2_f32(y[k], x[k]);
+                    let dr = rho - centre;
+                    phi[k] = fast_atan2_f32(z[k], dr);
+                    offset[k] = (dr * dr + z[k] * z[k]).sqrt();
+                }
+                let mut span = EMPTY;
+                for k in 0..len {
+                    let xi = (phi[k] - phi_start) * inv_phi_step;
+                    let inside = xi >= 0.0 && xi <= last;
+                    let xc = xi.clamp(0.0, last - 1.0);
+                    let i = xc as i32 as usize;
+                    let f = xi.clamp(0.0, last) - i as f32;
+                    let r = table[i] + f * (table[i + 1] - table[i]);
+                    let w = offset[k] - r;
+                    let ok = inside && w.abs() <= max_offset;
+                    offset[k] = if ok { w } else { f32::NAN };
+                    if ok {
+                        span[0] = span[0].min(theta[k]);
+                        span[1] = span[1].max(theta[k]);
+                        span[2] = span[2].min(phi[k]);
+                        span[3] = span[3].max(phi[k]);
+                    }
+                }
+                span
+            })
+            .reduce(
+                || EMPTY,
+                |a, b| {
+                    [
+                        a[0].min(b[0]),
+                        a[1].max(b[1]),
+                        a[2].min(b[2]),
+                        a[3].max(b[3]),
+                    ]
+                },
+            )
+    }
+
+    /// Count, sum, sum of squares, min and max of the offsets per cell, in parallel into
+    /// per-thread partials. One pass over the points: outliers are removed per cell afterwards
+    /// (see [`SurfaceGrid::reject_outliers`]), which is what keeps the frame within budget.
+    fn accumulate(&mut self, map: &CellMap) {
+        let cells = map.stride * map.rows as usize;
+        let threads = rayon::current_num_threads().max(1);
+        self.partials.resize_with(threads, Partial::default);
+        let n = self.theta.len();
+        let per_thread = n.div_ceil(threads).max(1);
+        let (theta, phi, offset) = (&self.theta, &self.phi, &self.point_offset);
+        self.partials
+            .par_iter_mut()
+            .enumerate()
+            .for_each(|(t, part)| {
+                for v in [&mut part.count, &mut part.sum, &mut part.sum_sq] {
+                    v.clear();
+                    v.resize(cells, 0.0);
+                }
+                part.min.clear();
+                part.min.resize(cells, f32::INFINITY);
+                part.max.clear();
+                part.max.resize(cells, f32::NEG_INFINITY);
+                let range = (t * per_thread).min(n)..((t + 1) * per_thread).min(n);
+                for k in range {
+                    let w = offset[k];
+                    if !w.is_finite() {
+                        continue;
+                    }
+                    if let Some(c) = map.cell(theta[k], phi[k]) {
+                        part.count[c] += 1.0;
+                        part.sum[c] += w;
+                        part.sum_sq[c] += w * w;
+                        part.min[c] = part.min[c].min(w);
+                        part.max[c] = part.max[c].max(w);
+                    }
+                }
+            });
+        for v in [&mut self.count, &mut self.sum, &mut self.sum_sq] {
+            v.clear();
+            v.resize(cells, 0.0);
+        }
+        self.min.clear();
+        self.min.resize(cells, f32::INFINITY);
+        self.max.clear();
+        self.max.resize(cells, f32::NEG_INFINITY);
+        for part in &self.partials {
+            for (a, b) in self.count.iter_mut().zip(&part.count) {
+                *a += b;
+            }
+            for (a, b) in self.sum.iter_mut().zip(&part.sum) {
+                *a += b;
+            }
+            for (a, b) in self.sum_sq.iter_mut().zip(&part.sum_sq) {
+                *a += b;
+            }
+            for (a, b) in self.min.iter_mut().zip(&part.min) {
+                *a = a.min(*b);
+            }
+            for (a, b) in self.max.iter_mut().zip(&part.max) {
+                *a = a.max(*b);
+            }
+        }
+        self.points_used = self.count.iter().map(|&c| c as usize).sum::<usize>();
+        self.points_rejected = n - self.points_used;
+    }
+
+    /// Removes outliers cell by cell against the first smooth surface: a cell's extreme
+    /// values beyond `threshold` are taken out of its sums (one per side: at a 1 % outlier
+    /// rate two on the same side of one cell are rare), and a cell whose remaining points still
+    /// scatter beyond the threshold is dropped whole.
+    fn reject_outliers(&mut self, threshold: f32) {
+        let mut rejected = 0usize;
+        for c in 0..self.count.len() {
+            let s = self.offset[c];
+            if self.count[c] == 0.0 {
+                continue;
+            }
+            if !s.is_finite() {
+                rejected += self.count[c] as usize;
+                self.count[c] = 0.0;
+                self.sum[c] = 0.0;
+                self.sum_sq[c] = 0.0;
+                continue;
+            }
+            for extreme in [self.max[c], self.min[c]] {
+                if (extreme - s).abs() > threshold && self.count[c] > 0.0 {
+                    self.count[c] -= 1.0;
+                    self.sum[c] -= extreme;
+                    self.sum_sq[c] -= extreme * extreme;
+                    rejected += 1;
+                }
+                if self.min[c] == self.max[c] {
+                    break;
+                }
+            }
+            let n = self.count[c];
+            if n > 0.0 {
+                let mean = self.sum[c] / n;
+                let var = (self.sum_sq[c] / n - mean * mean).max(0.0);
+                if (mean - s).abs() > threshold || var.sqrt() > threshold {
+                    rejected += n as usize;
+                    self.count[c] = 0.0;
+                    self.sum[c] = 0.0;
+                    self.sum_sq[c] = 0.0;
+                }
+            } else {
+                self.sum[c] = 0.0;
+                self.sum_sq[c] = 0.0;
+            }
+        }
+        self.points_used -= rejected.min(self.points_used);
+        self.points_rejected += rejected;
+    }
+
+    fn smooth(&mut self, shape: &GridShape, settings: &SurfaceGridSettings) {
+        gaussian_kernel(settings.smoothing_mm / settings.cell_mm, &mut self.kernel);
+        self.support.clear();
+        self.support.extend_from_slice(&self.count);
+        convolve(
+            &mut self.support,
+            shape.rows,
+            shape.cols,
+            &self.kernel,
+            &mut self.scratch,
+        );
+        self.offset.clear();
+        self.offset.extend_from_slice(&self.sum);
+        convolve(
+            &mut self.offset,
+            shape.rows,
+            shape.cols,
+            &self.kernel,
+            &mut self.scratch,
+        );
+        // A gap of width g in otherwise even data keeps, at its middle, about the fraction
+        // exp(−g²/(8σ²)) of the full support; below that the surface is not bridged.
+        let (points, occupied) = self
+            .count
+            .iter()
+            .filter(|&&k| k > 0.0)
+            .fold((0.0f64, 0usize), |(n, c), &k| (n + k as f64, c + 1));
+        let density = if occupied > 0 {
+            points / occupied as f64
+        } else {
+            0.0
+        };
+        let (g, s) = (settings.max_gap_mm, settings.smoothing_mm);
+        self.min_support = (density * (-(g * g) / (8.0 * s * s)).exp()) as f32;
+        let min_support = self.min_support;
+        for (o, &s) in self.offset.iter_mut().zip(&self.support) {
+            *o = if s > 0.0 && s >= min_support {
+                *o / s
+            } else {
+                f32::NAN
+            };
+        }
+    }
+
+    /// Residual cut: `outlier_sigmas` robust standard deviations of the point scatter, from
+    /// the median of the per-cell standard deviations (outliers inflate a few cells, not the
+    /// median).
+    fn outlier_threshold(&self, settings: &SurfaceGridSettings) -> f32 {
+        let mut spread: Vec<f32> = (0..self.count.len())
+            .filter(|&c| self.count[c] >= 3.0)
+            .map(|c| {
+                let n = self.count[c];
+                let mean = self.sum[c] / n;
+                // Sample standard deviation.
+                ((self.sum_sq[c] / n - mean * mean).max(0.0) * n / (n - 1.0)).sqrt()
+            })
+            .collect();
+        if spread.is_empty() {
+            return settings.outlier_floor_mm as f32;
+        }
+        let mid = spread.len() / 2;
+        let (_, median, _) = spread.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+        (settings.outlier_sigmas as f32 * *median).max(settings.outlier_floor_mm as f32)
+    }
+
+    fn residuals(&mut self, shape: &GridShape) {
+        let cells = shape.rows * shape.cols;
+        self.residual_rms.clear();
+        self.residual_rms.resize(cells, f32::NAN);
+        for c in 0..cells {
+            let n = self.count[c];
+            if n > 0.0 && self.offset[c].is_finite() {
+                let mean = self.sum[c] / n;
+                let var = (self.sum_sq[c] / n - mean * mean).max(0.0);
+                let bias = mean - self.offset[c];
+                self.residual_rms[c] = (var + bias * bias).sqrt();
+            }
+        }
+    }
+
+    /// Smoothed offset at (θ, φ) by bicubic (Catmull–Rom) interpolation; `None` in holes.
+    pub fn offset_at(&self, theta: f64, phi: f64) -> Option<f64> {
+        let shape = self.shape?;
+        let (r, c) = (
+            (theta - shape.theta_start) / shape.theta_step - 0.5,
+            (phi - shape.phi_start) / shape.phi_step - 0.5,
+        );
+        if !(r >= 0.0 && c >= 0.0) || r as usize + 1 >= shape.rows || c as usize + 1 >= shape.cols {
+            return None;
+        }
+        let (ri, ci) = (r as usize, c as usize);
+        let (tr, tc) = (r - ri as f64, c - ci as f64);
+        let at = |i: isize, j: isize| {
+            let i = i.clamp(0, shape.rows as isize - 1) as usize;
+            let j = j.clamp(0, shape.cols as isize - 1) as usize;
+            self.offset[i * shape.cols + j] as f64
+        };
+        // The four cells around the point must be surface; the outer ring only shapes the curve.
+        for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+            if !at(ri as isize + dr, ci as isize + dc).is_finite() {
+                return None;
+            }
+        }
+        let (ri, ci) = (ri as isize, ci as isize);
+        let mut rows = [0.0; 4];
+        for (k, row) in rows.iter_mut().enumerate() {
+            let i = ri + k as isize - 1;
+            let p = [at(i, ci - 1), at(i, ci), at(i, ci + 1), at(i, ci + 2)];
+            *row = catmull_rom_with_holes(p, tc);
+        }
+        Some(catmull_rom_with_holes(rows, tr))
+    }
+
+    /// The grid column through `theta`: the smoothed offset at every φ cell (Catmull–Rom across
+    /// rows, NaN in holes). `false` when θ is outside the grid.
+    pub fn column_at(&self, theta: f64, offset: &mut Vec<f64>) -> bool {
+        let Some(shape) = self.shape else {
+            return false;
+        };
+        let r = (theta - shape.theta_start) / shape.theta_step - 0.5;
+        if !(r >= 0.0) || r as usize + 1 >= shape.rows {
+            return false;
+        }
+        let (ri, t) = (r as usize, r - (r as usize) as f64);
+        let row = |i: isize| i.clamp(0, shape.rows as isize - 1) as usize * shape.cols;
+        let ri = ri as isize;
+        let rows = [row(ri - 1), row(ri), row(ri + 1), row(ri + 2)];
+        offset.clear();
+        offset.extend((0..shape.cols).map(|c| {
+            let p = rows.map(|b| self.offset[b + c] as f64);
+            if p[1].is_finite() && p[2].is_finite() {
+                catmull_rom_with_holes(p, t)
+            } else {
+                f64::NAN
+            }
+        }));
+        true
+    }
+}
+
+/// The grid over a span of points (θ min, θ max, φ min, φ max), with a spare cell each side.
+fn shape_for_span(span: [f32; 4], profile: &PolarProfile, cell_mm: f64) -> GridShape {
+    let crown_distance = profile
+        .radius_at(0.0)
+        .unwrap_or(profile.radius[profile.radius.len() / 2]);
+    let crown_rho = profile.centre_rho + crown_distance;
+    let theta_step = cell_mm / crown_rho;
+    let phi_step = cell_mm / crown_distance;
+    let [tmin, tmax, pmin, pmax] = span.map(|v| v as f64);
+    if tmin > tmax {
+        return GridShape {
+            theta_start: 0.0,
+            theta_step,
+            rows: 1,
+            phi_start: 0.0,
+            phi_step,
+            cols: 1,
+        };
+    }
+    let theta_start = tmin - theta_step;
+    let phi_start = pmin - phi_step;
+    GridShape {
+        theta_start,
+        theta_step,
+        rows: ((tmax + theta_step - theta_start) / theta_step).ceil() as usize + 1,
+        phi_start,
+        phi_step,
+        cols: ((pmax + phi_step - phi_start) / phi_step).ceil() as usize + 1,
+    }
+}
+
+/// Catmull–Rom through p1..p2 at t ∈ [0, 1]; a missing outer value is replaced by linear
+/// extrapolation so the edges of the data keep a cubic but never read a hole.
+#[inline]
+pub fn catmull_rom_with_holes(mut p: [f64; 4], t: f64) -> f64 {
+    if !p[0].is_finite() {
+        p[0] = 2.0 * p[1] - p[2];
+    }
+    if !p[3].is_finite() {
+        p[3] = 2.0 * p[2] - p[1];
+    }
+    let t2 = t * t;
+    let t3 = t2 * t;
+    0.5 * ((2.0 * p[1])
+        + (-p[0] + p[2]) * t
+        + (2.0 * p[0] - 5.0 * p[1] + 4.0 * p[2] - p[3]) * t2
+        + (-p[0] + 3.0 * p[1] - 3.0 * p[2] + p[3]) * t3)
+}
