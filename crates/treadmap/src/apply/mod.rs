@@ -3,6 +3,7 @@
 pub mod deformed_chart;
 pub mod fast_math;
 pub mod polar_profile;
+pub mod register;
 pub mod surface_grid;
 
 #[cfg(test)]

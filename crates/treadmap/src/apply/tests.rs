@@ -149,3 +149,64 @@ fn timing_probe() {
         (t2 - t1).as_secs_f64() * 1e3 / n as f64
     );
 }
+
+#[test]
+fn surface_refinement_recovers_axle_tilt_despite_a_flattened_patch() {
+    use super::register::{SurfaceFitSettings, refine_with_surface};
+    use nalgebra::{Translation3, UnitQuaternion, Vector3};
+    let profile = profile();
+    // A torus flattened 30 mm against a plane below the axle (y = −(CROWN − 30)).
+    let flat = -(CROWN - 30.0);
+    let wheel_points: Vec<Point> = cloud(100_000, 0.3, 0.01, 5)
+        .into_iter()
+        .map(|p| {
+            // View frame has θ = 0 along +x; put the field of view around −y.
+            let q = Point::new(p.y, -p.x, p.z);
+            if q.y < flat {
+                Point::new(q.x, flat, q.z)
+            } else {
+                q
+            }
+        })
+        .collect();
+    let camera_from_wheel = Isometry3::from_parts(
+        Translation3::new(120.0, -40.0, 700.0),
+        UnitQuaternion::from_axis_angle(&Vector3::y_axis(), 2.0),
+    );
+    let camera_points: Vec<Point> = wheel_points.iter().map(|p| camera_from_wheel * p).collect();
+    let truth = camera_from_wheel.inverse();
+    let nudge = Isometry3::from_parts(
+        Translation3::new(0.8, -0.6, 1.0),
+        UnitQuaternion::from_scaled_axis(Vector3::new(
+            0.2f64.to_radians(),
+            -0.15f64.to_radians(),
+            0.0,
+        )),
+    );
+    let start = nudge * truth;
+    let fit = refine_with_surface(
+        &camera_points,
+        &start,
+        &profile,
+        &SurfaceFitSettings::default(),
+    );
+    assert!(fit.applied, "{fit:?}");
+    let error = fit.wheel_from_camera * camera_from_wheel;
+    // The turn about the axle is not fixed by the surface: compare the axle and the centre.
+    let axle_error = (error.rotation * Vector3::z()).angle(&Vector3::z());
+    let centre_error = error.translation.vector.norm();
+    assert!(
+        axle_error.to_degrees() < 0.01,
+        "axle {:.4}°",
+        axle_error.to_degrees()
+    );
+    assert!(centre_error < 0.05, "centre {centre_error:.4} mm");
+    eprintln!(
+        "surface refinement: axle {:.5}°, centre {:.4} mm, inliers {:.2}, rms {:.3} mm, {} iterations",
+        axle_error.to_degrees(),
+        centre_error,
+        fit.inlier_fraction,
+        fit.rms_mm,
+        fit.iterations
+    );
+}
