@@ -6,13 +6,16 @@
 //! Frames: everything here is in the view frame (wheel frame turned about the axle).
 
 use crate::apply::polar_profile::PolarProfile;
-use crate::apply::surface_grid::SurfaceGrid;
+use crate::apply::surface_grid::{
+    SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights,
+};
 use crate::geometry::{Point, Vector};
 use rayon::prelude::*;
 
-/// Samples per grid cell when integrating arc lengths: chords of a quarter cell keep the chord
-/// error below 1e-5 mm per chord on the tightest bends a loaded tyre makes (R ≈ 20 mm).
-const SAMPLES_PER_CELL: usize = 4;
+/// Samples per grid cell when integrating arc lengths: chords of half a cell (1 mm), each
+/// corrected for the curvature through its neighbours, leave well under 1e-4 mm per chord on
+/// the tightest bends a loaded tyre makes (R ≈ 20 mm).
+const SAMPLES_PER_CELL: usize = 2;
 
 /// The map's node grid (what the chart must reproduce).
 #[derive(Clone, Debug, PartialEq)]
@@ -62,7 +65,7 @@ pub struct DeformedChart {
     pub station_theta: Vec<f64>,
     /// Node positions, `station_index.len() × columns`, row-major (view frame, mm).
     pub positions: Vec<Point>,
-    /// Unit normals from the node grid, inner → outer surface.
+    /// Unit surface normals at the nodes (the u × v direction of the grid), inner → outer.
     pub normals: Vec<Vector>,
     /// Whether the node lies on measured (or bridged) surface.
     pub valid: Vec<bool>,
@@ -96,17 +99,6 @@ struct PhiSamples {
     /// Per frame: the samples inside the grid.
     first: usize,
     end: usize,
-}
-
-/// Catmull–Rom weights of p0..p3 at t.
-fn catmull_rom_weights(t: f64) -> [f64; 4] {
-    let (t2, t3) = (t * t, t * t * t);
-    [
-        0.5 * (-t + 2.0 * t2 - t3),
-        0.5 * (2.0 - 5.0 * t2 + 3.0 * t3),
-        0.5 * (t + 4.0 * t2 - 3.0 * t3),
-        0.5 * (-t2 + t3),
-    ]
 }
 
 /// A grid column with holes' neighbours prepared for plain Catmull–Rom dot products: a
@@ -180,8 +172,15 @@ impl PhiSamples {
 #[derive(Clone, Debug, Default)]
 struct SectionScratch {
     column: Vec<f64>,
+    column_d_theta: Vec<f64>,
     padded: Vec<[f64; 4]>,
+    padded_d_theta: Vec<[f64; 4]>,
+    /// Per sample: meridian-plane point, distance from the section centre, its θ derivative.
     curve: Vec<[f64; 2]>,
+    distance: Vec<f64>,
+    distance_d_theta: Vec<f64>,
+    padded_distance: Vec<f64>,
+    padded_distance_d_theta: Vec<f64>,
     length: Vec<f64>,
 }
 
@@ -207,14 +206,31 @@ fn cumulative_length(points: &[[f64; 2]], offset: f64, out: &mut Vec<f64>) {
             points[k][1] - offset * tx / len,
         ]
     };
+    // Arc length of each chord from the circle through its end points and a neighbour: for a
+    // chord c on a circle of curvature κ the arc is c·(1 + κ²c²/24) to fourth order.
     let mut total = 0.0;
+    out.push(0.0);
     let mut prev = shifted(0);
-    for k in 0..n {
-        let p = shifted(k);
-        let (dx, dy) = (p[0] - prev[0], p[1] - prev[1]);
-        total += (dx * dx + dy * dy).sqrt();
+    let mut here = if n > 1 { shifted(1) } else { prev };
+    for k in 1..n {
+        let next = if k + 1 < n { shifted(k + 1) } else { here };
+        let chord = ((here[0] - prev[0]).powi(2) + (here[1] - prev[1]).powi(2)).sqrt();
+        // Curvature at `here` from the three points (twice the triangle area over the product
+        // of the sides); zero at the ends.
+        let (ax, ay) = (here[0] - prev[0], here[1] - prev[1]);
+        let (bx, by) = (next[0] - here[0], next[1] - here[1]);
+        let (cx, cy) = (next[0] - prev[0], next[1] - prev[1]);
+        let b = (bx * bx + by * by).sqrt();
+        let c = (cx * cx + cy * cy).sqrt();
+        let curvature = if k + 1 < n && b > 0.0 && c > 0.0 && chord > 0.0 {
+            2.0 * (ax * by - ay * bx).abs() / (chord * b * c)
+        } else {
+            0.0
+        };
+        total += chord * (1.0 + curvature * curvature * chord * chord / 24.0);
         out.push(total);
-        prev = p;
+        prev = here;
+        here = next;
     }
 }
 
@@ -368,13 +384,17 @@ impl DeformedChart {
         let per_worker = rows.div_ceil(workers).max(1);
         let thetas = &self.station_theta;
         let phi_samples = &self.phi_samples;
+        self.normals.clear();
+        self.normals.resize(rows * columns, Vector::zeros());
+        let chunk = per_worker * columns;
         self.positions
-            .par_chunks_mut(per_worker * columns)
-            .zip(self.valid.par_chunks_mut(per_worker * columns))
-            .zip(self.phi.par_chunks_mut(per_worker * columns))
+            .par_chunks_mut(chunk)
+            .zip(self.normals.par_chunks_mut(chunk))
+            .zip(self.valid.par_chunks_mut(chunk))
+            .zip(self.phi.par_chunks_mut(chunk))
             .zip(self.scratch.par_iter_mut())
             .enumerate()
-            .for_each(|(w, (((positions, valid), phis), scratch))| {
+            .for_each(|(w, ((((positions, normals), valid), phis), scratch))| {
                 let first = w * per_worker;
                 for (k, &theta) in thetas.iter().skip(first).take(per_worker).enumerate() {
                     let range = k * columns..(k + 1) * columns;
@@ -387,68 +407,16 @@ impl DeformedChart {
                     section.fit(
                         nodes,
                         scratch,
-                        &mut positions[range.clone()],
-                        &mut valid[range.clone()],
-                        &mut phis[range],
+                        SectionOut {
+                            positions: &mut positions[range.clone()],
+                            normals: &mut normals[range.clone()],
+                            valid: &mut valid[range.clone()],
+                            phi: &mut phis[range],
+                        },
                     );
                 }
             });
-        self.compute_normals(columns);
         Ok(())
-    }
-
-    /// Normals as the cross product of the grid's u and v tangents (central differences,
-    /// one-sided at edges and holes). Nodes without both tangents are dropped.
-    fn compute_normals(&mut self, columns: usize) {
-        let rows = self.station_index.len();
-        self.normals.clear();
-        self.normals.resize(rows * columns, Vector::zeros());
-        let positions = &self.positions;
-        let valid = &self.valid;
-        self.normals
-            .par_chunks_mut(columns)
-            .enumerate()
-            .for_each(|(r, out)| {
-                let at = |r: usize, c: usize| r * columns + c;
-                let tangent = |k: usize, a: Option<usize>, b: Option<usize>| -> Option<Vector> {
-                    let pa = a.filter(|&i| valid[i]).map(|i| positions[i]);
-                    let pb = b.filter(|&i| valid[i]).map(|i| positions[i]);
-                    match (pa, pb) {
-                        (Some(x), Some(y)) => Some(y - x),
-                        (Some(x), None) => Some(positions[k] - x),
-                        (None, Some(y)) => Some(y - positions[k]),
-                        (None, None) => None,
-                    }
-                };
-                for (c, n) in out.iter_mut().enumerate() {
-                    let k = at(r, c);
-                    if !valid[k] {
-                        continue;
-                    }
-                    let tu = tangent(
-                        k,
-                        r.checked_sub(1).map(|r| at(r, c)),
-                        (r + 1 < rows).then(|| at(r + 1, c)),
-                    );
-                    let tv = tangent(
-                        k,
-                        c.checked_sub(1).map(|c| at(r, c)),
-                        (c + 1 < columns).then(|| at(r, c + 1)),
-                    );
-                    if let (Some(tu), Some(tv)) = (tu, tv) {
-                        let cross = tu.cross(&tv);
-                        let len = cross.norm();
-                        if len > 0.0 {
-                            *n = cross / len;
-                        }
-                    }
-                }
-            });
-        for (v, n) in self.valid.iter_mut().zip(&self.normals) {
-            if *n == Vector::zeros() {
-                *v = false;
-            }
-        }
     }
 }
 
@@ -462,43 +430,53 @@ struct Section<'a> {
 
 impl Section<'_> {
     /// The section's nodes at the map's v_j: sample the section, keep the run of surface
-    /// through φ = 0, measure arc length (on the neutral surface when asked), place the nodes.
-    fn fit(
-        &self,
-        nodes: &NodeGrid,
-        scratch: &mut SectionScratch,
-        positions: &mut [Point],
-        valid: &mut [bool],
-        phis: &mut [f64],
-    ) {
-        valid.fill(false);
-        phis.fill(f64::NAN);
-        let Some(shape) = self.grid.shape else { return };
-        if !self.grid.column_at(self.theta, &mut scratch.column) {
+    /// through φ = 0, measure arc length (on the neutral surface when asked), place the nodes
+    /// and their surface normals.
+    fn fit(&self, nodes: &NodeGrid, scratch: &mut SectionScratch, out: SectionOut) {
+        out.valid.fill(false);
+        out.phi.fill(f64::NAN);
+        if !self
+            .grid
+            .column_at(self.theta, &mut scratch.column, &mut scratch.column_d_theta)
+        {
             return;
         }
         pad_column(&scratch.column, &mut scratch.padded);
+        pad_column(&scratch.column_d_theta, &mut scratch.padded_d_theta);
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
             return;
         }
-        // Every sample inside the grid once: its meridian-plane point, or NaN in holes.
-        let padded = &scratch.padded;
+        // Every sample inside the grid once: distance from the section centre (and its θ
+        // derivative) and the meridian-plane point; NaN in holes.
         scratch.curve.clear();
-        scratch.curve.extend((samples.first..samples.end).map(|k| {
-            let p = padded[samples.column[k]];
-            let w = samples.weights[k];
+        scratch.distance.clear();
+        scratch.distance_d_theta.clear();
+        for k in samples.first..samples.end {
+            let c = samples.column[k];
+            let (p, q, w) = (
+                scratch.padded[c],
+                scratch.padded_d_theta[c],
+                samples.weights[k],
+            );
             let d = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
-            [centre + d * samples.cos[k], d * samples.sin[k]]
-        }));
-        let ok = |k: usize| scratch.curve[k - samples.first][0].is_finite();
+            scratch.distance.push(d);
+            scratch
+                .distance_d_theta
+                .push(w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]);
+            scratch
+                .curve
+                .push([centre + d * samples.cos[k], d * samples.sin[k]]);
+        }
+        let base = samples.first;
+        let ok = |k: usize| scratch.distance[k - base].is_finite();
         if !ok(zero) {
             return;
         }
         let (mut lo, mut hi) = (zero, zero);
-        while lo > samples.first && ok(lo - 1) {
+        while lo > base && ok(lo - 1) {
             lo -= 1;
         }
         while hi + 1 < samples.end && ok(hi + 1) {
@@ -507,55 +485,101 @@ impl Section<'_> {
         if hi == lo {
             return;
         }
-        let curve = &scratch.curve[lo - samples.first..=hi - samples.first];
-        cumulative_length(curve, nodes.neutral_offset, &mut scratch.length);
-        let v_zero = scratch.length[zero - lo];
-        for v in scratch.length.iter_mut() {
-            *v -= v_zero;
-        }
-        let (v_min, v_max) = (
-            scratch.length[0],
-            *scratch.length.last().expect("non-empty"),
+        cumulative_length(
+            &scratch.curve[lo - base..=hi - base],
+            nodes.neutral_offset,
+            &mut scratch.length,
         );
+        let v_zero = scratch.length[zero - lo];
         let (ct, st) = (self.theta.cos(), self.theta.sin());
-        // Nodes in increasing v: walk the samples once.
+        // The run's distances padded by one linearly extrapolated sample before and two after,
+        // so every Catmull–Rom stencil below is a plain slice.
+        let pad = |src: &[f64], out: &mut Vec<f64>| {
+            let n = src.len();
+            out.clear();
+            out.push(2.0 * src[0] - src[1]);
+            out.extend_from_slice(src);
+            let end = 2.0 * src[n - 1] - src[n - 2];
+            out.push(end);
+            out.push(end);
+        };
+        pad(
+            &scratch.distance[lo - base..=hi - base],
+            &mut scratch.padded_distance,
+        );
+        pad(
+            &scratch.distance_d_theta[lo - base..=hi - base],
+            &mut scratch.padded_distance_d_theta,
+        );
+        let distance = &scratch.padded_distance;
+        let distance_d_theta = &scratch.padded_distance_d_theta;
+        let length = &scratch.length;
+        let last = length.len() - 1;
+        // Nodes in increasing v; one walk over the samples.
         let mut seg = 1;
         for j in 0..nodes.columns {
-            let v = nodes.v_start + j as f64 * nodes.dv;
-            if v < v_min || v > v_max {
+            let v = nodes.v_start + j as f64 * nodes.dv + v_zero;
+            if v < length[0] || v > length[last] {
                 continue;
             }
-            while seg + 1 < scratch.length.len() && scratch.length[seg] < v {
+            while seg < last && length[seg] < v {
                 seg += 1;
             }
-            let (v0, v1) = (scratch.length[seg - 1], scratch.length[seg]);
+            let (v0, v1) = (length[seg - 1], length[seg]);
             let t = if v1 > v0 { (v - v0) / (v1 - v0) } else { 0.0 };
-            // The node on the curve itself (not on the chord): evaluate the surface at φ,
-            // turning the sample's cos/sin by the small remainder δ < one sample step.
-            let k = lo + seg - 1;
+            // The node on the surface between samples k and k+1: Catmull–Rom through the
+            // samples' distances, and the small turn δ < one step from sample k.
+            // Samples seg−2 … seg+1 of the run are padded indices seg−1 … seg+2.
+            let w = catmull_rom_weights(t);
+            let dw = catmull_rom_derivative_weights(t);
+            let (dd, dq) = (
+                &distance[seg - 1..seg + 3],
+                &distance_d_theta[seg - 1..seg + 3],
+            );
+            let d = w[0] * dd[0] + w[1] * dd[1] + w[2] * dd[2] + w[3] * dd[3];
+            let d_phi =
+                (dw[0] * dd[0] + dw[1] * dd[1] + dw[2] * dd[2] + dw[3] * dd[3]) / samples.step;
+            let d_theta = w[0] * dq[0] + w[1] * dq[1] + w[2] * dq[2] + w[3] * dq[3];
+            let ks = lo + seg - 1;
             let delta = t * samples.step;
-            let phi = samples.phi[k] + delta;
             let (cd, sd) = (
                 1.0 - 0.5 * delta * delta,
                 delta - delta * delta * delta / 6.0,
             );
             let (cos, sin) = (
-                samples.cos[k] * cd - samples.sin[k] * sd,
-                samples.sin[k] * cd + samples.cos[k] * sd,
+                samples.cos[ks] * cd - samples.sin[ks] * sd,
+                samples.sin[ks] * cd + samples.cos[ks] * sd,
             );
-            let c = (phi - shape.phi_start) / shape.phi_step - 0.5;
-            let ci = (c as usize).min(padded.len() - 1);
-            let w = catmull_rom_weights(c - ci as f64);
-            let p = padded[ci];
-            let r = samples.radius[k]
-                + t * (samples.radius[(k + 1).min(samples.radius.len() - 1)] - samples.radius[k]);
-            let d = r + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
-            if d.is_finite() {
-                let rho = centre + d * cos;
-                positions[j] = Point::new(rho * ct, rho * st, d * sin);
-                valid[j] = true;
-                phis[j] = phi;
+            if !(d.is_finite() && d_phi.is_finite() && d_theta.is_finite()) {
+                continue;
+            }
+            let rho = centre + d * cos;
+            out.positions[j] = Point::new(rho * ct, rho * st, d * sin);
+            // Surface normal X_θ × X_φ of X(θ, φ) = (ρ cos θ, ρ sin θ, d sin φ) with
+            // ρ = ρ0 + d cos φ: the cross product of the u and v directions of the grid.
+            let rho_theta = d_theta * cos;
+            let rho_phi = d_phi * cos - d * sin;
+            let x_theta = Vector::new(
+                rho_theta * ct - rho * st,
+                rho_theta * st + rho * ct,
+                d_theta * sin,
+            );
+            let x_phi = Vector::new(rho_phi * ct, rho_phi * st, d_phi * sin + d * cos);
+            let n = x_theta.cross(&x_phi);
+            let len = n.norm();
+            if len > 0.0 {
+                out.normals[j] = n / len;
+                out.valid[j] = true;
+                out.phi[j] = samples.phi[ks] + delta;
             }
         }
     }
+}
+
+/// The node rows of one section, written by [`Section::fit`].
+struct SectionOut<'a> {
+    positions: &'a mut [Point],
+    normals: &'a mut [Vector],
+    valid: &'a mut [bool],
+    phi: &'a mut [f64],
 }

@@ -528,9 +528,10 @@ impl SurfaceGrid {
         Some(catmull_rom_with_holes(rows, tr))
     }
 
-    /// The grid column through `theta`: the smoothed offset at every φ cell (Catmull–Rom across
-    /// rows, NaN in holes). `false` when θ is outside the grid.
-    pub fn column_at(&self, theta: f64, offset: &mut Vec<f64>) -> bool {
+    /// The grid column through `theta`: at every φ cell, the smoothed offset and its
+    /// derivative along θ (per radian), by Catmull–Rom across rows; NaN in holes. `false` when
+    /// θ is outside the grid.
+    pub fn column_at(&self, theta: f64, offset: &mut Vec<f64>, d_theta: &mut Vec<f64>) -> bool {
         let Some(shape) = self.shape else {
             return false;
         };
@@ -542,17 +543,57 @@ impl SurfaceGrid {
         let row = |i: isize| i.clamp(0, shape.rows as isize - 1) as usize * shape.cols;
         let ri = ri as isize;
         let rows = [row(ri - 1), row(ri), row(ri + 1), row(ri + 2)];
+        let w = catmull_rom_weights(t);
+        let dw = catmull_rom_derivative_weights(t).map(|x| x / shape.theta_step);
+        // Missing outer rows fall back to linear extrapolation (as `catmull_rom_with_holes`).
+        let (w_lin, dw_lin) = (
+            [0.0, 1.0 - t, t, 0.0],
+            [0.0, -1.0 / shape.theta_step, 1.0 / shape.theta_step, 0.0],
+        );
         offset.clear();
-        offset.extend((0..shape.cols).map(|c| {
+        d_theta.clear();
+        for c in 0..shape.cols {
             let p = rows.map(|b| self.offset[b + c] as f64);
-            if p[1].is_finite() && p[2].is_finite() {
-                catmull_rom_with_holes(p, t)
-            } else {
-                f64::NAN
+            if !(p[1].is_finite() && p[2].is_finite()) {
+                offset.push(f64::NAN);
+                d_theta.push(f64::NAN);
+                continue;
             }
-        }));
+            let (w, dw) = if p[0].is_finite() && p[3].is_finite() {
+                (w, dw)
+            } else {
+                (w_lin, dw_lin)
+            };
+            let p = p.map(|v| if v.is_finite() { v } else { 0.0 });
+            offset.push(w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3]);
+            d_theta.push(dw[0] * p[0] + dw[1] * p[1] + dw[2] * p[2] + dw[3] * p[3]);
+        }
         true
     }
+}
+
+/// Catmull–Rom weights of p0..p3 at t ∈ [0, 1].
+#[inline]
+pub fn catmull_rom_weights(t: f64) -> [f64; 4] {
+    let (t2, t3) = (t * t, t * t * t);
+    [
+        0.5 * (-t + 2.0 * t2 - t3),
+        0.5 * (2.0 - 5.0 * t2 + 3.0 * t3),
+        0.5 * (t + 4.0 * t2 - 3.0 * t3),
+        0.5 * (-t2 + t3),
+    ]
+}
+
+/// Derivatives of the Catmull–Rom weights with respect to t.
+#[inline]
+pub fn catmull_rom_derivative_weights(t: f64) -> [f64; 4] {
+    let t2 = t * t;
+    [
+        0.5 * (-1.0 + 4.0 * t - 3.0 * t2),
+        0.5 * (-10.0 * t + 9.0 * t2),
+        0.5 * (1.0 + 8.0 * t - 9.0 * t2),
+        0.5 * (-2.0 * t + 3.0 * t2),
+    ]
 }
 
 /// The grid over a span of points (θ min, θ max, φ min, φ max), with a spare cell each side.

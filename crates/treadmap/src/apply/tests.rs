@@ -88,6 +88,7 @@ fn undeformed_torus_nodes_are_found() {
     let nodes = nodes();
     chart.fit(&grid, &profile, &nodes, &anchors(35.0)).unwrap();
     let mut worst: f64 = 0.0;
+    let mut worst_normal: f64 = 0.0;
     let mut sum_sq = 0.0;
     let mut n = 0usize;
     for (r, &station) in chart.station_index.iter().enumerate() {
@@ -101,6 +102,8 @@ fn undeformed_torus_nodes_are_found() {
             let v = nodes.v_start + c as f64 * nodes.dv;
             let truth = torus_point(theta, v / SECTION_RADIUS, 0.0);
             let e = (chart.positions[k] - truth).norm();
+            let normal = (torus_point(theta, v / SECTION_RADIUS, 1.0) - truth).normalize();
+            worst_normal = worst_normal.max(chart.normals[k].angle(&normal));
             worst = worst.max(e);
             sum_sq += e * e;
             n += 1;
