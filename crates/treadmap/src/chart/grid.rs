@@ -1,0 +1,209 @@
+//! The chart's node grid and what is known at each node.
+
+use super::section::{SectionFitParams, SectionPole};
+use crate::geometry::{Point, Vector};
+use serde::{Deserialize, Serialize};
+
+/// Which normal each node gets.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NormalMode {
+    /// The 3D surface normal of the node grid, t_u × t_v (SPEC §2).
+    #[default]
+    Grid,
+    /// The normal of the section curve inside its meridian plane (the paper's normal).
+    InPlane,
+}
+
+impl NormalMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            NormalMode::Grid => "grid",
+            NormalMode::InPlane => "in-plane",
+        }
+    }
+}
+
+/// The regular (u, v) grid of nodes. Column `i` is `u = i·du`, row `j` is
+/// `v = v_first + j·dv`; nodes are stored row by row (`index = j·n_u + i`), so the map is
+/// an image with u across and v up.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ChartGrid {
+    /// Column spacing (mm): the requested spacing rounded so that a whole number of columns
+    /// fits the circumference.
+    pub du: f64,
+    pub dv: f64,
+    pub n_u: usize,
+    pub n_v: usize,
+    /// v of row 0 (mm, negative: towards −z).
+    pub v_first: f64,
+    /// Length of the centreline loop on the measuring surface (mm); u is periodic with it.
+    pub circumference: f64,
+}
+
+impl ChartGrid {
+    pub fn u(&self, i: usize) -> f64 {
+        i as f64 * self.du
+    }
+
+    pub fn v(&self, j: usize) -> f64 {
+        self.v_first + j as f64 * self.dv
+    }
+
+    pub fn index(&self, i: usize, j: usize) -> usize {
+        j * self.n_u + i
+    }
+
+    pub fn len(&self) -> usize {
+        self.n_u * self.n_v
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Extent of the grid in v (first and last row, mm).
+    pub fn v_range(&self) -> (f64, f64) {
+        (self.v_first, self.v(self.n_v.saturating_sub(1)))
+    }
+}
+
+/// What the chart knows at a node.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum NodeStatus {
+    /// Surface data around the node.
+    Valid = 0,
+    /// In a small gap of the data, bridged by the smooth fit.
+    Bridged = 1,
+    /// No surface here (outside the data, or in a hole larger than the bridging limit).
+    NoSurface = 2,
+}
+
+impl NodeStatus {
+    pub fn has_surface(self) -> bool {
+        self != NodeStatus::NoSurface
+    }
+}
+
+/// Node positions, normals and status on a grid, in the wheel frame. Reused frame after frame.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ChartNodes {
+    pub positions: Vec<Point>,
+    /// Unit normals from the inner towards the outer surface.
+    pub normals: Vec<Vector>,
+    pub status: Vec<NodeStatus>,
+    /// RMS residual of the section fit near the node (mm; NaN without data).
+    pub residual_mm: Vec<f32>,
+}
+
+impl ChartNodes {
+    /// Resizes for `n` nodes, all without surface.
+    pub fn reset(&mut self, n: usize) {
+        self.positions.clear();
+        self.positions.resize(n, Point::origin());
+        self.normals.clear();
+        self.normals.resize(n, Vector::zeros());
+        self.status.clear();
+        self.status.resize(n, NodeStatus::NoSurface);
+        self.residual_mm.clear();
+        self.residual_mm.resize(n, f32::NAN);
+    }
+
+    pub fn count(&self, status: NodeStatus) -> usize {
+        self.status.iter().filter(|&&s| s == status).count()
+    }
+}
+
+/// How the chart is built.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ChartParams {
+    /// Requested node spacing along u and v (mm).
+    pub du: f64,
+    pub dv: f64,
+    pub normal_mode: NormalMode,
+    /// Arc lengths are measured on the surface this far outside the inner surface (mm).
+    pub neutral_offset_mm: f64,
+    pub section: SectionFitParams,
+    /// Spacing of the sections that trace the centreline (mm along it).
+    pub centreline_spacing_mm: f64,
+    /// Half thickness of a cloud's section slab (mm).
+    pub slab_half_width_mm: f64,
+}
+
+impl ChartParams {
+    /// Settings for a reference mesh: nearly noise-free, dense, complete.
+    pub fn for_reference_mesh() -> ChartParams {
+        ChartParams {
+            du: 1.0,
+            dv: 1.0,
+            normal_mode: NormalMode::Grid,
+            neutral_offset_mm: 0.0,
+            section: SectionFitParams {
+                knot_spacing_mm: 1.0,
+                smoothing_mm: 2.0,
+                robust_rounds: 2,
+                min_sigma_mm: 0.02,
+                coverage_bin_mm: 0.5,
+                gap_flag_mm: 1.5,
+                max_gap_mm: 5.0,
+                min_points: 8,
+            },
+            centreline_spacing_mm: 1.0,
+            slab_half_width_mm: 0.5,
+        }
+    }
+
+    /// Settings for a measured cloud (σ 0.2–0.5 mm, outliers, holes): more smoothing, a
+    /// thicker slab, more reweighting.
+    pub fn for_noisy_cloud() -> ChartParams {
+        let mut p = ChartParams::for_reference_mesh();
+        p.section.knot_spacing_mm = 2.0;
+        p.section.smoothing_mm = 6.0;
+        p.section.robust_rounds = 3;
+        p.section.min_sigma_mm = 0.05;
+        p.section.coverage_bin_mm = 0.5;
+        p.section.gap_flag_mm = 2.0;
+        p.section.max_gap_mm = 5.0;
+        p.section.min_points = 20;
+        p.slab_half_width_mm = 1.0;
+        p
+    }
+}
+
+/// A tag located in the chart.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TagChartPosition {
+    pub id: u32,
+    pub u: f64,
+    /// Arc length from the centreline to the tag's foot point on the surface (mm).
+    pub v: f64,
+    /// Signed distance of the tag centre from the inner surface (mm, positive into the
+    /// rubber, negative into the cavity).
+    pub normal_offset_mm: f64,
+    /// Whether the tag defined the centreline (false: rejected by the frame fit).
+    pub used: bool,
+}
+
+/// A tag seen on a surface whose chart coordinates are known (from the map): the anchors
+/// of the centreline and of u in `apply`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TagAnchor {
+    pub id: u32,
+    pub u: f64,
+    pub v: f64,
+    /// Tag centre in the wheel frame (mm).
+    pub position: Point,
+}
+
+/// The chart of a reference inner surface.
+#[derive(Clone, Debug)]
+pub struct Chart {
+    pub grid: ChartGrid,
+    pub nodes: ChartNodes,
+    pub tags: Vec<TagChartPosition>,
+    pub pole: SectionPole,
+    pub params: ChartParams,
+    /// Angle about the axle of each column's meridian section (rad).
+    pub station_angles: Vec<f64>,
+}
