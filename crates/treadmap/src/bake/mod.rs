@@ -1,1 +1,19 @@
-//! placeholder
+//! The tread thickness map of a reference (SPEC §2, "Bake"): for every chart node, the
+//! distance along its normal from the inner to the outer surface.
+
+mod baker;
+mod holes;
+mod map;
+pub mod raycast;
+#[cfg(test)]
+mod tests;
+
+pub use baker::{
+    BakeError, BakeInput, BakeInputRole, BakeParams, BakeResult, DEFAULT_MAX_THICKNESS_FRACTION,
+    bake, map_stats,
+};
+pub use holes::fill_holes;
+pub use map::{
+    CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, SourceFile, ThicknessMap,
+};
+pub use raycast::{RayHit, RayMesh, RayMeshError};

@@ -5,8 +5,7 @@
 
 use super::centreline::{Centreline, Interp1};
 use super::grid::{
-    Chart, ChartGrid, ChartNodes, ChartParams, NodeStatus, NormalMode, TagAnchor,
-    TagChartPosition,
+    Chart, ChartGrid, ChartNodes, ChartParams, NodeStatus, NormalMode, TagAnchor, TagChartPosition,
 };
 use super::pspline::PsplineWorkspace;
 use super::section::{Coverage, SectionCurve, SectionPoint, SectionPole, SectionSamples};
@@ -178,7 +177,11 @@ impl ChartFitter {
         let index = SectorIndex::build(surface, angles, self.params.slab_half_width_mm);
         // Input order → sorted position.
         let mut order: Vec<usize> = (0..angles.len()).collect();
-        order.sort_by(|&a, &b| angles[a].rem_euclid(TAU).total_cmp(&angles[b].rem_euclid(TAU)));
+        order.sort_by(|&a, &b| {
+            angles[a]
+                .rem_euclid(TAU)
+                .total_cmp(&angles[b].rem_euclid(TAU))
+        });
         let mut sorted_of_input = vec![0usize; angles.len()];
         for (sorted, &input) in order.iter().enumerate() {
             sorted_of_input[input] = sorted;
@@ -280,7 +283,9 @@ impl ChartFitter {
                     } else {
                         points[k]
                     };
-                    let t = (next - prev).try_normalize(0.0).unwrap_or_else(Vector::zeros);
+                    let t = (next - prev)
+                        .try_normalize(0.0)
+                        .unwrap_or_else(Vector::zeros);
                     let n3 = (normals[k] - t * normals[k].dot(&t)).normalize();
                     points[k] + n3 * c
                 })
@@ -508,7 +513,8 @@ impl ChartFitter {
                     let foot = curve.foot_phi(q)?;
                     let centre = curve.phi_at_z(heights.eval(t.angle))?;
                     let f = curve.frame_at(foot);
-                    let offset = (q.rho - f.point.rho) * f.normal.x + (q.z - f.point.z) * f.normal.y;
+                    let offset =
+                        (q.rho - f.point.rho) * f.normal.x + (q.z - f.point.z) * f.normal.y;
                     Some((curve.arc_at(foot) - curve.arc_at(centre), offset))
                 });
                 let (v, offset) = located.flatten().unwrap_or((f64::NAN, f64::NAN));
@@ -583,10 +589,15 @@ impl ChartFitter {
         let (start, span) = if best_len == 0 {
             (0.0, TAU)
         } else {
-            ((best_end + 1) as f64 * bin, (EXTENT_BINS - best_len) as f64 * bin)
+            (
+                (best_end + 1) as f64 * bin,
+                (EXTENT_BINS - best_len) as f64 * bin,
+            )
         };
         let radius = grid.circumference / TAU;
-        let count = ((span * radius) / self.params.centreline_spacing_mm).ceil().max(2.0) as usize;
+        let count = ((span * radius) / self.params.centreline_spacing_mm)
+            .ceil()
+            .max(2.0) as usize;
         let ring: Vec<f64> = (0..=count)
             .map(|k| start + k as f64 * span / count as f64)
             .collect();
@@ -645,7 +656,14 @@ impl ChartFitter {
         let station_angles: Vec<f64> = columns.iter().map(|c| c.1).collect();
         let station_curves = self.fit_sections(&surface, &station_angles, pole);
         let full_circle = columns.len() == grid.n_u;
-        self.fill_nodes(grid, &columns, &station_curves, &heights, full_circle, nodes);
+        self.fill_nodes(
+            grid,
+            &columns,
+            &station_curves,
+            &heights,
+            full_circle,
+            nodes,
+        );
         Ok(NodesSummary {
             columns: columns.len(),
             valid: nodes.count(NodeStatus::Valid),

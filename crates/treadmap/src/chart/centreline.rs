@@ -77,7 +77,11 @@ impl Interp1 {
             Some(p) => {
                 let x = self.xs[0] + (x - self.xs[0]).rem_euclid(p);
                 let i = self.xs.partition_point(|&a| a <= x).saturating_sub(1);
-                let x1 = if i + 1 < n { self.xs[i + 1] } else { self.xs[0] + p };
+                let x1 = if i + 1 < n {
+                    self.xs[i + 1]
+                } else {
+                    self.xs[0] + p
+                };
                 (x, i, self.xs[i], x1)
             }
             None => {
@@ -197,9 +201,19 @@ impl Centreline {
         }
         let i = k - 1;
         let (a0, a1, s0, s1) = if i + 1 < n {
-            (self.angles[i], self.angles[i + 1], self.arc[i], self.arc[i + 1])
+            (
+                self.angles[i],
+                self.angles[i + 1],
+                self.arc[i],
+                self.arc[i + 1],
+            )
         } else if self.periodic {
-            (self.angles[i], self.angles[0] + TAU, self.arc[i], self.length)
+            (
+                self.angles[i],
+                self.angles[0] + TAU,
+                self.arc[i],
+                self.length,
+            )
         } else {
             return self.arc[n - 1] + self.rate(n - 1) * (t - self.angles[n - 1]);
         };
@@ -230,9 +244,19 @@ impl Centreline {
         }
         let i = k - 1;
         let (a0, a1, s0, s1) = if i + 1 < n {
-            (self.angles[i], self.angles[i + 1], self.arc[i], self.arc[i + 1])
+            (
+                self.angles[i],
+                self.angles[i + 1],
+                self.arc[i],
+                self.arc[i + 1],
+            )
         } else if self.periodic {
-            (self.angles[i], self.angles[0] + TAU, self.arc[i], self.length)
+            (
+                self.angles[i],
+                self.angles[0] + TAU,
+                self.arc[i],
+                self.length,
+            )
         } else {
             return self.angles[n - 1]
                 + (s - self.arc[n - 1]) / self.rate(n - 1).max(f64::MIN_POSITIVE);

@@ -141,9 +141,14 @@ impl ChartParams {
             neutral_offset_mm: 0.0,
             section: SectionFitParams {
                 knot_spacing_mm: 1.0,
-                smoothing_mm: 2.0,
+                // A reference mesh is the surface we have: smoothing it only rounds its
+                // features (a 2 mm smoothing moves a point 12 mm from a shoulder kink by
+                // 1e-3 mm); 1 mm keeps the fit on the mesh and still irons out facets.
+                smoothing_mm: 1.0,
                 robust_rounds: 2,
-                min_sigma_mm: 0.02,
+                // Clean meshes have residuals of their own approximation near sharp
+                // features (~0.1 mm at a shoulder kink); only real spikes are rejected.
+                min_sigma_mm: 0.1,
                 coverage_bin_mm: 0.5,
                 gap_flag_mm: 1.5,
                 max_gap_mm: 5.0,

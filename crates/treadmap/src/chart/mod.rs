@@ -21,8 +21,7 @@ mod tests;
 pub use build::{ChartError, ChartFitter, NodesSummary, estimate_pole};
 pub use centreline::{Centreline, Interp1};
 pub use grid::{
-    Chart, ChartGrid, ChartNodes, ChartParams, NodeStatus, NormalMode, TagAnchor,
-    TagChartPosition,
+    Chart, ChartGrid, ChartNodes, ChartParams, NodeStatus, NormalMode, TagAnchor, TagChartPosition,
 };
 pub use section::{SectionFitParams, SectionPole};
 pub use sources::{ChartSurface, SectorIndex};

@@ -183,6 +183,9 @@ pub struct PsplineWorkspace {
     rhs: Vec<f64>,
     residuals: Vec<f64>,
     scratch: Vec<f64>,
+    /// Per point: segment and basis values (computed once, used every round).
+    segments: Vec<u32>,
+    bases: Vec<[f64; 4]>,
     pub weights: Vec<f64>,
 }
 
@@ -197,11 +200,15 @@ pub struct PsplineFit {
 
 /// Fits `y ≈ f(x)` over `[x_min, x_max]` and writes the curve into `out`. Points are
 /// `(x, y)`. `None` when there are too few points or the system is singular.
+///
+/// `penalty_scale`, when given, multiplies λ for each second difference (coefficients k,
+/// k+1, k+2): a smoothing that is uniform in another parameter than x.
 pub fn fit(
     xs: &[f64],
     ys: &[f64],
     x_range: (f64, f64),
     params: &PsplineParams,
+    penalty_scale: Option<&[f64]>,
     ws: &mut PsplineWorkspace,
     out: &mut UniformCubic,
 ) -> Option<PsplineFit> {
@@ -217,6 +224,13 @@ pub fn fit(
     out.coefficients.resize(n_coef, 0.0);
     ws.weights.clear();
     ws.weights.resize(n_points, 1.0);
+    ws.segments.clear();
+    ws.bases.clear();
+    for &x in xs {
+        let (seg, t) = out.locate(x);
+        ws.segments.push(seg as u32);
+        ws.bases.push(basis(t));
+    }
     let mut result = PsplineFit {
         sigma: 0.0,
         rejected: 0,
@@ -225,12 +239,12 @@ pub fn fit(
         ws.normal.reset(n_coef);
         ws.rhs.clear();
         ws.rhs.resize(n_coef, 0.0);
-        for ((&x, &y), &w) in xs.iter().zip(ys).zip(&ws.weights) {
+        for (k, (&y, &w)) in ys.iter().zip(&ws.weights).enumerate() {
             if w == 0.0 {
                 continue;
             }
-            let (seg, t) = out.locate(x);
-            let b = basis(t);
+            let seg = ws.segments[k] as usize;
+            let b = ws.bases[k];
             for a in 0..4 {
                 let wa = w * b[a];
                 ws.rhs[seg + a] += wa * y;
@@ -244,9 +258,10 @@ pub fn fit(
         if lambda > 0.0 {
             for k in 0..n_coef - 2 {
                 let d = [1.0, -2.0, 1.0];
+                let l = lambda * penalty_scale.map_or(1.0, |s| s[k]);
                 for a in 0..3 {
                     for c in 0..=a {
-                        ws.normal.add(k + a, k + c, lambda * d[a] * d[c]);
+                        ws.normal.add(k + a, k + c, l * d[a] * d[c]);
                     }
                 }
             }
@@ -264,8 +279,16 @@ pub fn fit(
         }
         // Residuals and a robust scale.
         ws.residuals.clear();
-        ws.residuals
-            .extend(xs.iter().zip(ys).map(|(&x, &y)| y - out.eval(x).value));
+        let c = &out.coefficients;
+        ws.residuals.extend(
+            ys.iter()
+                .zip(&ws.segments)
+                .zip(&ws.bases)
+                .map(|((&y, &seg), b)| {
+                    let s = seg as usize;
+                    y - (b[0] * c[s] + b[1] * c[s + 1] + b[2] * c[s + 2] + b[3] * c[s + 3])
+                }),
+        );
         ws.scratch.clear();
         ws.scratch.extend(
             ws.residuals
@@ -333,7 +356,10 @@ mod tests {
             }
         }
         let b: Vec<f64> = (0..n).map(|i| i as f64 - 3.0).collect();
-        let expected = dense.lu().solve(&nalgebra::DVector::from_vec(b.clone())).unwrap();
+        let expected = dense
+            .lu()
+            .solve(&nalgebra::DVector::from_vec(b.clone()))
+            .unwrap();
         let mut x = b;
         assert!(band.solve(&mut x));
         for i in 0..n {
@@ -360,7 +386,7 @@ mod tests {
         };
         let mut ws = PsplineWorkspace::default();
         let mut out = UniformCubic::default();
-        let fit = fit(&xs, &ys, (-2.0, 2.0), &params, &mut ws, &mut out).unwrap();
+        let fit = fit(&xs, &ys, (-2.0, 2.0), &params, None, &mut ws, &mut out).unwrap();
         assert!(fit.rejected >= 20, "{fit:?}");
         for x in [-1.9, -0.3, 0.0, 1.1, 1.95] {
             let j = out.eval(x);

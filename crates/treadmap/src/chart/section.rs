@@ -128,6 +128,8 @@ pub struct SectionCurve {
     /// Robust residual scale of the fit (mm).
     pub sigma: f64,
     pub rejected: usize,
+    /// Per-knot penalty scale of the last fit (kept to reuse its allocation).
+    penalty_scale: Vec<f64>,
 }
 
 /// Evaluated curve at one φ: position, unit tangent (direction of growing φ) and unit normal
@@ -167,23 +169,57 @@ impl SectionCurve {
             return false;
         }
         let step = params.knot_spacing_mm / r_mean;
-        // λ = ρ L⁴ / h³: penalised spline with a smoothing length L (see pspline.rs).
+        // λ = ρ L⁴ / h³ makes a penalised spline smooth over a length L (see pspline.rs),
+        // with ρ points per mm and h the knot spacing in mm. In φ the knots are `step`
+        // apart, i.e. h = step·|dp/dφ| mm, which varies along the section (a flat crown
+        // seen from the pole stretches towards its edges): a first plain fit gives
+        // |dp/dφ|, and the penalty is scaled per knot so that L holds everywhere.
         let density = samples.len() as f64 / span_mm;
         let lambda = density * params.smoothing_mm.powi(4) / params.knot_spacing_mm.powi(3);
-        let pparams = PsplineParams {
+        let mut pparams = PsplineParams {
             step,
             lambda,
-            robust_rounds: params.robust_rounds,
+            robust_rounds: 0,
             min_sigma: params.min_sigma_mm,
         };
-        let Some(result) = pspline::fit(
+        if pspline::fit(
             &samples.phi,
             &samples.r,
             (lo, hi),
             &pparams,
+            None,
             ws,
             &mut self.radius,
-        ) else {
+        )
+        .is_none()
+        {
+            return false;
+        }
+        let n_diff = self.radius.coefficients.len() - 2;
+        let mut scale = std::mem::take(&mut self.penalty_scale);
+        scale.clear();
+        scale.extend((0..n_diff).map(|k| {
+            // Difference k is centred on knot k (coefficients k, k+1, k+2 → knot k).
+            let j = self
+                .radius
+                .eval(self.radius.start + k as f64 * self.radius.step);
+            let speed = (j.value * j.value + j.d1 * j.d1)
+                .sqrt()
+                .max(f64::MIN_POSITIVE);
+            (r_mean / speed).powi(3)
+        }));
+        pparams.robust_rounds = params.robust_rounds;
+        let fitted = pspline::fit(
+            &samples.phi,
+            &samples.r,
+            (lo, hi),
+            &pparams,
+            Some(&scale),
+            ws,
+            &mut self.radius,
+        );
+        self.penalty_scale = scale;
+        let Some(result) = fitted else {
             return false;
         };
         self.sigma = result.sigma;
@@ -290,9 +326,10 @@ impl SectionCurve {
         let mut acc = 0.0;
         for k in 0..n {
             let a = self.radius.start + k as f64 * h;
-            acc += h * (0..4)
-                .map(|g| GAUSS_W[g] * self.arc_rate(a + GAUSS_X[g] * h))
-                .sum::<f64>();
+            acc += h
+                * (0..4)
+                    .map(|g| GAUSS_W[g] * self.arc_rate(a + GAUSS_X[g] * h))
+                    .sum::<f64>();
             self.knot_arc.push(acc);
         }
     }
@@ -323,7 +360,11 @@ impl SectionCurve {
         if !(0.0..=total).contains(&s) {
             return None;
         }
-        let k = self.knot_arc.partition_point(|&a| a <= s).clamp(1, self.knot_arc.len() - 1) - 1;
+        let k = self
+            .knot_arc
+            .partition_point(|&a| a <= s)
+            .clamp(1, self.knot_arc.len() - 1)
+            - 1;
         let h = self.radius.step;
         let (s0, s1) = (self.knot_arc[k], self.knot_arc[k + 1]);
         let a = self.radius.start + k as f64 * h;
@@ -506,7 +547,10 @@ mod tests {
         let phi = curve.phi_at_arc(s0 + 100.0).unwrap();
         let f = curve.frame_at(phi);
         let a: f64 = 100.0 / 140.0;
-        assert!((f.point.rho - (400.0 + 140.0 * a.cos())).abs() < 1e-4, "{f:?}");
+        assert!(
+            (f.point.rho - (400.0 + 140.0 * a.cos())).abs() < 1e-4,
+            "{f:?}"
+        );
         assert!((f.point.z - 140.0 * a.sin()).abs() < 1e-4);
         assert!((f.normal - Vector2::new(a.cos(), a.sin())).norm() < 1e-5);
         assert_eq!(curve.coverage_at(phi), Coverage::Covered);

@@ -9,6 +9,9 @@ use std::f64::consts::TAU;
 /// Triangles spanning more than this angle about the axle are not tyre surface (they would
 /// have to pass near the axle) and are skipped.
 const MAX_TRIANGLE_SPAN_RAD: f64 = 0.5;
+/// Triangle spans are widened by this (rad) so that a section through a vertex also sees
+/// the triangles that end there (their cut is that vertex).
+const SPAN_PAD_RAD: f64 = 1e-9;
 
 /// The inner surface a chart is fitted to, in the wheel frame (mm).
 #[derive(Clone, Copy, Debug)]
@@ -77,8 +80,8 @@ impl SectorIndex {
                         let a = theta[f[0] as usize];
                         let db = wrap_pi(theta[f[1] as usize] - a);
                         let dc = wrap_pi(theta[f[2] as usize] - a);
-                        let lo = 0f64.min(db).min(dc);
-                        let hi = 0f64.max(db).max(dc);
+                        let lo = 0f64.min(db).min(dc) - SPAN_PAD_RAD;
+                        let hi = 0f64.max(db).max(dc) + SPAN_PAD_RAD;
                         (a + lo, hi - lo)
                     })
                     .collect()
@@ -169,7 +172,8 @@ impl SectorIndex {
                             n += 1;
                         }
                     }
-                    if n == 2 && cut[0].rho > 0.0 && cut[1].rho > 0.0 {
+                    // A triangle touching the plane at one vertex cuts to a point: no segment.
+                    if n == 2 && cut[0] != cut[1] && cut[0].rho > 0.0 && cut[1].rho > 0.0 {
                         let before = samples.len();
                         samples.push(pole, cut[0]);
                         samples.push(pole, cut[1]);
@@ -221,7 +225,11 @@ mod tests {
         for i in 0..n {
             let a = i as f64 * TAU / n as f64;
             for j in 0..m {
-                pts.push(Point::new(300.0 * a.cos(), 300.0 * a.sin(), j as f64 * 10.0));
+                pts.push(Point::new(
+                    300.0 * a.cos(),
+                    300.0 * a.sin(),
+                    j as f64 * 10.0,
+                ));
             }
         }
         let mut faces = Vec::new();
@@ -237,7 +245,10 @@ mod tests {
         let surface = ChartSurface::Mesh(&mesh);
         let angle = 0.5 * TAU / n as f64; // mid-facet
         let index = SectorIndex::build(&surface, &[angle, 3.0], 0.5);
-        let pole = SectionPole { rho: 200.0, z: 20.0 };
+        let pole = SectionPole {
+            rho: 200.0,
+            z: 20.0,
+        };
         let mut samples = SectionSamples::default();
         let mut spans = Vec::new();
         index.gather(&surface, 0, &pole, 0.5, &mut samples, &mut spans);

@@ -32,17 +32,28 @@ fn reference_chart(mesh: &TriangleMesh, params: ChartParams) -> Chart {
         .unwrap()
 }
 
+/// The fine liner's reference chart, built once for the tests that need it.
+fn fine_liner_chart() -> &'static Chart {
+    static CHART: std::sync::OnceLock<Chart> = std::sync::OnceLock::new();
+    CHART.get_or_init(|| reference_chart(&liner(720, 900), ChartParams::for_reference_mesh()))
+}
+
 #[test]
 fn torus_chart_nodes_lie_at_their_arc_lengths() {
-    let mesh = liner(720, 900);
-    let chart = reference_chart(&mesh, ChartParams::for_reference_mesh());
+    let chart = fine_liner_chart();
     let g = chart.grid;
     // Circumference of the crown polygon, 1 mm columns.
     let polygon = 720.0 * 2.0 * (CENTRE_RHO + LINER_RADIUS) * (PI / 720.0).sin();
-    assert!((g.circumference - polygon).abs() < 0.05, "{g:?} vs {polygon}");
+    assert!(
+        (g.circumference - polygon).abs() < 0.05,
+        "{g:?} vs {polygon}"
+    );
     assert!((g.du - 1.0).abs() < 1e-3);
     let v_max = LINER_RADIUS * PSI_MAX;
-    assert!(g.v_first <= -v_max + 1.0 && g.v(g.n_v - 1) >= v_max - 1.0, "{g:?}");
+    assert!(
+        g.v_first <= -v_max + 1.0 && g.v(g.n_v - 1) >= v_max - 1.0,
+        "{g:?}"
+    );
     let mut worst_position = 0.0f64;
     let mut worst_normal = 0.0f64;
     let mut valid = 0;
@@ -93,7 +104,11 @@ fn in_plane_normals_and_neutral_offset() {
     let g = chart.grid;
     // The centreline is measured 5 mm outside: circumference of the offset circle.
     let expected = TAU * (CENTRE_RHO + LINER_RADIUS + 5.0);
-    assert!((g.circumference - expected).abs() < 0.5, "{}", g.circumference);
+    assert!(
+        (g.circumference - expected).abs() < 0.5,
+        "{}",
+        g.circumference
+    );
     // v is arc length on the offset circle: ψ = v / (a + C).
     for j in (0..g.n_v).step_by(25) {
         let psi = g.v(j) / (LINER_RADIUS + 5.0);
@@ -136,8 +151,7 @@ fn noisy_patch(seed: u64, theta_range: (f64, f64), sigma: f64) -> Vec<Point> {
 
 #[test]
 fn the_same_nodes_are_found_on_a_noisy_partial_cloud() {
-    let mesh = liner(720, 900);
-    let reference = reference_chart(&mesh, ChartParams::for_reference_mesh());
+    let reference = fine_liner_chart();
     // A patch of ±0.25 rad round the tag at id 0 (θ ≈ 0 in the wheel frame).
     let cloud = noisy_patch(3, (-0.25, 0.25), 0.3);
     let anchors: Vec<TagAnchor> = reference

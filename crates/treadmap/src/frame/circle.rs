@@ -30,7 +30,9 @@ pub fn fit_circle_2d(points: &[Point2<f64>], weights: &[f64]) -> Option<CircleFi
     let mean = points
         .iter()
         .zip(weights)
-        .fold(nalgebra::Vector2::zeros(), |acc, (p, &w)| acc + p.coords * w)
+        .fold(nalgebra::Vector2::zeros(), |acc, (p, &w)| {
+            acc + p.coords * w
+        })
         / total;
     let mut ata = Matrix3::zeros();
     let mut atb = Vector3::zeros();
@@ -112,7 +114,9 @@ mod tests {
 
     #[test]
     fn collinear_points_have_no_circle() {
-        let points: Vec<_> = (0..5).map(|i| Point2::new(i as f64, 2.0 * i as f64)).collect();
+        let points: Vec<_> = (0..5)
+            .map(|i| Point2::new(i as f64, 2.0 * i as f64))
+            .collect();
         let fit = fit_circle_2d(&points, &[1.0; 5]);
         assert!(fit.is_none_or(|f| f.radius > 1e6), "{fit:?}");
     }

@@ -49,13 +49,9 @@ impl Default for FrameParams {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum FrameError {
-    #[error(
-        "{found} tags; the wheel frame needs at least {MIN_TAGS} tags on the inner centreline"
-    )]
+    #[error("{found} tags; the wheel frame needs at least {MIN_TAGS} tags on the inner centreline")]
     TooFewTags { found: usize },
-    #[error(
-        "the tags lie on a line, not on a circle around the wheel; check the tag coordinates"
-    )]
+    #[error("the tags lie on a line, not on a circle around the wheel; check the tag coordinates")]
     Collinear,
     #[error(
         "the tags do not lie on a circle: {rms_mm:.2} mm RMS off the best circle of radius \
@@ -189,7 +185,11 @@ fn first_out_of_order(ids: &[u32]) -> FrameError {
     let k = (1..m).find(|&k| seq[k] < seq[k - 1]).unwrap_or(m - 1);
     // Either seq[k-1] is too large or seq[k] too small: blame the one whose removal
     // restores the order locally.
-    let culprit = if k >= 2 && seq[k] > seq[k - 2] { k - 1 } else { k };
+    let culprit = if k >= 2 && seq[k] > seq[k - 2] {
+        k - 1
+    } else {
+        k
+    };
     FrameError::IdsNotMonotonic {
         id: seq[culprit],
         before: seq[(culprit + m - 1) % m],
@@ -305,7 +305,9 @@ pub fn fit_wheel_frame(tags: &TagSet, params: &FrameParams) -> Result<WheelFrame
         if ascents * 2 < m {
             order.reverse();
         }
-        return Err(first_out_of_order(&order.iter().map(|&i| ids[i]).collect::<Vec<_>>()));
+        return Err(first_out_of_order(
+            &order.iter().map(|&i| ids[i]).collect::<Vec<_>>(),
+        ));
     };
 
     // Wheel x axis towards the lowest used tag.

@@ -1,1 +1,1 @@
-//! placeholder
+//! Separating a full-tyre scan into its inner and outer surfaces.

@@ -1,0 +1,360 @@
+//! Baking: frame from the tags, chart on the inner surface, a ray from every node along its
+//! normal to the outer mesh, holes filled, bead ends cut.
+
+use super::holes::fill_holes;
+use super::map::{
+    CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, ThicknessMap,
+};
+use super::raycast::{RayHit, RayMesh};
+use crate::chart::{Chart, ChartError, ChartFitter, ChartParams, ChartSurface, SectionPole};
+use crate::frame::{FrameError, FrameParams, WheelFrame, fit_wheel_frame};
+use crate::geometry::{Point, TagSet, TriangleMesh, Vector};
+use rayon::prelude::*;
+
+/// Default limit on a thickness, as a fraction of the centreline radius: a ray that leaves
+/// through a hole in the outer scan and meets the far side of the tyre is longer.
+pub const DEFAULT_MAX_THICKNESS_FRACTION: f64 = 0.3;
+/// The bead-end cut follows the median of the outermost hits over this many columns on
+/// each side, so that one column with a stray miss at its end is filled, not cut.
+const BEAD_WINDOW_COLUMNS: usize = 5;
+/// Fewer forward hits than this fraction of the nodes: the outer surface does not cover
+/// the inner.
+const MIN_HIT_FRACTION: f64 = 0.5;
+/// More than this fraction of faces (by area or by hits) the wrong way round: flipped.
+const FLIPPED_FRACTION: f64 = 0.6;
+/// Faces sampled for the inner orientation check.
+const ORIENTATION_SAMPLES: usize = 20_000;
+
+/// Which input a bake error is about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BakeInputRole {
+    Inner,
+    Outer,
+    Tags,
+}
+
+/// Why a map could not be baked. Each variant says how to fix the input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BakeError {
+    #[error(transparent)]
+    Frame(#[from] FrameError),
+    #[error(transparent)]
+    Chart(#[from] ChartError),
+    #[error("the outer surface has no faces; the bake casts rays onto it and needs a mesh")]
+    OuterNotAMesh,
+    #[error(
+        "the outer surface lies inside the inner surface (rays outwards from the inner surface \
+         hit it at only {forward:.0} % of the nodes, inwards at {backward:.0} %); were --inner and --outer swapped?"
+    )]
+    OuterInsideInner { forward: f64, backward: f64 },
+    #[error(
+        "rays from the inner surface reach the outer surface within {max_mm:.0} mm at only {percent:.1} % \
+         of the nodes; is it the outer surface of the same tyre, in mm (raise --max-thickness for a thicker tread)?"
+    )]
+    OuterMissed { percent: f64, max_mm: f64 },
+    #[error(
+        "the outer surface's faces point into the tyre ({percent:.0} % of the hit faces): flipped normals; \
+         reverse the face orientation (MeshLab: Normals › Invert Faces Orientation)"
+    )]
+    OuterFlipped { percent: f64 },
+    #[error(
+        "the inner surface's normals point into the rubber ({percent:.0} % of its area), not into the cavity: \
+         flipped normals; reverse the face orientation (MeshLab: Normals › Invert Faces Orientation)"
+    )]
+    InnerFlipped { percent: f64 },
+}
+
+impl BakeError {
+    /// The input file the error should be reported against.
+    pub fn role(&self) -> BakeInputRole {
+        match self {
+            BakeError::Frame(_) => BakeInputRole::Tags,
+            BakeError::Chart(ChartError::TagsOffSurface { .. }) => BakeInputRole::Tags,
+            BakeError::Chart(_) | BakeError::InnerFlipped { .. } => BakeInputRole::Inner,
+            _ => BakeInputRole::Outer,
+        }
+    }
+}
+
+/// How to bake.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BakeParams {
+    pub chart: ChartParams,
+    pub frame: FrameParams,
+    /// Longest thickness taken as a hit (mm); `None`: 0.3 × the centreline radius.
+    pub max_thickness_mm: Option<f64>,
+}
+
+impl Default for BakeParams {
+    fn default() -> Self {
+        BakeParams {
+            chart: ChartParams::for_reference_mesh(),
+            frame: FrameParams::default(),
+            max_thickness_mm: None,
+        }
+    }
+}
+
+/// The reference: inner and outer surfaces and tags, in the scanner frame (mm).
+#[derive(Clone, Copy, Debug)]
+pub struct BakeInput<'a> {
+    /// Inner surface: a mesh, or a cloud (a mesh with no faces).
+    pub inner: &'a TriangleMesh,
+    pub outer: &'a TriangleMesh,
+    pub tags: &'a TagSet,
+}
+
+/// A baked map with the frame and chart it was baked in.
+#[derive(Clone, Debug)]
+pub struct BakeResult {
+    pub map: ThicknessMap,
+    pub frame: WheelFrame,
+    pub chart: Chart,
+}
+
+fn transformed(mesh: &TriangleMesh, frame: &WheelFrame) -> TriangleMesh {
+    let mut m = mesh.clone();
+    m.vertices.transform(&frame.wheel_from_scanner);
+    m
+}
+
+/// Share of the inner surface's area (or points, for a cloud with normals) whose normal
+/// points away from the pole, i.e. into the rubber. `None` without normals.
+fn inner_flipped_share(inner: &TriangleMesh, pole: &SectionPole) -> Option<f64> {
+    let away = |p: &Point, n: &Vector| -> f64 {
+        let rho = p.x.hypot(p.y);
+        if rho == 0.0 {
+            return 0.0;
+        }
+        let (c, s) = (p.x / rho, p.y / rho);
+        let n_rho = n.x * c + n.y * s;
+        n_rho * (rho - pole.rho) + n.z * (p.z - pole.z)
+    };
+    let (mut wrong, mut total) = (0.0, 0.0);
+    if !inner.faces.is_empty() {
+        let step = (inner.faces.len() / ORIENTATION_SAMPLES).max(1);
+        for f in (0..inner.faces.len()).step_by(step) {
+            let [a, b, c] = inner.triangle(f);
+            let n = (b - a).cross(&(c - a));
+            let area = n.norm();
+            let centre = Point::from((a.coords + b.coords + c.coords) / 3.0);
+            total += area;
+            if away(&centre, &n) > 0.0 {
+                wrong += area;
+            }
+        }
+    } else if let Some(normals) = &inner.vertices.normals {
+        let step = (normals.len() / ORIENTATION_SAMPLES).max(1);
+        for k in (0..normals.len()).step_by(step) {
+            total += 1.0;
+            if away(&inner.vertices.positions[k], &normals[k]) > 0.0 {
+                wrong += 1.0;
+            }
+        }
+    } else {
+        return None;
+    }
+    (total > 0.0).then(|| wrong / total)
+}
+
+/// The cut rows per column: `(lo, hi)` inclusive, from the outermost hits, median over a
+/// window of columns (periodic). `None` for a map with no hit at all.
+fn bead_limits(measured: &[bool], n_u: usize, n_v: usize) -> Option<Vec<(usize, usize)>> {
+    let ends: Vec<Option<(usize, usize)>> = (0..n_u)
+        .map(|i| {
+            let rows = (0..n_v).filter(|&j| measured[j * n_u + i]);
+            let mut rows = rows.peekable();
+            let first = *rows.peek()?;
+            let last = rows.last().unwrap_or(first);
+            Some((first, last))
+        })
+        .collect();
+    let any: Vec<(usize, usize)> = ends.iter().flatten().copied().collect();
+    if any.is_empty() {
+        return None;
+    }
+    let median = |v: &mut Vec<usize>| {
+        let mid = v.len() / 2;
+        *v.select_nth_unstable(mid).1
+    };
+    let (mut all_lo, mut all_hi): (Vec<usize>, Vec<usize>) = any.into_iter().unzip();
+    let global = (median(&mut all_lo), median(&mut all_hi));
+    let w = BEAD_WINDOW_COLUMNS.min(n_u / 2);
+    Some(
+        (0..n_u)
+            .map(|i| {
+                let (mut lo, mut hi) = (Vec::new(), Vec::new());
+                for d in 0..=2 * w {
+                    if let Some((a, b)) = ends[(i + n_u + d - w) % n_u] {
+                        lo.push(a);
+                        hi.push(b);
+                    }
+                }
+                if lo.is_empty() {
+                    global
+                } else {
+                    (median(&mut lo), median(&mut hi))
+                }
+            })
+            .collect(),
+    )
+}
+
+/// Bakes the thickness map of a reference.
+pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeError> {
+    let frame = fit_wheel_frame(input.tags, &params.frame)?;
+    if input.outer.faces.is_empty() {
+        return Err(BakeError::OuterNotAMesh);
+    }
+    let inner = transformed(input.inner, &frame);
+    let outer = transformed(input.outer, &frame);
+    let surface = if inner.faces.is_empty() {
+        ChartSurface::Cloud(inner.positions())
+    } else {
+        ChartSurface::Mesh(&inner)
+    };
+    let chart = ChartFitter::new(params.chart).fit_reference(surface, &frame)?;
+    let max_thickness = params
+        .max_thickness_mm
+        .unwrap_or(DEFAULT_MAX_THICKNESS_FRACTION * frame.centreline_radius);
+    let ray_mesh = RayMesh::new(&outer).map_err(|_| BakeError::OuterNotAMesh)?;
+
+    let grid = chart.grid;
+    let nodes = &chart.nodes;
+    let with_surface: Vec<usize> = (0..grid.len())
+        .filter(|&k| nodes.status[k].has_surface())
+        .collect();
+    let rays: Vec<(Point, Vector)> = with_surface
+        .iter()
+        .map(|&k| (nodes.positions[k], nodes.normals[k]))
+        .collect();
+    let hits = ray_mesh.first_hits(&rays, max_thickness);
+    let hit_count = hits.iter().flatten().count();
+    let forward = hit_count as f64 / rays.len().max(1) as f64;
+    if forward < MIN_HIT_FRACTION {
+        let reversed: Vec<(Point, Vector)> = rays.iter().map(|(p, n)| (*p, -n)).collect();
+        let back = ray_mesh.first_hits(&reversed, max_thickness);
+        let backward = back.iter().flatten().count() as f64 / rays.len().max(1) as f64;
+        if backward > forward {
+            return Err(BakeError::OuterInsideInner {
+                forward: 100.0 * forward,
+                backward: 100.0 * backward,
+            });
+        }
+        return Err(BakeError::OuterMissed {
+            percent: 100.0 * forward,
+            max_mm: max_thickness,
+        });
+    }
+    let wrong_way = hits.iter().flatten().filter(|h| !h.exits_front).count();
+    if wrong_way as f64 > FLIPPED_FRACTION * hit_count as f64 {
+        return Err(BakeError::OuterFlipped {
+            percent: 100.0 * wrong_way as f64 / hit_count as f64,
+        });
+    }
+    if let Some(share) = inner_flipped_share(&inner, &chart.pole)
+        && share > FLIPPED_FRACTION
+    {
+        return Err(BakeError::InnerFlipped {
+            percent: 100.0 * share,
+        });
+    }
+
+    let mut values = vec![f64::NAN; grid.len()];
+    let mut measured = vec![false; grid.len()];
+    for (&k, hit) in with_surface.iter().zip(&hits) {
+        if let Some(RayHit { distance, .. }) = hit {
+            values[k] = *distance;
+            measured[k] = true;
+        }
+    }
+    let limits = bead_limits(&measured, grid.n_u, grid.n_v).ok_or(BakeError::OuterMissed {
+        percent: 0.0,
+        max_mm: max_thickness,
+    })?;
+    let inside: Vec<bool> = (0..grid.len())
+        .into_par_iter()
+        .map(|k| {
+            let (i, j) = (k % grid.n_u, k / grid.n_u);
+            let (lo, hi) = limits[i];
+            j >= lo && j <= hi
+        })
+        .collect();
+    let unknown: Vec<bool> = (0..grid.len()).map(|k| !measured[k]).collect();
+    fill_holes(&mut values, &inside, &unknown, grid.n_u);
+    let status: Vec<CellStatus> = (0..grid.len())
+        .map(|k| {
+            if !inside[k] || !values[k].is_finite() {
+                CellStatus::Cut
+            } else if measured[k] {
+                CellStatus::Measured
+            } else {
+                CellStatus::Filled
+            }
+        })
+        .collect();
+    let thickness: Vec<f32> = values
+        .iter()
+        .zip(&status)
+        .map(|(&v, &s)| {
+            if s == CellStatus::Cut {
+                f32::NAN
+            } else {
+                v as f32
+            }
+        })
+        .collect();
+    let stats = map_stats(&thickness, &status);
+    let info = MapInfo {
+        format: MAP_FORMAT_NAME.into(),
+        format_version: MAP_FORMAT_VERSION,
+        tool_version: env!("CARGO_PKG_VERSION").into(),
+        units: "mm".into(),
+        grid,
+        normal_mode: params.chart.normal_mode,
+        neutral_offset_mm: params.chart.neutral_offset_mm,
+        section_pole: chart.pole,
+        smoothing_mm: params.chart.section.smoothing_mm,
+        knot_spacing_mm: params.chart.section.knot_spacing_mm,
+        max_thickness_mm: max_thickness,
+        centreline_radius_mm: frame.centreline_radius,
+        frame_rms_mm: frame.rms_mm,
+        wheel_from_scanner: frame.wheel_from_scanner_matrix(),
+        tags: chart.tags.clone(),
+        sources: Vec::new(),
+        stats,
+    };
+    Ok(BakeResult {
+        map: ThicknessMap {
+            info,
+            thickness,
+            status,
+        },
+        frame,
+        chart,
+    })
+}
+
+/// Counts and range of a map's values.
+pub fn map_stats(thickness: &[f32], status: &[CellStatus]) -> MapStats {
+    let (mut min, mut max, mut sum, mut n) = (f64::INFINITY, f64::NEG_INFINITY, 0.0, 0usize);
+    for (&t, &s) in thickness.iter().zip(status) {
+        if s != CellStatus::Cut {
+            let t = t as f64;
+            min = min.min(t);
+            max = max.max(t);
+            sum += t;
+            n += 1;
+        }
+    }
+    let count = |c| status.iter().filter(|&&s| s == c).count();
+    MapStats {
+        measured: count(CellStatus::Measured),
+        filled: count(CellStatus::Filled),
+        cut: count(CellStatus::Cut),
+        min_mm: if n > 0 { min } else { f64::NAN },
+        max_mm: if n > 0 { max } else { f64::NAN },
+        mean_mm: if n > 0 { sum / n as f64 } else { f64::NAN },
+    }
+}

@@ -1,0 +1,104 @@
+//! The tread thickness map: one value per chart node and the chart that says where each
+//! node is, so that `apply` can find the same nodes again.
+
+use crate::chart::{ChartGrid, NormalMode, SectionPole, TagChartPosition};
+use serde::{Deserialize, Serialize};
+
+/// Name written in every map's metadata; readers check it.
+pub const MAP_FORMAT_NAME: &str = "treadmap thickness map";
+/// Bumped when the metadata changes incompatibly.
+pub const MAP_FORMAT_VERSION: u32 = 1;
+
+/// What a map cell holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[repr(u8)]
+pub enum CellStatus {
+    /// Thickness from a ray hit.
+    Measured = 0,
+    /// Interpolated over a hole (a ray miss, a hit beyond the limit, a hole in the inner
+    /// surface).
+    Filled = 1,
+    /// Beyond the bead ends: no outer surface above. No value (NaN).
+    Cut = 2,
+}
+
+impl CellStatus {
+    pub fn from_code(code: u8) -> Option<CellStatus> {
+        match code {
+            0 => Some(CellStatus::Measured),
+            1 => Some(CellStatus::Filled),
+            2 => Some(CellStatus::Cut),
+            _ => None,
+        }
+    }
+}
+
+/// One input file of the bake, so that a map can be traced to its sources.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SourceFile {
+    /// `inner`, `outer` or `tags`.
+    pub role: String,
+    pub name: String,
+    /// SHA-256 of the file's bytes, hex.
+    pub sha256: String,
+    pub bytes: u64,
+}
+
+/// Counts and range of the baked values.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapStats {
+    pub measured: usize,
+    pub filled: usize,
+    pub cut: usize,
+    pub min_mm: f64,
+    pub max_mm: f64,
+    pub mean_mm: f64,
+}
+
+/// The map's metadata: the chart, how it was baked, and from what.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MapInfo {
+    pub format: String,
+    pub format_version: u32,
+    pub tool_version: String,
+    pub units: String,
+    pub grid: ChartGrid,
+    pub normal_mode: NormalMode,
+    pub neutral_offset_mm: f64,
+    /// Pole of the section curves, fixed in the wheel frame (apply uses the same one).
+    pub section_pole: SectionPole,
+    pub smoothing_mm: f64,
+    pub knot_spacing_mm: f64,
+    pub max_thickness_mm: f64,
+    pub centreline_radius_mm: f64,
+    pub frame_rms_mm: f64,
+    /// The reference scan's `wheel_from_scanner`, row-major 4×4.
+    pub wheel_from_scanner: [[f64; 4]; 4],
+    pub tags: Vec<TagChartPosition>,
+    pub sources: Vec<SourceFile>,
+    pub stats: MapStats,
+}
+
+/// A baked map: thickness per node (mm, NaN where cut) and what each cell is.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ThicknessMap {
+    pub info: MapInfo,
+    /// Row-major, `grid.n_v` rows of `grid.n_u`; row 0 is the lowest v.
+    pub thickness: Vec<f32>,
+    pub status: Vec<CellStatus>,
+}
+
+impl ThicknessMap {
+    pub fn grid(&self) -> &ChartGrid {
+        &self.info.grid
+    }
+
+    /// Thickness at column `i` (u = i·du) and row `j`.
+    pub fn at(&self, i: usize, j: usize) -> f32 {
+        self.thickness[self.info.grid.index(i, j)]
+    }
+
+    pub fn count(&self, status: CellStatus) -> usize {
+        self.status.iter().filter(|&&s| s == status).count()
+    }
+}

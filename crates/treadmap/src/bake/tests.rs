@@ -1,0 +1,285 @@
+//! Bakes of analytic references with known thickness: a torus-like liner under a ring of
+//! constant thickness, and a flat crown under blocks of known heights.
+
+use super::*;
+use crate::chart::testkit::{ProfilePoint, circle_profile, flat_crown_profile, revolve, ring_tags};
+use crate::geometry::{TagSet, TriangleMesh};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use std::f64::consts::{PI, TAU};
+
+const CENTRE_RHO: f64 = 300.0;
+const LINER_RADIUS: f64 = 120.0;
+const RING_THICKNESS: f64 = 10.0;
+/// The liner reaches ±0.6π about the profile centre, the outer ring only ±0.5π: the bead
+/// ends between are cut.
+const LINER_PSI: f64 = 0.6 * PI;
+const RING_PSI: f64 = 0.5 * PI;
+
+struct Reference {
+    inner: TriangleMesh,
+    outer: TriangleMesh,
+    tags: TagSet,
+}
+
+impl Reference {
+    fn moved(&self, scanner_from_wheel: &Isometry3<f64>) -> Reference {
+        let mut r = Reference {
+            inner: self.inner.clone(),
+            outer: self.outer.clone(),
+            tags: self.tags.clone(),
+        };
+        r.inner.vertices.transform(scanner_from_wheel);
+        r.outer.vertices.transform(scanner_from_wheel);
+        r.tags.transform(scanner_from_wheel);
+        r
+    }
+
+    fn bake(&self) -> Result<BakeResult, BakeError> {
+        bake(
+            BakeInput {
+                inner: &self.inner,
+                outer: &self.outer,
+                tags: &self.tags,
+            },
+            &BakeParams::default(),
+        )
+    }
+}
+
+/// Liner and ring meshed on the same rows (ψ) and columns (θ), so their chord sags match.
+fn torus_reference(n_around: usize, rows: usize) -> Reference {
+    let profile = circle_profile(CENTRE_RHO, LINER_RADIUS, LINER_PSI, rows);
+    let inner = revolve(&profile, n_around, 0.0, false, |_, _| 0.0);
+    let ring: Vec<ProfilePoint> = profile
+        .iter()
+        .filter(|p| p.arc.abs() <= LINER_RADIUS * RING_PSI + 1e-9)
+        .copied()
+        .collect();
+    let outer = revolve(&ring, n_around, 0.0, true, |_, _| RING_THICKNESS);
+    Reference {
+        inner,
+        outer,
+        tags: ring_tags(CENTRE_RHO + LINER_RADIUS, 48, 0.0, &[]),
+    }
+}
+
+fn scanner_pose() -> Isometry3<f64> {
+    Isometry3::from_parts(
+        Translation3::new(812.0, -1290.5, 433.0),
+        UnitQuaternion::from_euler_angles(0.7, -1.1, 2.3),
+    )
+}
+
+fn fine_torus_bake() -> &'static BakeResult {
+    static BAKE: std::sync::OnceLock<BakeResult> = std::sync::OnceLock::new();
+    BAKE.get_or_init(|| {
+        torus_reference(720, 700)
+            .moved(&scanner_pose())
+            .bake()
+            .unwrap()
+    })
+}
+
+#[test]
+fn ring_of_known_thickness_is_baked_to_a_micron() {
+    let result = fine_torus_bake();
+    let map = &result.map;
+    let g = map.grid();
+    let ring_edge = LINER_RADIUS * RING_PSI;
+    let mut worst = 0.0f64;
+    let mut checked = 0;
+    for j in 0..g.n_v {
+        let v = g.v(j);
+        for i in 0..g.n_u {
+            let k = g.index(i, j);
+            if v.abs() < ring_edge - 3.0 {
+                assert_eq!(map.status[k], CellStatus::Measured, "cell {i},{j}");
+                worst = worst.max((map.thickness[k] as f64 - RING_THICKNESS).abs());
+                checked += 1;
+            } else if v.abs() > ring_edge + 3.0 {
+                assert_eq!(map.status[k], CellStatus::Cut, "cell {i},{j} (v {v})");
+                assert!(map.thickness[k].is_nan());
+            }
+        }
+    }
+    assert!(checked > 500_000, "{checked}");
+    eprintln!("ring: worst error {worst} mm over {checked} cells");
+    assert!(worst < 1e-3, "worst error {worst} mm");
+    // Tags every 1/48 of the circumference, on the centreline.
+    for t in &map.info.tags {
+        let expected = g.circumference * t.id as f64 / 48.0;
+        assert!((t.u - expected).abs() < 0.01 && t.v.abs() < 1e-3, "{t:?}");
+    }
+}
+
+#[test]
+fn the_map_does_not_depend_on_the_scanner_frame() {
+    let mut reference = torus_reference(240, 240);
+    // Tags half a mesh column off the vertices: a section exactly through a vertex column
+    // would take the column's vertices on one side or the other depending on rounding,
+    // which differs between frames by the chord sag of this coarse mesh (4e-3 mm).
+    reference.tags = ring_tags(CENTRE_RHO + LINER_RADIUS, 48, PI / 240.0, &[]);
+    let a = reference.moved(&scanner_pose()).bake().unwrap().map;
+    let other = Isometry3::from_parts(
+        Translation3::new(-40.0, 2500.0, -75.0),
+        UnitQuaternion::from_euler_angles(-2.0, 0.3, 0.9),
+    );
+    let b = reference.moved(&other).bake().unwrap().map;
+    assert_eq!(a.info.grid.n_u, b.info.grid.n_u);
+    assert_eq!(a.info.grid.n_v, b.info.grid.n_v);
+    // Sections through mesh vertices may take a vertex on either side in the two frames
+    // (rounding), which moves a fit by far less than a micron.
+    assert!((a.info.grid.circumference - b.info.grid.circumference).abs() < 1e-3);
+    assert_eq!(a.status, b.status);
+    let worst = a
+        .thickness
+        .iter()
+        .zip(&b.thickness)
+        .filter(|(x, _)| x.is_finite())
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max);
+    eprintln!("frame change: worst thickness difference {worst} mm");
+
+    assert!(worst < 1e-4, "{worst}");
+    for (ta, tb) in a.info.tags.iter().zip(&b.info.tags) {
+        assert!((ta.u - tb.u).abs() < 1e-6 && (ta.v - tb.v).abs() < 1e-6);
+    }
+}
+
+#[test]
+fn holes_in_the_outer_scan_are_filled_and_flagged() {
+    let mut reference = torus_reference(240, 240);
+    // Punch a hole: drop faces in a patch of the crown.
+    let outer = &mut reference.outer;
+    let keep: Vec<[u32; 3]> = outer
+        .faces
+        .iter()
+        .copied()
+        .filter(|f| {
+            let p = outer.vertices.positions[f[0] as usize];
+            let theta = p.y.atan2(p.x);
+            !((0.5..0.6).contains(&theta) && p.z.abs() < 15.0)
+        })
+        .collect();
+    assert!(keep.len() < outer.faces.len());
+    outer.faces = keep;
+    let map = reference.bake().unwrap().map;
+    let filled = map.count(CellStatus::Filled);
+    assert!(filled > 100, "{filled}");
+    for (t, s) in map.thickness.iter().zip(&map.status) {
+        if *s == CellStatus::Filled {
+            // The ring is constant, so a filled cell is right to the fill tolerance.
+            assert!((*t as f64 - RING_THICKNESS).abs() < 0.01, "{t}");
+        }
+    }
+}
+
+/// Block pattern on a flat crown: columns of `BLOCK_COLUMNS` vertices around, rows of
+/// `BLOCK_ROWS` mm across, alternating like a chess board, `BLOCK_HEIGHT` above a base.
+const BLOCK_COLUMNS: usize = 24;
+const BLOCK_ROWS: f64 = 25.0;
+const BLOCK_HEIGHT: f64 = 20.0;
+const BASE: f64 = 12.0;
+const CROWN_RHO: f64 = 420.0;
+const CROWN_HALF: f64 = 100.0;
+const N_AROUND: usize = 1200;
+
+fn is_block(column: f64, z: f64) -> bool {
+    if z.abs() >= CROWN_HALF - 10.0 {
+        return false;
+    }
+    let a = (column / BLOCK_COLUMNS as f64).floor() as i64;
+    let b = ((z + CROWN_HALF) / BLOCK_ROWS).floor() as i64;
+    (a + b).rem_euclid(2) == 0
+}
+
+#[test]
+fn block_heights_are_baked_exactly_away_from_their_walls() {
+    let profile = flat_crown_profile(CROWN_RHO, CROWN_HALF, 30.0, 60.0, 1.0);
+    let inner = revolve(&profile, N_AROUND, 0.0, false, |_, _| 0.0);
+    let outer = revolve(&profile, N_AROUND, 0.0, true, |i, j| {
+        let p = profile[j];
+        BASE + if p.n_rho == 1.0 && is_block(i as f64, p.z) {
+            BLOCK_HEIGHT
+        } else {
+            0.0
+        }
+    });
+    let reference = Reference {
+        inner,
+        outer,
+        tags: ring_tags(CROWN_RHO, 60, 0.0, &[17]),
+    }
+    .moved(&scanner_pose());
+    let map = reference.bake().unwrap().map;
+    let g = *map.grid();
+    let mut worst = 0.0f64;
+    let mut checked = [0usize; 2];
+    // The lowest tag (id 0) is at θ = 0, so u = θ·R on the crown.
+    for j in 0..g.n_v {
+        let z = g.v(j);
+        // The crown ends in a kink (curvature 0 → 1/30 mm): the smoothed section rounds it
+        // over a few smoothing lengths, so the kink is an edge too.
+        if z.abs() > CROWN_HALF - 6.0 {
+            continue;
+        }
+        for i in 0..g.n_u {
+            let column = g.u(i) / g.circumference * N_AROUND as f64;
+            // Away from walls: 2 mm (≈ one column of ramp) from every block edge.
+            let margin_columns = 3.0 / (TAU * CROWN_RHO / N_AROUND as f64);
+            let block = is_block(column, z);
+            let near_wall = [-margin_columns, 0.0, margin_columns].iter().any(|dc| {
+                [-3.0, 0.0, 3.0]
+                    .iter()
+                    .any(|dz| is_block(column + dc, z + dz) != block)
+            });
+            if near_wall {
+                continue;
+            }
+            let expected = BASE + if block { BLOCK_HEIGHT } else { 0.0 };
+            let k = g.index(i, j);
+            assert_eq!(map.status[k], CellStatus::Measured);
+            worst = worst.max((map.thickness[k] as f64 - expected).abs());
+            checked[block as usize] += 1;
+        }
+    }
+    assert!(checked[0] > 50_000 && checked[1] > 50_000, "{checked:?}");
+    eprintln!("blocks: worst error {worst} mm over {checked:?} cells (base, block)");
+    assert!(worst < 1e-3, "worst {worst} mm");
+}
+
+#[test]
+fn swapped_and_flipped_surfaces_are_refused() {
+    let reference = torus_reference(120, 120);
+    let swapped = Reference {
+        inner: reference.outer.clone(),
+        outer: reference.inner.clone(),
+        tags: reference.tags.clone(),
+    };
+    let err = swapped.bake().unwrap_err();
+    // The outer ring's crown is 10 mm above the tags: the chart may refuse the tags first.
+    assert!(
+        matches!(
+            err,
+            BakeError::OuterInsideInner { .. }
+                | BakeError::Chart(_)
+                | BakeError::OuterMissed { .. }
+        ),
+        "{err}"
+    );
+    let mut flipped = torus_reference(120, 120);
+    for f in &mut flipped.outer.faces {
+        f.swap(1, 2);
+    }
+    assert!(matches!(
+        flipped.bake().unwrap_err(),
+        BakeError::OuterFlipped { .. }
+    ));
+    let mut flipped_inner = torus_reference(120, 120);
+    for f in &mut flipped_inner.inner.faces {
+        f.swap(1, 2);
+    }
+    let err = flipped_inner.bake().unwrap_err();
+    assert!(matches!(err, BakeError::InnerFlipped { .. }), "{err}");
+    assert_eq!(err.role(), BakeInputRole::Inner);
+}
