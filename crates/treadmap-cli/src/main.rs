@@ -20,6 +20,10 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// Bake a tread thickness map (.tif + .png preview) from a reference scan and its tags.
+    Bake(commands::bake::BakeArgs),
+    /// Split a full-tyre mesh into its inner and outer surfaces, using the tags' frame.
+    Split(commands::split::SplitArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +31,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Bake(args) => commands::bake::run(args),
+        Command::Split(args) => commands::split::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -7,6 +7,7 @@ mod columns;
 pub mod curve;
 mod error;
 pub mod image;
+pub mod map;
 pub mod obj;
 pub mod ply;
 pub mod stl;
@@ -181,12 +182,17 @@ pub enum FileKind {
     Tags,
     /// A cross-section curve (`x,y`).
     Curve,
+    /// A tread thickness map (`.tif`).
+    Map,
 }
 
 impl FileKind {
     /// Decides from the extension and, for text tables, the first row: a header with `id` is
-    /// a tag list, two columns are a curve, anything else is a cloud.
+    /// a tag list, two columns are a curve, anything else is a cloud; `.tif` is a map.
     pub fn detect(path: &Path) -> Result<FileKind, ReadError> {
+        if map::is_map_path(path) {
+            return Ok(FileKind::Map);
+        }
         let is_table = matches!(
             ScanFormat::from_path(path),
             Some(ScanFormat::Columns { .. })

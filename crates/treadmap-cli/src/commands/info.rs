@@ -5,13 +5,14 @@ use anyhow::Result;
 use clap::Args;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use treadmap::bake::MapInfo;
 use treadmap::units::{UnitsGuess, guess_units};
 use treadmap::{Bounds, ScalarType};
 use treadmap_io::{FileKind, ply::scalar_type_name};
 
 #[derive(Args)]
 pub struct InfoArgs {
-    /// Files to describe (PLY, OBJ, STL, XYZ/CSV/TXT clouds, tag lists, curves).
+    /// Files to describe (PLY, OBJ, STL, XYZ/CSV/TXT clouds, tag lists, curves, maps).
     #[arg(required = true)]
     files: Vec<PathBuf>,
     /// Print one JSON object per file instead of text.
@@ -60,6 +61,11 @@ enum Description {
         points: usize,
         polyline_length_mm: f64,
         bounds: Option<Bounds>,
+    },
+    Map {
+        file: PathBuf,
+        format: &'static str,
+        metadata: Box<MapInfo>,
     },
 }
 
@@ -115,6 +121,14 @@ fn describe(path: &Path) -> Result<Description> {
                 ids: tags.iter().map(|t| t.id).collect(),
                 bounds,
                 units: bounds.as_ref().map(guess_units),
+            }
+        }
+        FileKind::Map => {
+            let map = treadmap_io::map::read_map(path)?;
+            Description::Map {
+                file: path.to_path_buf(),
+                format: "TIFF tread thickness map (float32 mm + status page)",
+                metadata: Box::new(map.info),
             }
         }
         FileKind::Curve => {
@@ -285,8 +299,77 @@ fn render_text(d: &Description) -> String {
                 ));
             }
         }
+        Description::Map {
+            file,
+            format,
+            metadata,
+        } => map_text(file, format, metadata, &mut out),
     }
     out
+}
+
+fn map_text(file: &Path, format: &str, m: &MapInfo, out: &mut String) {
+    let g = &m.grid;
+    let (v0, v1) = g.v_range();
+    out.push_str(&format!("{}: {format}\n", file.display()));
+    out.push_str(&format!(
+        "  grid         {} × {} nodes (u × v), du {:.6} mm, dv {} mm\n",
+        g.n_u, g.n_v, g.du, g.dv
+    ));
+    out.push_str(&format!(
+        "  u            0 … {:.3} mm, periodic (circumference {:.4} mm)\n",
+        g.circumference - g.du,
+        g.circumference
+    ));
+    out.push_str(&format!("  v            {v0:.1} … {v1:.1} mm\n"));
+    out.push_str(&format!("  units        {}\n", m.units));
+    out.push_str(&format!(
+        "  normals      {}, neutral offset {} mm, smoothing {} mm, knots {} mm\n",
+        m.normal_mode.name(),
+        m.neutral_offset_mm,
+        m.smoothing_mm,
+        m.knot_spacing_mm
+    ));
+    out.push_str(&format!(
+        "  frame        centreline radius {:.3} mm, tag RMS {:.3} mm, section pole ρ {:.2} z {:.2} mm\n",
+        m.centreline_radius_mm, m.frame_rms_mm, m.section_pole.rho, m.section_pole.z
+    ));
+    let s = &m.stats;
+    out.push_str(&format!(
+        "  thickness    {:.3} … {:.3} mm (mean {:.3}), max accepted {:.1} mm\n",
+        s.min_mm, s.max_mm, s.mean_mm, m.max_thickness_mm
+    ));
+    out.push_str(&format!(
+        "  cells        {} measured, {} filled, {} cut\n",
+        thousands(s.measured),
+        thousands(s.filled),
+        thousands(s.cut)
+    ));
+    out.push_str(&format!(
+        "  tags         {} ({} used)\n",
+        m.tags.len(),
+        m.tags.iter().filter(|t| t.used).count()
+    ));
+    for t in &m.tags {
+        out.push_str(&format!(
+            "    id {:>4}  u {:>10.3}  v {:>8.3}  off-surface {:>7.3} mm{}\n",
+            t.id,
+            t.u,
+            t.v,
+            t.normal_offset_mm,
+            if t.used { "" } else { "  (rejected)" }
+        ));
+    }
+    for src in &m.sources {
+        out.push_str(&format!(
+            "  source       {:<6} {} ({} bytes, sha256 {})\n",
+            src.role, src.name, src.bytes, src.sha256
+        ));
+    }
+    out.push_str(&format!(
+        "  tool         treadmap {}, map format {} v{}\n",
+        m.tool_version, m.format, m.format_version
+    ));
 }
 
 pub fn run(args: InfoArgs) -> Result<()> {

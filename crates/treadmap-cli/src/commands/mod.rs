@@ -1,2 +1,4 @@
+pub mod bake;
 pub mod convert;
 pub mod info;
+pub mod split;

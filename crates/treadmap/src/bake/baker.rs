@@ -24,6 +24,26 @@ const MIN_HIT_FRACTION: f64 = 0.5;
 const FLIPPED_FRACTION: f64 = 0.6;
 /// Faces sampled for the inner orientation check.
 const ORIENTATION_SAMPLES: usize = 20_000;
+/// Half width of the band about the centre plane whose farthest points give a surface's
+/// crown radius (mm).
+const CROWN_BAND_MM: f64 = 10.0;
+/// Percentile of the distance from the axle taken as the crown radius (robust to strays).
+const CROWN_PERCENTILE: f64 = 0.99;
+
+/// Distance from the axle of a surface's crown (wheel frame): a high percentile of the
+/// points near the centre plane. `None` when no point is near it.
+fn crown_radius(points: &[Point]) -> Option<f64> {
+    let mut rho: Vec<f64> = points
+        .iter()
+        .filter(|p| p.z.abs() < CROWN_BAND_MM)
+        .map(|p| p.x.hypot(p.y))
+        .collect();
+    if rho.is_empty() {
+        return None;
+    }
+    let k = ((rho.len() - 1) as f64 * CROWN_PERCENTILE) as usize;
+    Some(*rho.select_nth_unstable_by(k, f64::total_cmp).1)
+}
 
 /// Which input a bake error is about.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -44,10 +64,18 @@ pub enum BakeError {
     #[error("the outer surface has no faces; the bake casts rays onto it and needs a mesh")]
     OuterNotAMesh,
     #[error(
-        "the outer surface lies inside the inner surface (rays outwards from the inner surface \
-         hit it at only {forward:.0} % of the nodes, inwards at {backward:.0} %); were --inner and --outer swapped?"
+        "the outer surface lies inside the inner surface (crown {crown_outer_mm:.1} mm from the axle, \
+         the inner's {crown_inner_mm:.1} mm); were --inner and --outer swapped?"
     )]
-    OuterInsideInner { forward: f64, backward: f64 },
+    OuterInsideInner {
+        crown_inner_mm: f64,
+        crown_outer_mm: f64,
+    },
+    #[error(
+        "the outer surface lies on the cavity side of the inner surface (rays outwards from the inner \
+         surface hit it at only {forward:.0} % of the nodes, inwards at {backward:.0} %); were --inner and --outer swapped?"
+    )]
+    OuterOnCavitySide { forward: f64, backward: f64 },
     #[error(
         "rays from the inner surface reach the outer surface within {max_mm:.0} mm at only {percent:.1} % \
          of the nodes; is it the outer surface of the same tyre, in mm (raise --max-thickness for a thicker tread)?"
@@ -214,6 +242,17 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
     } else {
         ChartSurface::Mesh(&inner)
     };
+    // Swapped inputs show before anything else: the "outer" crown nearer the axle.
+    if let (Some(r_in), Some(r_out)) = (
+        crown_radius(inner.positions()),
+        crown_radius(outer.positions()),
+    ) && r_out < r_in
+    {
+        return Err(BakeError::OuterInsideInner {
+            crown_inner_mm: r_in,
+            crown_outer_mm: r_out,
+        });
+    }
     let chart = ChartFitter::new(params.chart).fit_reference(surface, &frame)?;
     let max_thickness = params
         .max_thickness_mm
@@ -237,7 +276,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         let back = ray_mesh.first_hits(&reversed, max_thickness);
         let backward = back.iter().flatten().count() as f64 / rays.len().max(1) as f64;
         if backward > forward {
-            return Err(BakeError::OuterInsideInner {
+            return Err(BakeError::OuterOnCavitySide {
                 forward: 100.0 * forward,
                 backward: 100.0 * backward,
             });

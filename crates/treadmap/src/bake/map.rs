@@ -1,7 +1,7 @@
 //! The tread thickness map: one value per chart node and the chart that says where each
 //! node is, so that `apply` can find the same nodes again.
 
-use crate::chart::{ChartGrid, NormalMode, SectionPole, TagChartPosition};
+use crate::chart::{ChartGrid, NormalMode, SectionPole, TagChartPosition, nan_as_null};
 use serde::{Deserialize, Serialize};
 
 /// Name written in every map's metadata; readers check it.
@@ -50,8 +50,11 @@ pub struct MapStats {
     pub measured: usize,
     pub filled: usize,
     pub cut: usize,
+    #[serde(with = "nan_as_null")]
     pub min_mm: f64,
+    #[serde(with = "nan_as_null")]
     pub max_mm: f64,
+    #[serde(with = "nan_as_null")]
     pub mean_mm: f64,
 }
 

@@ -176,15 +176,35 @@ impl ChartParams {
     }
 }
 
+/// Serialises NaN (unknown) as `null`: JSON has no NaN.
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(value: &f64, s: S) -> Result<S::Ok, S::Error> {
+        if value.is_finite() {
+            s.serialize_f64(*value)
+        } else {
+            s.serialize_none()
+        }
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+}
+
 /// A tag located in the chart.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TagChartPosition {
     pub id: u32,
     pub u: f64,
-    /// Arc length from the centreline to the tag's foot point on the surface (mm).
+    /// Arc length from the centreline to the tag's foot point on the surface (mm; NaN when
+    /// the tag's section could not be fitted).
+    #[serde(with = "nan_as_null")]
     pub v: f64,
     /// Signed distance of the tag centre from the inner surface (mm, positive into the
     /// rubber, negative into the cavity).
+    #[serde(with = "nan_as_null")]
     pub normal_offset_mm: f64,
     /// Whether the tag defined the centreline (false: rejected by the frame fit).
     pub used: bool,

@@ -22,6 +22,7 @@ pub use build::{ChartError, ChartFitter, NodesSummary, estimate_pole};
 pub use centreline::{Centreline, Interp1};
 pub use grid::{
     Chart, ChartGrid, ChartNodes, ChartParams, NodeStatus, NormalMode, TagAnchor, TagChartPosition,
+    nan_as_null,
 };
 pub use section::{SectionFitParams, SectionPole};
 pub use sources::{ChartSurface, SectorIndex};
