@@ -196,7 +196,7 @@ mod tests {
                 let q = s.cross(&e1);
                 let v = d.dot(&q) / det;
                 let t = e2.dot(&q) / det;
-                if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && t >= 0.0 && t <= 150.0 {
+                if u >= 0.0 && v >= 0.0 && u + v <= 1.0 && (0.0..=150.0).contains(&t) {
                     best = Some(best.map_or(t, |b: f64| b.min(t)));
                 }
             }

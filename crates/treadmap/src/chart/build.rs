@@ -479,7 +479,7 @@ impl ChartFitter {
                 v_hi = v_hi.max(curve.total_arc() - s);
             }
         }
-        if !(v_lo < v_hi) {
+        if v_lo.partial_cmp(&v_hi) != Some(std::cmp::Ordering::Less) {
             return Err(ChartError::NoCentreline);
         }
         let j_lo = (v_lo / dv).ceil();

@@ -137,7 +137,7 @@ impl Band4 {
             for k in 1..4.min(i + 1) {
                 diag -= self.band[i][k] * self.band[i][k];
             }
-            if !(diag > 0.0) {
+            if diag.is_nan() || diag <= 0.0 {
                 return false;
             }
             self.band[i][0] = diag.sqrt();
@@ -213,7 +213,7 @@ pub fn fit(
     out: &mut UniformCubic,
 ) -> Option<PsplineFit> {
     let n_points = xs.len();
-    if n_points < 4 || !(x_range.1 > x_range.0) {
+    if n_points < 4 || x_range.1.is_nan() || x_range.0.is_nan() || x_range.1 <= x_range.0 {
         return None;
     }
     let n_seg = (((x_range.1 - x_range.0) / params.step).ceil() as usize).max(1);
@@ -245,11 +245,11 @@ pub fn fit(
             }
             let seg = ws.segments[k] as usize;
             let b = ws.bases[k];
-            for a in 0..4 {
-                let wa = w * b[a];
+            for (a, &ba) in b.iter().enumerate() {
+                let wa = w * ba;
                 ws.rhs[seg + a] += wa * y;
-                for c in 0..=a {
-                    ws.normal.add(seg + a, seg + c, wa * b[c]);
+                for (c, &bc) in b.iter().enumerate().take(a + 1) {
+                    ws.normal.add(seg + a, seg + c, wa * bc);
                 }
             }
         }
