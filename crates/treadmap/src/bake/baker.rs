@@ -253,11 +253,16 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             crown_outer_mm: r_out,
         });
     }
-    let chart = ChartFitter::new(params.chart).fit_reference(surface, &frame)?;
+    // parry builds its BVH on one thread: build it while the (parallel) chart is fitted.
+    let (chart, ray_mesh) = rayon::join(
+        || ChartFitter::new(params.chart).fit_reference(surface, &frame),
+        || RayMesh::new(&outer),
+    );
+    let chart = chart?;
+    let ray_mesh = ray_mesh.map_err(|_| BakeError::OuterNotAMesh)?;
     let max_thickness = params
         .max_thickness_mm
         .unwrap_or(DEFAULT_MAX_THICKNESS_FRACTION * frame.centreline_radius);
-    let ray_mesh = RayMesh::new(&outer).map_err(|_| BakeError::OuterNotAMesh)?;
 
     let grid = chart.grid;
     let nodes = &chart.nodes;

@@ -24,6 +24,9 @@ const LOW_RHO_PERCENTILE: f64 = 0.01;
 const MIN_SECTION_FRACTION: f64 = 0.9;
 /// Used tags whose median distance from the surface exceeds this are not on it (mm).
 const MAX_TAG_OFFSET_MM: f64 = 10.0;
+/// Sections that only trace the centreline and locate the tags use the surface within this
+/// distance of the centre plane (mm): the centreline and the tags are near z = 0.
+const CENTRELINE_WINDOW_MM: f64 = 40.0;
 /// Angular histogram used to find the angular extent of a partial surface.
 const EXTENT_BINS: usize = 720;
 
@@ -173,6 +176,7 @@ impl ChartFitter {
         surface: &ChartSurface,
         angles: &[f64],
         pole: SectionPole,
+        z_window: Option<(f64, f64)>,
     ) -> Vec<SectionCurve> {
         let index = SectorIndex::build(surface, angles, self.params.slab_half_width_mm);
         // Input order → sorted position.
@@ -197,6 +201,7 @@ impl ChartFitter {
                     k,
                     &pole,
                     params.slab_half_width_mm,
+                    z_window,
                     &mut scratch.samples,
                     &mut scratch.spans,
                 );
@@ -422,7 +427,8 @@ impl ChartFitter {
             .collect();
         let mut angles = ring.clone();
         angles.extend(frame.tags.iter().map(|t| t.angle));
-        let curves = self.fit_sections(&surface, &angles, pole);
+        let window = Some((-CENTRELINE_WINDOW_MM, CENTRELINE_WINDOW_MM));
+        let curves = self.fit_sections(&surface, &angles, pole, window);
         let (ring_curves, tag_curves) = curves.split_at(count);
         let fitted = ring_curves.iter().filter(|c| c.is_valid()).count();
         if (fitted as f64) < MIN_SECTION_FRACTION * count as f64 {
@@ -464,7 +470,7 @@ impl ChartFitter {
         let station_angles: Vec<f64> = (0..n_u)
             .map(|i| centreline.angle_at_arc(umap.s_of_u(i as f64 * du)))
             .collect();
-        let station_curves = self.fit_sections(&surface, &station_angles, pole);
+        let station_curves = self.fit_sections(&surface, &station_angles, pole, None);
 
         // Rows: the v range every section reaches.
         let dv = self.params.dv;
@@ -612,7 +618,8 @@ impl ChartFitter {
         anchored.sort_by(|a, b| a.0.total_cmp(&b.0));
         let mut angles = ring.clone();
         angles.extend(anchored.iter().map(|a| a.0));
-        let curves = self.fit_sections(&surface, &angles, pole);
+        let window = Some((-CENTRELINE_WINDOW_MM, CENTRELINE_WINDOW_MM));
+        let curves = self.fit_sections(&surface, &angles, pole, window);
         let (ring_curves, tag_curves) = curves.split_at(ring.len());
         let anchor_data: Vec<(f64, f64, Point)> = anchored
             .iter()
@@ -654,7 +661,7 @@ impl ChartFitter {
             })
             .collect();
         let station_angles: Vec<f64> = columns.iter().map(|c| c.1).collect();
-        let station_curves = self.fit_sections(&surface, &station_angles, pole);
+        let station_curves = self.fit_sections(&surface, &station_angles, pole, None);
         let full_circle = columns.len() == grid.n_u;
         self.fill_nodes(
             grid,

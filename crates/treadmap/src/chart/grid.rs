@@ -145,7 +145,7 @@ impl ChartParams {
                 // features (a 2 mm smoothing moves a point 12 mm from a shoulder kink by
                 // 1e-3 mm); 1 mm keeps the fit on the mesh and still irons out facets.
                 smoothing_mm: 1.0,
-                robust_rounds: 2,
+                robust_rounds: 1,
                 // Clean meshes have residuals of their own approximation near sharp
                 // features (~0.1 mm at a shoulder kink); only real spikes are rejected.
                 min_sigma_mm: 0.1,

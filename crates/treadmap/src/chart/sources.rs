@@ -136,17 +136,21 @@ impl SectorIndex {
         &self.items[self.offsets[k]..self.offsets[k + 1]]
     }
 
-    /// The section points at sorted angle `k`, in polar form about `pole`. For a mesh,
-    /// `spans` receives the φ interval of every cut segment (its coverage).
+    /// The section points at sorted angle `k`, in polar form about `pole`, only those with
+    /// z inside `z_window` when given. For a mesh, `spans` receives the φ interval of every
+    /// cut segment (its coverage).
+    #[allow(clippy::too_many_arguments)]
     pub fn gather(
         &self,
         surface: &ChartSurface,
         k: usize,
         pole: &SectionPole,
         slab_half_width_mm: f64,
+        z_window: Option<(f64, f64)>,
         samples: &mut SectionSamples,
         spans: &mut Vec<(f64, f64)>,
     ) {
+        let (z_lo, z_hi) = z_window.unwrap_or((f64::NEG_INFINITY, f64::INFINITY));
         samples.clear();
         spans.clear();
         let alpha = self.angles[k];
@@ -173,7 +177,13 @@ impl SectorIndex {
                         }
                     }
                     // A triangle touching the plane at one vertex cuts to a point: no segment.
-                    if n == 2 && cut[0] != cut[1] && cut[0].rho > 0.0 && cut[1].rho > 0.0 {
+                    let in_window = |p: &SectionPoint| p.z >= z_lo && p.z <= z_hi;
+                    if n == 2
+                        && cut[0] != cut[1]
+                        && cut[0].rho > 0.0
+                        && cut[1].rho > 0.0
+                        && (in_window(&cut[0]) || in_window(&cut[1]))
+                    {
                         let before = samples.len();
                         samples.push(pole, cut[0]);
                         samples.push(pole, cut[1]);
@@ -189,7 +199,11 @@ impl SectorIndex {
                     let rho = q.x.hypot(q.y);
                     // Distance from the section half-plane along the circumference.
                     let along = wrap_pi(q.y.atan2(q.x) - alpha) * rho;
-                    if along.abs() <= slab_half_width_mm && (q.x * c + q.y * s) > 0.0 {
+                    if along.abs() <= slab_half_width_mm
+                        && (q.x * c + q.y * s) > 0.0
+                        && q.z >= z_lo
+                        && q.z <= z_hi
+                    {
                         samples.push(pole, SectionPoint { rho, z: q.z });
                     }
                 }
@@ -251,7 +265,7 @@ mod tests {
         };
         let mut samples = SectionSamples::default();
         let mut spans = Vec::new();
-        index.gather(&surface, 0, &pole, 0.5, &mut samples, &mut spans);
+        index.gather(&surface, 0, &pole, 0.5, None, &mut samples, &mut spans);
         assert_eq!(samples.len(), 2 * 2 * (m - 1));
         let chord = 300.0 * (0.5 * TAU / n as f64).cos();
         for (&phi, &r) in samples.phi.iter().zip(&samples.r) {

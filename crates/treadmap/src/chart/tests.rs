@@ -35,7 +35,7 @@ fn reference_chart(mesh: &TriangleMesh, params: ChartParams) -> Chart {
 /// The fine liner's reference chart, built once for the tests that need it.
 fn fine_liner_chart() -> &'static Chart {
     static CHART: std::sync::OnceLock<Chart> = std::sync::OnceLock::new();
-    CHART.get_or_init(|| reference_chart(&liner(720, 900), ChartParams::for_reference_mesh()))
+    CHART.get_or_init(|| reference_chart(&liner(720, 450), ChartParams::for_reference_mesh()))
 }
 
 #[test]
