@@ -1,5 +1,6 @@
 //! File formats for treadmap: scans (PLY, OBJ, STL, XYZ/CSV/TXT), tag lists and
-//! cross-section curves. Every reader names the file in its error; every writer is atomic.
+//! cross-section curves, scanned ink prints. Every reader names the file in its error; every
+//! writer is atomic.
 
 mod atomic;
 mod chunks;
@@ -9,6 +10,7 @@ mod error;
 pub mod image;
 pub mod obj;
 pub mod ply;
+pub mod print;
 pub mod stl;
 pub mod tags;
 pub mod xyz;

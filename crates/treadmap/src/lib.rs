@@ -5,11 +5,14 @@
 //!
 //! 1. [`geometry`] — the data: point clouds, triangle meshes, tags, cross-section curves (mm).
 //! 2. [`units`] — millimetres everywhere; recognising scans that were saved in metres.
+//! 3. [`contact`] — the contact patch of an estimate on a flat obstacle: plane, net and gross
+//!    area in a tolerance band and in the real-contact band, clearance, print comparison.
 //!
 //! Later stages (frame fit, chart, bake, apply, compare, contact) are added as modules in that
 //! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
 //! binary.
 
+pub mod contact;
 pub mod geometry;
 pub mod units;
 

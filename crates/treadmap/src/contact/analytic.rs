@@ -1,0 +1,197 @@
+//! An analytic pressed tread with an exact contact area, for tests and benchmarks of the
+//! contact measurement (the synthetic-tyre generator gives realistic cases; this one gives
+//! exact answers).
+//!
+//! In its own frame the obstacle is the plane z = 0 and the tyre is above it. The tread's
+//! envelope is a crown `x²/(2 Rx) + y²/(2 Ry)` pressed flat by `deflection`, optionally with a
+//! bulge of `centre_lift` in the middle (an overloaded tyre); blocks stand on it, separated by
+//! transverse grooves (along y) and a central longitudinal groove, all `groove_depth` deep with
+//! vertical walls. The rubber touching the obstacle is the block tops inside the ellipse where
+//! the crown is below the deflection.
+
+use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
+use nalgebra::Isometry3;
+
+/// Simpson steps per block in the exact integral.
+const INTEGRATION_STEPS: usize = 2000;
+
+/// The analytic tread (all lengths mm).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PressedTread {
+    /// Crown radius along the rolling direction x and across it (y).
+    pub crown_radius_x: f64,
+    pub crown_radius_y: f64,
+    pub deflection: f64,
+    pub groove_depth: f64,
+    /// Block pitch along x and block length along x (grooves are the rest).
+    pub pitch: f64,
+    pub block_length: f64,
+    /// Width of the central longitudinal groove.
+    pub centre_groove: f64,
+    /// Height of a centre bulge with half-axes `lift_half_axes` (0: none).
+    pub centre_lift: f64,
+    pub lift_half_axes: [f64; 2],
+    /// The surface covers |x| ≤ half_extent[0], |y| ≤ half_extent[1].
+    pub half_extent: [f64; 2],
+    /// Grid spacing of the mesh; pitch, block length and groove width should be multiples of
+    /// it so that the block edges lie on grid lines.
+    pub spacing: f64,
+}
+
+impl PressedTread {
+    /// An agricultural-like patch at `deflection`: 400 mm crown, 600 mm across, 30 mm deep
+    /// grooves, 40 mm blocks every 70 mm, a 20 mm centre groove.
+    pub fn agricultural(deflection: f64) -> PressedTread {
+        PressedTread {
+            crown_radius_x: 400.0,
+            crown_radius_y: 600.0,
+            deflection,
+            groove_depth: 30.0,
+            pitch: 70.0,
+            block_length: 40.0,
+            centre_groove: 20.0,
+            centre_lift: 0.0,
+            lift_half_axes: [60.0, 40.0],
+            half_extent: [200.0, 160.0],
+            spacing: 1.0,
+        }
+    }
+
+    fn is_block(&self, x: f64, y: f64) -> bool {
+        let eps = 1e-9 * self.spacing;
+        let along = (x + 0.5 * self.block_length).rem_euclid(self.pitch);
+        along <= self.block_length + eps && y.abs() >= 0.5 * self.centre_groove - eps
+    }
+
+    fn crown(&self, x: f64, y: f64) -> f64 {
+        x * x / (2.0 * self.crown_radius_x) + y * y / (2.0 * self.crown_radius_y)
+    }
+
+    /// Height of the outer surface above the obstacle at (x, y).
+    pub fn clearance(&self, x: f64, y: f64) -> f64 {
+        let [lx, ly] = self.lift_half_axes;
+        let bulge = self.centre_lift * (1.0 - (x / lx).powi(2) - (y / ly).powi(2)).max(0.0);
+        let envelope = (self.crown(x, y) - self.deflection).max(0.0) + bulge;
+        envelope
+            + if self.is_block(x, y) {
+                0.0
+            } else {
+                self.groove_depth
+            }
+    }
+
+    /// The exact area of block top with envelope clearance ≤ `band` (mm², no bulge).
+    pub fn contact_area(&self, band: f64) -> f64 {
+        let level = self.deflection + band;
+        let a = (2.0 * self.crown_radius_x * level).sqrt();
+        let b = (2.0 * self.crown_radius_y * level).sqrt();
+        let half_groove = 0.5 * self.centre_groove;
+        // Lateral extent of the ellipse outside the centre groove, both sides.
+        let strip = |x: f64| {
+            let half = b * (1.0 - (x / a).powi(2)).max(0.0).sqrt();
+            2.0 * (half.min(self.half_extent[1]) - half_groove).max(0.0)
+        };
+        let mut total = 0.0;
+        let first = (-a / self.pitch).floor() as i64 - 1;
+        let last = (a / self.pitch).ceil() as i64 + 1;
+        for k in first..=last {
+            let x0 = (k as f64 * self.pitch - 0.5 * self.block_length)
+                .max(-a)
+                .max(-self.half_extent[0]);
+            let x1 = (k as f64 * self.pitch + 0.5 * self.block_length)
+                .min(a)
+                .min(self.half_extent[0]);
+            if x1 <= x0 {
+                continue;
+            }
+            // x = a sin t removes the square-root end point singularity.
+            let (t0, t1) = ((x0 / a).asin(), (x1 / a).asin());
+            let h = (t1 - t0) / INTEGRATION_STEPS as f64;
+            let f = |t: f64| strip(a * t.sin()) * a * t.cos();
+            let mut sum = f(t0) + f(t1);
+            for i in 1..INTEGRATION_STEPS {
+                sum += f(t0 + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+            }
+            total += sum * h / 3.0;
+        }
+        total
+    }
+
+    /// The outer surface as a grid mesh in the tread's own frame, with `u` (= x + 1000),
+    /// `v` (= y) and `thickness` fields, faces facing the obstacle.
+    pub fn mesh(&self) -> TriangleMesh {
+        let nx = (2.0 * self.half_extent[0] / self.spacing).round() as usize + 1;
+        let ny = (2.0 * self.half_extent[1] / self.spacing).round() as usize + 1;
+        let mut positions = Vec::with_capacity(nx * ny);
+        let mut u = Vec::with_capacity(nx * ny);
+        let mut v = Vec::with_capacity(nx * ny);
+        let mut thickness = Vec::with_capacity(nx * ny);
+        for i in 0..nx {
+            for j in 0..ny {
+                let x = -self.half_extent[0] + i as f64 * self.spacing;
+                let y = -self.half_extent[1] + j as f64 * self.spacing;
+                positions.push(Point::new(x, y, self.clearance(x, y)));
+                u.push(x + 1000.0);
+                v.push(y);
+                thickness.push(if self.is_block(x, y) {
+                    12.0 + self.groove_depth
+                } else {
+                    12.0
+                });
+            }
+        }
+        let mut faces = Vec::with_capacity(2 * (nx - 1) * (ny - 1));
+        for i in 0..nx - 1 {
+            for j in 0..ny - 1 {
+                let a = (i * ny + j) as u32;
+                let (b, c, d) = (a + ny as u32, a + 1, a + ny as u32 + 1);
+                // Normals towards −z, the obstacle.
+                faces.push([a, c, b]);
+                faces.push([c, d, b]);
+            }
+        }
+        let mut cloud = PointCloud::from_positions(positions);
+        cloud.set_field(ScalarField::new("u", ScalarType::F32, u));
+        cloud.set_field(ScalarField::new("v", ScalarType::F32, v));
+        cloud.set_field(ScalarField::new("thickness", ScalarType::F32, thickness));
+        TriangleMesh::new(cloud, faces)
+    }
+
+    /// The mesh moved into a camera-like frame by `camera_from_tread`, and the obstacle plane
+    /// there as [A, B, C, D] (tyre on the positive side).
+    pub fn mesh_in(&self, camera_from_tread: &Isometry3<f64>) -> (TriangleMesh, [f64; 4]) {
+        let mut mesh = self.mesh();
+        mesh.vertices.transform(camera_from_tread);
+        let normal = camera_from_tread.rotation * Vector::z();
+        let offset = -normal.dot(&camera_from_tread.translation.vector);
+        (mesh, [normal.x, normal.y, normal.z, offset])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exact_area_against_counting() {
+        // Fine point count over the plane against the integral.
+        let tread = PressedTread::agricultural(20.0);
+        let step = 0.1;
+        let mut count = 0usize;
+        let n = (200.0 / step) as i64;
+        for i in -n..n {
+            for j in -n..n {
+                let (x, y) = ((i as f64 + 0.5) * step, (j as f64 + 0.5) * step);
+                if tread.is_block(x, y) && tread.crown(x, y) <= 20.5 {
+                    count += 1;
+                }
+            }
+        }
+        let counted = count as f64 * step * step;
+        let exact = tread.contact_area(0.5);
+        assert!(
+            (counted - exact).abs() < 1e-3 * exact,
+            "{counted} vs {exact}"
+        );
+    }
+}

@@ -1,0 +1,272 @@
+//! The contact patch: where the estimated tread meets a flat obstacle (plate, ground), its
+//! area and shape as an ink print would show them, and the clearance around it.
+//!
+//! Two bands are measured side by side. The *tolerance band* (default 2 mm, the paper's
+//! choice) counts every part of the surface within that distance of the obstacle; it
+//! over-counts the rubber really touching, by the tread that is still lifting off within the
+//! band (tens of mm at the leading and trailing edges, where the tyre meets the plate almost
+//! tangentially). The *real contact* band follows the estimate's own uncertainty instead:
+//! 2σ, with σ the RMS of the estimate beyond the obstacle, which is pure estimation error
+//! since rubber cannot enter a rigid obstacle (or a σ the user knows).
+
+pub mod analytic;
+mod error;
+mod footprint;
+mod frame;
+mod lift_off;
+mod plane;
+mod print;
+mod raster;
+mod triangulate;
+
+pub use error::{ContactError, PrintError};
+pub use footprint::{
+    Footprint, OUTLINE_MIN_REGION_FRACTION, contact_mask, convex_hull, inside_convex,
+    label_regions, measure_footprint, polygon_area,
+};
+pub use frame::{AxesSource, PlaneFrame};
+pub use lift_off::{LiftOff, TREAD_TOP_CELL_MM, TREAD_TOP_MAX_SLOPE, measure_lift_off};
+pub use plane::{
+    MAX_BEYOND_FRACTION, Penetration, Plane, PlaneFit, SideCounts, fit_contact_plane,
+    orient_given_plane, penetration_rms,
+};
+pub use print::{
+    MIN_PRINT_CONTRAST, PRINT_SPECK_MM2, PrintComparison, PrintMask, PrintScan, compare_print,
+    threshold_print,
+};
+pub use raster::{
+    ClearanceRaster, MAX_RASTER_CELLS, Rect, clipped_projected_area, rasterize, usable_resolution,
+};
+pub use triangulate::{MAX_EDGE_FACTOR, triangulate_in_plane};
+
+use crate::geometry::TriangleMesh;
+use rayon::prelude::*;
+
+/// The paper's band (mm).
+pub const DEFAULT_TOLERANCE_MM: f64 = 2.0;
+/// Raster cell for areas (mm): boundary sampling error well under 0.1 % of a tyre patch.
+pub const DEFAULT_RESOLUTION_MM: f64 = 0.25;
+/// The real-contact band is this many σ of the estimate's error at the contact: a point of
+/// rubber truly touching lies within it with 97.7 % probability.
+pub const REAL_BAND_SIGMAS: f64 = 2.0;
+/// Narrowest real-contact band (mm): the roughness of rubber and plate, and well above the
+/// rounding of single-precision coordinates a metre from the origin (6e-5 mm).
+pub const MIN_REAL_BAND_MM: f64 = 0.01;
+/// Fewest vertices beyond the obstacle for σ to be estimated from them.
+pub const MIN_SIGMA_SAMPLES: usize = 10;
+/// Margin of the raster around the tolerance-band contact: at least this (mm) …
+const MIN_MARGIN_MM: f64 = 10.0;
+/// … or this fraction of the contact's larger extent.
+const MARGIN_FRACTION: f64 = 0.15;
+/// Steps of the area-by-band table (mm), and most entries.
+const BAND_TABLE_STEP_MM: f64 = 0.1;
+const BAND_TABLE_MAX_ENTRIES: usize = 50;
+
+/// What to measure and how.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactOptions {
+    /// The obstacle, in the estimate's frame, either orientation; `None`: find it.
+    pub plane: Option<Plane>,
+    /// The tolerance band (mm).
+    pub tolerance_mm: f64,
+    /// The estimate's uncertainty at the contact (mm, 1σ); `None`: estimate it.
+    pub sigma_mm: Option<f64>,
+    /// Raster cell (mm).
+    pub resolution_mm: f64,
+}
+
+impl Default for ContactOptions {
+    fn default() -> Self {
+        ContactOptions {
+            plane: None,
+            tolerance_mm: DEFAULT_TOLERANCE_MM,
+            sigma_mm: None,
+            resolution_mm: DEFAULT_RESOLUTION_MM,
+        }
+    }
+}
+
+/// Where the real-contact band's σ came from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SigmaSource {
+    /// Given by the user.
+    Given,
+    /// RMS of the estimate beyond the obstacle (within the tolerance).
+    Penetration,
+    /// Too few vertices beyond the obstacle to estimate it: the band is the minimum.
+    TooFewSamples,
+}
+
+/// The estimate's uncertainty at the contact and the real-contact band it gives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Uncertainty {
+    pub sigma_mm: f64,
+    pub source: SigmaSource,
+    /// Vertices σ was estimated from.
+    pub samples: usize,
+    pub band_mm: f64,
+}
+
+/// Net area within one band.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct BandArea {
+    pub band_mm: f64,
+    pub net_area_mm2: f64,
+}
+
+/// Everything measured about the contact.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactPatch {
+    pub plane_fit: PlaneFit,
+    /// The estimate had no faces and was triangulated in the plane.
+    pub triangulated: bool,
+    pub faces: usize,
+    /// Clearance of every vertex (signed distance to the oriented plane, mm).
+    pub clearance: Vec<f64>,
+    pub raster: ClearanceRaster,
+    pub tolerance_band: Footprint,
+    /// `None` when nothing lies within the real-contact band.
+    pub real_contact: Option<Footprint>,
+    pub uncertainty: Uncertainty,
+    /// Net area against band, in steps up to the tolerance: how much the band choice matters.
+    pub area_by_band: Vec<BandArea>,
+    /// Lift-off of the tread top inside the real contact's outline.
+    pub lift_off: Option<LiftOff>,
+    /// Vertices within the tolerance band and within the real-contact band.
+    pub tolerance_vertices: usize,
+    pub real_contact_vertices: usize,
+}
+
+/// Measures the contact patch of an estimated tread (mesh, or point cloud without faces) on
+/// a flat obstacle. Millimetres, in the estimate's frame.
+pub fn measure_contact(
+    estimate: &TriangleMesh,
+    options: &ContactOptions,
+) -> Result<ContactPatch, ContactError> {
+    let positions = estimate.positions();
+    if positions.len() < 3 {
+        return Err(ContactError::TooFewPoints {
+            points: positions.len(),
+        });
+    }
+    let tolerance = options.tolerance_mm;
+    let plane_fit = match options.plane {
+        Some(plane) => orient_given_plane(positions, plane, tolerance)?,
+        None => fit_contact_plane(positions, tolerance, MIN_REAL_BAND_MM)?,
+    };
+    let plane = plane_fit.plane;
+    let clearance: Vec<f64> = positions
+        .par_iter()
+        .map(|p| plane.signed_distance(p))
+        .collect();
+
+    let triangulated = estimate.faces.is_empty();
+    let owned;
+    let mesh = if triangulated {
+        let frame = PlaneFrame::with_any_axes(&plane, positions[0]);
+        let faces = triangulate_in_plane(positions, &frame)?;
+        owned = TriangleMesh::new(estimate.vertices.clone(), faces);
+        &owned
+    } else {
+        estimate
+    };
+
+    let uncertainty = match options.sigma_mm {
+        Some(sigma) => Uncertainty {
+            sigma_mm: sigma,
+            source: SigmaSource::Given,
+            samples: 0,
+            band_mm: (REAL_BAND_SIGMAS * sigma).max(MIN_REAL_BAND_MM),
+        },
+        None => {
+            let below = penetration_rms(positions, &plane, tolerance);
+            let enough = below.count >= MIN_SIGMA_SAMPLES;
+            let sigma = if enough { below.rms_mm } else { 0.0 };
+            Uncertainty {
+                sigma_mm: sigma,
+                source: if enough {
+                    SigmaSource::Penetration
+                } else {
+                    SigmaSource::TooFewSamples
+                },
+                samples: below.count,
+                band_mm: (REAL_BAND_SIGMAS * sigma).max(MIN_REAL_BAND_MM),
+            }
+        }
+    };
+
+    let frame = PlaneFrame::following_tyre(&plane, mesh, &clearance, tolerance);
+    let widest_band = tolerance.max(uncertainty.band_mm);
+    let contact = Rect::around(
+        positions
+            .iter()
+            .zip(&clearance)
+            .filter(|(_, c)| **c <= widest_band)
+            .map(|(p, _)| frame.plane_coordinates(p)),
+    )
+    .ok_or(ContactError::NothingNearPlane {
+        closest_mm: plane_fit.max_penetration_mm,
+        tolerance_mm: tolerance,
+    })?;
+    let margin = MIN_MARGIN_MM.max(MARGIN_FRACTION * contact.width().max(contact.height()));
+    let region = contact.grown(margin);
+    let resolution = usable_resolution(&region, options.resolution_mm);
+    let raster = rasterize(mesh, &clearance, &frame, &region, resolution);
+
+    let tolerance_band =
+        measure_footprint(&raster, tolerance).ok_or(ContactError::NothingNearPlane {
+            closest_mm: clearance.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+            tolerance_mm: tolerance,
+        })?;
+    let real_contact = measure_footprint(&raster, uncertainty.band_mm);
+    let area_by_band = area_by_band(&raster, tolerance);
+    let lift_off = real_contact
+        .as_ref()
+        .and_then(|real| measure_lift_off(&raster, uncertainty.band_mm, &real.outline));
+    let count_within = |band: f64| clearance.iter().filter(|&&c| c <= band).count();
+    Ok(ContactPatch {
+        plane_fit,
+        triangulated,
+        faces: mesh.faces.len(),
+        tolerance_vertices: count_within(tolerance),
+        real_contact_vertices: count_within(uncertainty.band_mm),
+        clearance,
+        raster,
+        tolerance_band,
+        real_contact,
+        uncertainty,
+        area_by_band,
+        lift_off,
+    })
+}
+
+/// Net area (raster) within bands of 0.1 mm steps up to `tolerance`.
+fn area_by_band(raster: &ClearanceRaster, tolerance: f64) -> Vec<BandArea> {
+    let entries =
+        ((tolerance / BAND_TABLE_STEP_MM).round() as usize).clamp(1, BAND_TABLE_MAX_ENTRIES);
+    let step = tolerance / entries as f64;
+    let mut counts = vec![0usize; entries + 1];
+    for &c in &raster.clearance {
+        let c = c as f64;
+        if c <= tolerance {
+            // A cell is within band j·step when ceil(c / step) ≤ j.
+            let k = ((c / step).ceil().max(0.0) as usize).min(entries);
+            counts[k] += 1;
+        }
+    }
+    let mut total = 0;
+    (0..=entries)
+        .map(|k| {
+            total += counts[k];
+            BandArea {
+                band_mm: k as f64 * step,
+                net_area_mm2: total as f64 * raster.cell_area(),
+            }
+        })
+        .skip(1)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,702 @@
+//! The obstacle plane: a given one oriented so the tyre is on its positive side, or one found
+//! in the estimate (RANSAC over its outermost part, least squares on the inliers, then a
+//! refinement onto the level of the real contact).
+
+use super::error::ContactError;
+use crate::geometry::{Point, Vector};
+use nalgebra::{Matrix3, SymmetricEigen};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
+
+/// A plane `normal · p + offset = 0` with a unit normal, in the estimate's frame (mm). Once
+/// oriented, the tyre is on the side the normal points to, so `signed_distance` is the
+/// clearance between surface and obstacle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plane {
+    pub normal: Vector,
+    pub offset: f64,
+}
+
+impl Plane {
+    /// The plane `a·x + b·y + c·z + d = 0`, normalised; `None` when (a, b, c) is zero or a
+    /// coefficient is not finite.
+    pub fn from_coefficients([a, b, c, d]: [f64; 4]) -> Option<Plane> {
+        let normal = Vector::new(a, b, c);
+        let length = normal.norm();
+        if ![a, b, c, d].iter().all(|v| v.is_finite()) || length < f64::MIN_POSITIVE.sqrt() {
+            return None;
+        }
+        Some(Plane {
+            normal: normal / length,
+            offset: d / length,
+        })
+    }
+
+    /// [A, B, C, D] with a unit normal.
+    pub fn coefficients(&self) -> [f64; 4] {
+        [self.normal.x, self.normal.y, self.normal.z, self.offset]
+    }
+
+    pub fn signed_distance(&self, p: &Point) -> f64 {
+        self.normal.dot(&p.coords) + self.offset
+    }
+
+    pub fn flipped(&self) -> Plane {
+        Plane {
+            normal: -self.normal,
+            offset: -self.offset,
+        }
+    }
+
+    /// The same plane with its normal on the side of `towards`.
+    fn facing(self, towards: &Vector) -> Plane {
+        if self.normal.dot(towards) < 0.0 {
+            self.flipped()
+        } else {
+            self
+        }
+    }
+
+    /// The foot of the perpendicular from `p`.
+    pub fn project(&self, p: &Point) -> Point {
+        p - self.normal * self.signed_distance(p)
+    }
+
+    /// Total least squares plane through `points` (centroid and the direction of least
+    /// spread); orientation arbitrary. `None` for fewer than three points or a line.
+    pub fn fit(points: &[Point]) -> Option<Plane> {
+        let moments = Moments::of(points.iter());
+        moments.plane()
+    }
+}
+
+/// First and second moments of a point set, accumulated so that subsets can be fitted
+/// without copying them.
+#[derive(Clone, Copy, Debug)]
+struct Moments {
+    count: usize,
+    sum: Vector,
+    /// Σ p pᵀ about the first point seen, to keep the sums well conditioned far from the
+    /// origin (scanner frames put tyres a metre away).
+    outer: Matrix3<f64>,
+    origin: Vector,
+}
+
+impl Moments {
+    fn empty(origin: Vector) -> Moments {
+        Moments {
+            count: 0,
+            sum: Vector::zeros(),
+            outer: Matrix3::zeros(),
+            origin,
+        }
+    }
+
+    fn of<'a>(points: impl Iterator<Item = &'a Point>) -> Moments {
+        let mut points = points.peekable();
+        let origin = points.peek().map_or(Vector::zeros(), |p| p.coords);
+        let mut m = Moments::empty(origin);
+        for p in points {
+            m.add(p);
+        }
+        m
+    }
+
+    fn add(&mut self, p: &Point) {
+        let q = p.coords - self.origin;
+        self.count += 1;
+        self.sum += q;
+        self.outer += q * q.transpose();
+    }
+
+    fn merge(mut self, other: Moments) -> Moments {
+        // Both were accumulated about the same origin (see `of_selected`).
+        self.count += other.count;
+        self.sum += other.sum;
+        self.outer += other.outer;
+        self
+    }
+
+    /// Moments of the points `keep` selects, in parallel.
+    fn of_selected(points: &[Point], keep: impl Fn(&Point) -> bool + Sync) -> Moments {
+        let origin = points.first().map_or(Vector::zeros(), |p| p.coords);
+        points
+            .par_iter()
+            .fold(
+                || Moments::empty(origin),
+                |mut m, p| {
+                    if keep(p) {
+                        m.add(p);
+                    }
+                    m
+                },
+            )
+            .reduce(|| Moments::empty(origin), Moments::merge)
+    }
+
+    fn centroid(&self) -> Vector {
+        self.origin + self.sum / self.count as f64
+    }
+
+    /// Eigen-decomposition of the covariance, eigenvalues ascending.
+    fn principal_axes(&self) -> Option<([f64; 3], [Vector; 3])> {
+        if self.count < 3 {
+            return None;
+        }
+        let n = self.count as f64;
+        let mean = self.sum / n;
+        let covariance = self.outer / n - mean * mean.transpose();
+        let eigen = SymmetricEigen::new(covariance);
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
+        let values = order.map(|i| eigen.eigenvalues[i]);
+        let vectors = order.map(|i| eigen.eigenvectors.column(i).into_owned());
+        Some((values, vectors))
+    }
+
+    fn plane(&self) -> Option<Plane> {
+        let (values, vectors) = self.principal_axes()?;
+        // A line (or a point) has two vanishing spreads: no plane.
+        if values[1] <= f64::EPSILON * values[2].abs().max(f64::MIN_POSITIVE) {
+            return None;
+        }
+        let normal = vectors[0].normalize();
+        Some(Plane {
+            normal,
+            offset: -normal.dot(&self.centroid()),
+        })
+    }
+}
+
+/// A small fraction of an estimate may lie beyond the obstacle by more than the tolerance
+/// (outliers, a spike of noise) without the plane counting as "cutting through the tyre".
+/// Estimation noise at σ = 0.5 mm lies beyond a 2 mm band for 3e-5 of the points; a blob of
+/// points has supporting planes only with a larger share beyond them.
+pub const MAX_BEYOND_FRACTION: f64 = 0.002;
+
+/// Where the estimate lies relative to a plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SideCounts {
+    /// Vertices with clearance above the tolerance.
+    pub above: usize,
+    /// Vertices beyond the plane (clearance below −tolerance).
+    pub beyond: usize,
+    pub total: usize,
+    /// Smallest and largest signed distance.
+    pub min_distance: f64,
+    pub max_distance: f64,
+}
+
+impl SideCounts {
+    pub fn of(positions: &[Point], plane: &Plane, tolerance: f64) -> SideCounts {
+        let empty = SideCounts {
+            above: 0,
+            beyond: 0,
+            total: 0,
+            min_distance: f64::INFINITY,
+            max_distance: f64::NEG_INFINITY,
+        };
+        positions
+            .par_iter()
+            .fold(
+                || empty,
+                |mut s, p| {
+                    let c = plane.signed_distance(p);
+                    s.total += 1;
+                    s.above += usize::from(c > tolerance);
+                    s.beyond += usize::from(c < -tolerance);
+                    s.min_distance = s.min_distance.min(c);
+                    s.max_distance = s.max_distance.max(c);
+                    s
+                },
+            )
+            .reduce(
+                || empty,
+                |a, b| SideCounts {
+                    above: a.above + b.above,
+                    beyond: a.beyond + b.beyond,
+                    total: a.total + b.total,
+                    min_distance: a.min_distance.min(b.min_distance),
+                    max_distance: a.max_distance.max(b.max_distance),
+                },
+            )
+    }
+
+    fn beyond_fraction(&self) -> f64 {
+        self.beyond as f64 / self.total.max(1) as f64
+    }
+
+    fn is_supporting(&self) -> bool {
+        self.beyond_fraction() <= MAX_BEYOND_FRACTION
+    }
+}
+
+/// How the plane was found and how well the estimate sits on it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlaneFit {
+    /// Oriented: the tyre is on the positive side.
+    pub plane: Plane,
+    /// True when the plane came from the estimate, false when it was given.
+    pub fitted: bool,
+    /// Vertices within the tolerance of the final plane (|clearance| ≤ tolerance).
+    pub inliers: usize,
+    /// RMS clearance of those inliers (mm).
+    pub inlier_rms_mm: f64,
+    /// Fraction of vertices beyond the plane by more than the tolerance.
+    pub beyond_fraction: f64,
+    /// Deepest point of the estimate beyond the plane (mm, ≥ 0).
+    pub max_penetration_mm: f64,
+    /// Iterations of the refinement onto the contact level (0 for a given plane).
+    pub refinement_iterations: usize,
+}
+
+fn fit_summary(
+    positions: &[Point],
+    plane: Plane,
+    tolerance: f64,
+    fitted: bool,
+    iterations: usize,
+) -> PlaneFit {
+    let sides = SideCounts::of(positions, &plane, tolerance);
+    let (count, sum_sq) = positions
+        .par_iter()
+        .map(|p| plane.signed_distance(p))
+        .filter(|c| c.abs() <= tolerance)
+        .fold(|| (0usize, 0.0), |(n, s), c| (n + 1, s + c * c))
+        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    PlaneFit {
+        plane,
+        fitted,
+        inliers: count,
+        inlier_rms_mm: if count > 0 {
+            (sum_sq / count as f64).sqrt()
+        } else {
+            0.0
+        },
+        beyond_fraction: sides.beyond_fraction(),
+        max_penetration_mm: (-sides.min_distance).max(0.0),
+        refinement_iterations: iterations,
+    }
+}
+
+/// Orients a plane the user gave so that the tyre is on its positive side, and checks that it
+/// is an obstacle for this estimate: the estimate on one side (within the tolerance) and some
+/// of it within the tolerance.
+pub fn orient_given_plane(
+    positions: &[Point],
+    plane: Plane,
+    tolerance: f64,
+) -> Result<PlaneFit, ContactError> {
+    let sides = SideCounts::of(positions, &plane, tolerance);
+    let plane = if sides.beyond > sides.above {
+        plane.flipped()
+    } else {
+        plane
+    };
+    let sides = SideCounts::of(positions, &plane, tolerance);
+    if !sides.is_supporting() {
+        return Err(ContactError::TyreOnBothSides {
+            above_percent: 100.0 * sides.above as f64 / sides.total as f64,
+            beyond_percent: 100.0 * sides.beyond as f64 / sides.total as f64,
+            tolerance_mm: tolerance,
+        });
+    }
+    if sides.min_distance > tolerance {
+        return Err(ContactError::NothingNearPlane {
+            closest_mm: sides.min_distance,
+            tolerance_mm: tolerance,
+        });
+    }
+    Ok(fit_summary(positions, plane, tolerance, false, 0))
+}
+
+/// Points scored in each RANSAC trial: enough to rank planes, few enough to be cheap.
+const MAX_SAMPLE_POINTS: usize = 20_000;
+/// The "outermost part": this fraction of the sample, furthest along the outward direction.
+const OUTERMOST_FRACTION: f64 = 0.25;
+/// Trials per RANSAC run; with a quarter of the pool on the contact (a light load), a trial
+/// hits three contact points with probability 1/64, so 1000 trials miss with odds ~1e-7.
+const RANSAC_TRIALS: usize = 1000;
+/// Rounds of "pool along the current normal, RANSAC, new normal" per starting direction;
+/// the second round corrects a tilted start.
+const POOL_ROUNDS: usize = 3;
+/// A candidate plane may tilt this far from the outward direction that chose its pool.
+const MAX_TILT_COS: f64 = 0.5;
+/// Fewest sample points within tolerance for a plane to be a contact at all.
+const MIN_PLANE_INLIERS: usize = 10;
+/// Same, as a fraction of the sample.
+const MIN_PLANE_INLIER_FRACTION: f64 = 0.001;
+/// Refinement onto the contact level: least squares on the points within this many σ.
+const MODE_WINDOW_SIGMAS: f64 = 3.0;
+const MAX_REFINEMENT_ITERATIONS: usize = 20;
+/// The refinement stops when the plane moves less than this (mm).
+const REFINEMENT_CONVERGED_MM: f64 = 1e-5;
+/// Fixed seed: the same estimate always gives the same plane.
+const RANSAC_SEED: u64 = 0x7472_6561_646d_6170;
+
+/// Finds the obstacle plane in the estimate: the supporting plane (the estimate on one side of
+/// it, within `tolerance`) with the most of the estimate within `tolerance`, then refined
+/// onto the level of the real contact.
+///
+/// Candidate outward directions are the estimate's principal axes (for a patch of a loaded
+/// tyre the least-spread axis points at the obstacle); for each, RANSAC samples the outermost
+/// quarter of the estimate along it, so a contact that is a few percent of the estimate is
+/// still found quickly.
+pub fn fit_contact_plane(
+    positions: &[Point],
+    tolerance: f64,
+    min_band_mm: f64,
+) -> Result<PlaneFit, ContactError> {
+    let stride = positions.len().div_ceil(MAX_SAMPLE_POINTS).max(1);
+    let sample: Vec<Point> = positions.iter().step_by(stride).copied().collect();
+    let axes = Moments::of(sample.iter())
+        .principal_axes()
+        .ok_or(ContactError::TooFewPoints {
+            points: positions.len(),
+        })?
+        .1;
+    let mut rng = ChaCha8Rng::seed_from_u64(RANSAC_SEED);
+    let min_inliers =
+        MIN_PLANE_INLIERS.max((MIN_PLANE_INLIER_FRACTION * sample.len() as f64).ceil() as usize);
+    let mut best: Option<(usize, Plane)> = None;
+    for axis in axes {
+        for outward in [axis, -axis] {
+            let mut outward = outward;
+            for _ in 0..POOL_ROUNDS {
+                let Some((inliers, plane)) =
+                    ransac_from_outside(&sample, &outward, tolerance, &mut rng)
+                else {
+                    break;
+                };
+                if best.is_none_or(|(b, _)| inliers > b) {
+                    best = Some((inliers, plane));
+                }
+                if outward.dot(&-plane.normal) > 1.0 - 1e-9 {
+                    break;
+                }
+                outward = -plane.normal;
+            }
+        }
+    }
+    let Some((_, ransac_plane)) = best.filter(|(n, _)| *n >= min_inliers) else {
+        return Err(ContactError::NoPlaneFound {
+            tolerance_mm: tolerance,
+            best_inliers: best.map_or(0, |(n, _)| n),
+            sample: sample.len(),
+        });
+    };
+    // Least squares on every point within the tolerance of the RANSAC plane.
+    let band_plane = Moments::of_selected(positions, |p| {
+        ransac_plane.signed_distance(p).abs() <= tolerance
+    })
+    .plane()
+    .map_or(ransac_plane, |p| p.facing(&ransac_plane.normal));
+    let (plane, iterations) =
+        refine_to_contact_level(positions, band_plane, tolerance, min_band_mm);
+    let sides = SideCounts::of(positions, &plane, tolerance);
+    if !sides.is_supporting() {
+        return Err(ContactError::TyreOnBothSides {
+            above_percent: 100.0 * sides.above as f64 / sides.total as f64,
+            beyond_percent: 100.0 * sides.beyond as f64 / sides.total as f64,
+            tolerance_mm: tolerance,
+        });
+    }
+    Ok(fit_summary(positions, plane, tolerance, true, iterations))
+}
+
+/// RANSAC over the outermost part of `sample` along `outward`: the supporting plane with the
+/// most pool points within `tolerance`. Returns its inlier count over the whole sample.
+fn ransac_from_outside(
+    sample: &[Point],
+    outward: &Vector,
+    tolerance: f64,
+    rng: &mut ChaCha8Rng,
+) -> Option<(usize, Plane)> {
+    let mut heights: Vec<(f64, usize)> = sample
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (outward.dot(&p.coords), i))
+        .collect();
+    let pool_size =
+        ((sample.len() as f64 * OUTERMOST_FRACTION).ceil() as usize).clamp(3, sample.len());
+    heights.select_nth_unstable_by(pool_size - 1, |a, b| b.0.total_cmp(&a.0));
+    let pool: Vec<Point> = heights[..pool_size]
+        .iter()
+        .map(|&(_, i)| sample[i])
+        .collect();
+    let allowed_beyond = (MAX_BEYOND_FRACTION * sample.len() as f64).floor() as usize;
+    let mut best: Option<(usize, Plane)> = None;
+    for _ in 0..RANSAC_TRIALS {
+        let a = pool[rng.random_range(0..pool.len())];
+        let b = pool[rng.random_range(0..pool.len())];
+        let c = pool[rng.random_range(0..pool.len())];
+        let normal = (b - a).cross(&(c - a));
+        let length = normal.norm();
+        // Degenerate triple: nearly collinear points give no plane.
+        if length <= 1e-9 * ((b - a).norm_squared() + (c - a).norm_squared()).max(1e-12) {
+            continue;
+        }
+        // The normal points towards the tyre, away from the outward direction.
+        let mut normal = normal / length;
+        if normal.dot(outward) > 0.0 {
+            normal = -normal;
+        }
+        if -normal.dot(outward) < MAX_TILT_COS {
+            continue;
+        }
+        let plane = Plane {
+            normal,
+            offset: -normal.dot(&a.coords),
+        };
+        let score = pool
+            .iter()
+            .filter(|p| plane.signed_distance(p).abs() <= tolerance)
+            .count();
+        if best.is_some_and(|(s, _)| score <= s) {
+            continue;
+        }
+        // Supporting: hardly anything of the estimate beyond the plane.
+        let beyond = sample
+            .iter()
+            .filter(|p| plane.signed_distance(p) < -tolerance)
+            .take(allowed_beyond + 1)
+            .count();
+        if beyond <= allowed_beyond {
+            best = Some((score, plane));
+        }
+    }
+    let (_, plane) = best?;
+    let inliers = sample
+        .iter()
+        .filter(|p| plane.signed_distance(p).abs() <= tolerance)
+        .count();
+    Some((inliers, plane))
+}
+
+/// Moves a plane fitted to the tolerance band onto the level of the real contact: the
+/// least-squares plane through the band is pulled towards the tyre by the rubber that is
+/// lifting off inside the band. Iterates "σ from the points below the plane (rubber cannot be
+/// inside a rigid obstacle, so what is below is estimation error), least squares on the
+/// points within 3σ" until the plane stops moving: a trimmed estimate of the mode.
+fn refine_to_contact_level(
+    positions: &[Point],
+    start: Plane,
+    tolerance: f64,
+    min_band_mm: f64,
+) -> (Plane, usize) {
+    let mut plane = start;
+    for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
+        let sigma = penetration_rms(positions, &plane, tolerance).rms_mm;
+        let window = (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance);
+        let Some(next) =
+            Moments::of_selected(positions, |p| plane.signed_distance(p).abs() <= window).plane()
+        else {
+            return (plane, iteration - 1);
+        };
+        let next = next.facing(&plane.normal);
+        let moved = (next.normal - plane.normal).norm() * tolerance.max(1.0)
+            + (next.offset - plane.offset).abs();
+        plane = next;
+        if moved < REFINEMENT_CONVERGED_MM {
+            return (plane, iteration);
+        }
+    }
+    (plane, MAX_REFINEMENT_ITERATIONS)
+}
+
+/// The spread of the estimate below the plane within the tolerance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Penetration {
+    /// Vertices with −tolerance ≤ clearance < 0.
+    pub count: usize,
+    /// Their RMS clearance (mm).
+    pub rms_mm: f64,
+}
+
+/// RMS of the clearances just below the plane: for an estimate pressed on a rigid obstacle
+/// this is the half-normal spread of its error at the contact.
+pub fn penetration_rms(positions: &[Point], plane: &Plane, tolerance: f64) -> Penetration {
+    let (count, sum_sq) = positions
+        .par_iter()
+        .map(|p| plane.signed_distance(p))
+        .filter(|&c| (-tolerance..0.0).contains(&c))
+        .fold(|| (0usize, 0.0), |(n, s), c| (n + 1, s + c * c))
+        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    Penetration {
+        count,
+        rms_mm: if count > 0 {
+            (sum_sq / count as f64).sqrt()
+        } else {
+            0.0
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand_distr::{Distribution, Normal};
+
+    fn grid(n: usize, spacing: f64, height: impl Fn(f64, f64) -> f64) -> Vec<Point> {
+        let mut points = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let x = (i as f64 - n as f64 / 2.0) * spacing;
+                let y = (j as f64 - n as f64 / 2.0) * spacing;
+                points.push(Point::new(x, y, height(x, y)));
+            }
+        }
+        points
+    }
+
+    /// A tyre-like cap pressed flat: z = max(0, (x² + y²)/(2R) − δ) above the plate z = 0,
+    /// then moved by a rigid transform.
+    fn pressed_cap(noise: f64) -> (Vec<Point>, Plane) {
+        let radius = 400.0;
+        let deflection = 15.0;
+        let mut points = grid(120, 2.5, |x, y| {
+            ((x * x + y * y) / (2.0 * radius) - deflection).max(0.0)
+        });
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let normal = Normal::new(0.0, noise.max(1e-12)).unwrap();
+        for p in &mut points {
+            if noise > 0.0 {
+                p.z += normal.sample(&mut rng);
+            }
+        }
+        let pose = nalgebra::Isometry3::new(
+            Vector::new(120.0, -340.0, 910.0),
+            Vector::new(0.3, -1.1, 0.4),
+        );
+        for p in &mut points {
+            *p = pose * *p;
+        }
+        let normal = pose.rotation * Vector::z();
+        let plane = Plane {
+            normal,
+            offset: -normal.dot(&pose.translation.vector),
+        };
+        (points, plane)
+    }
+
+    #[test]
+    fn from_coefficients_normalises() {
+        let p = Plane::from_coefficients([0.0, 2.0, 0.0, -4.0]).unwrap();
+        assert_eq!(p.coefficients(), [0.0, 1.0, 0.0, -2.0]);
+        assert!(Plane::from_coefficients([0.0, 0.0, 0.0, 1.0]).is_none());
+        assert!(Plane::from_coefficients([f64::NAN, 1.0, 0.0, 1.0]).is_none());
+    }
+
+    #[test]
+    fn least_squares_far_from_origin() {
+        let points: Vec<Point> = grid(10, 1.0, |x, y| 0.1 * x - 0.2 * y)
+            .into_iter()
+            .map(|p| p + Vector::new(1e4, 2e4, 3e4))
+            .collect();
+        let plane = Plane::fit(&points).unwrap();
+        for p in &points {
+            assert!(plane.signed_distance(p).abs() < 1e-8);
+        }
+        let line: Vec<Point> = (0..10).map(|i| Point::new(i as f64, 0.0, 0.0)).collect();
+        assert!(Plane::fit(&line).is_none());
+    }
+
+    #[test]
+    fn finds_the_plate_under_a_pressed_cap() {
+        for noise in [0.0, 0.3] {
+            let (points, truth) = pressed_cap(noise);
+            let fit = fit_contact_plane(&points, 2.0, 0.01).unwrap();
+            let angle = fit.plane.normal.dot(&truth.normal).clamp(-1.0, 1.0).acos();
+            assert!(angle < 2e-3, "noise {noise}: normal off by {angle} rad");
+            // Offset measured at the contact centre.
+            let centre = points
+                .iter()
+                .min_by(|a, b| {
+                    truth
+                        .signed_distance(a)
+                        .abs()
+                        .total_cmp(&truth.signed_distance(b).abs())
+                })
+                .unwrap();
+            let gap = fit.plane.signed_distance(&truth.project(centre));
+            assert!(
+                gap.abs() < 0.05 + noise * 0.1,
+                "noise {noise}: offset {gap}"
+            );
+            assert!(fit.inliers > 1000);
+        }
+    }
+
+    #[test]
+    fn refinement_removes_the_lift_off_bias() {
+        // Exact data: the band plane is pulled up by the rim of the cap, the refined one is not.
+        let (points, truth) = pressed_cap(0.0);
+        let band = Moments::of_selected(&points, |p| truth.signed_distance(p).abs() <= 2.0)
+            .plane()
+            .unwrap()
+            .facing(&truth.normal);
+        let (refined, _) = refine_to_contact_level(&points, band, 2.0, 0.01);
+        let origin_gap = |plane: &Plane| {
+            let centre = points
+                .iter()
+                .min_by(|a, b| {
+                    truth
+                        .signed_distance(a)
+                        .total_cmp(&truth.signed_distance(b))
+                })
+                .unwrap();
+            plane.signed_distance(centre)
+        };
+        assert!(origin_gap(&band).abs() > 0.1, "the band plane is biased");
+        assert!(
+            origin_gap(&refined).abs() < 1e-4,
+            "{}",
+            origin_gap(&refined)
+        );
+    }
+
+    #[test]
+    fn given_plane_is_oriented_and_checked() {
+        let (points, truth) = pressed_cap(0.0);
+        let fit = orient_given_plane(&points, truth.flipped(), 2.0).unwrap();
+        assert!((fit.plane.normal - truth.normal).norm() < 1e-12);
+        // Cutting through the cap.
+        let through = Plane {
+            normal: truth.normal,
+            offset: truth.offset - 10.0,
+        };
+        assert!(matches!(
+            orient_given_plane(&points, through, 2.0),
+            Err(ContactError::TyreOnBothSides { .. })
+        ));
+        // Far away.
+        let far = Plane {
+            normal: truth.normal,
+            offset: truth.offset + 50.0,
+        };
+        assert!(matches!(
+            orient_given_plane(&points, far, 2.0),
+            Err(ContactError::NothingNearPlane { closest_mm, .. }) if (closest_mm - 50.0).abs() < 1e-6
+        ));
+    }
+
+    #[test]
+    fn a_blob_has_no_contact_plane() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let normal = Normal::new(0.0, 50.0).unwrap();
+        let points: Vec<Point> = (0..5000)
+            .map(|_| {
+                Point::new(
+                    normal.sample(&mut rng),
+                    normal.sample(&mut rng),
+                    normal.sample(&mut rng),
+                )
+            })
+            .collect();
+        assert!(matches!(
+            fit_contact_plane(&points, 2.0, 0.01),
+            Err(ContactError::NoPlaneFound { .. })
+        ));
+    }
+}

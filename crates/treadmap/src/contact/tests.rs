@@ -1,0 +1,210 @@
+//! The whole measurement on analytic treads with exact answers.
+
+use super::analytic::PressedTread;
+use super::*;
+use crate::geometry::{Point, Vector};
+use nalgebra::Isometry3;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+fn camera_pose() -> Isometry3<f64> {
+    Isometry3::new(
+        Vector::new(35.0, -410.0, 820.0),
+        Vector::new(1.2, 0.4, -0.7),
+    )
+}
+
+fn small_tread(deflection: f64) -> PressedTread {
+    PressedTread {
+        half_extent: [150.0, 120.0],
+        spacing: 1.0,
+        ..PressedTread::agricultural(deflection)
+    }
+}
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b) / b
+}
+
+#[test]
+fn exact_tread_auto_plane_matches_the_integral() {
+    let tread = small_tread(12.0);
+    let (mesh, plane) = tread.mesh_in(&camera_pose());
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let truth = Plane::from_coefficients(plane).unwrap();
+    assert!(patch.plane_fit.fitted);
+    assert!(patch.plane_fit.plane.normal.dot(&truth.normal) > 1.0 - 1e-9);
+    // Within the rim lifting off by less than the 0.01 mm minimum window.
+    assert!((patch.plane_fit.plane.offset - truth.offset).abs() < 1e-4);
+    // Exact data: nothing measurable beyond the plate, the real band is the minimum.
+    assert!(patch.uncertainty.sigma_mm < 1e-4, "{:?}", patch.uncertainty);
+    assert_eq!(patch.uncertainty.band_mm, MIN_REAL_BAND_MM);
+    let real = patch.real_contact.as_ref().unwrap();
+    let exact_real = tread.contact_area(MIN_REAL_BAND_MM);
+    let exact_band = tread.contact_area(2.0);
+    // Against the mesh itself (exact clipping of its triangles) the raster is within its
+    // boundary sampling; against the integral the mesh is within its 1 mm discretisation
+    // (linear triangles across the kink where the crown meets the plate).
+    let frame = &patch.raster.frame;
+    for (area, band, exact) in [
+        (real.net_area_mm2, MIN_REAL_BAND_MM, exact_real),
+        (patch.tolerance_band.net_area_mm2, 2.0, exact_band),
+    ] {
+        let clipped = clipped_projected_area(&mesh, &patch.clearance, frame, band);
+        assert!(
+            relative(area, clipped).abs() < 0.001,
+            "band {band}: raster {area} vs mesh {clipped}"
+        );
+        assert!(
+            relative(area, exact).abs() < 0.01,
+            "band {band}: raster {area} vs integral {exact}"
+        );
+    }
+    // The 2 mm band over-counts the real contact by the crown lifting off inside it.
+    assert!(exact_band > 1.08 * exact_real);
+    // Outline: the ellipse's blocks; length and width along u and v.
+    let a = (2.0 * 400.0 * 12.0f64).sqrt();
+    assert!(real.length_mm <= 2.0 * a + 0.5 && real.length_mm > 2.0 * a - 40.0);
+    assert!(real.gross_area_mm2 > real.net_area_mm2);
+    assert!(
+        real.void_ratio > 0.2 && real.void_ratio < 0.6,
+        "{}",
+        real.void_ratio
+    );
+    let [u0, u1] = real.u_range_mm.unwrap();
+    assert!((u1 - u0 - real.length_mm).abs() < 1.0, "{u0} {u1}");
+    let centre = real.centroid_uv.unwrap();
+    assert!(
+        (centre[0] - 1000.0).abs() < 0.5 && centre[1].abs() < 0.5,
+        "{centre:?}"
+    );
+    // The centroid is the plate point under the tread's origin.
+    let expected = camera_pose() * Point::origin();
+    assert!((real.centroid - expected).norm() < 0.5);
+    assert_eq!(patch.raster.frame.axes, AxesSource::Chart);
+}
+
+#[test]
+fn given_plane_either_way_round_gives_the_same_patch() {
+    let tread = small_tread(10.0);
+    let (mesh, plane) = tread.mesh_in(&camera_pose());
+    let flipped = plane.map(|c| -2.0 * c);
+    let a = measure_contact(
+        &mesh,
+        &ContactOptions {
+            plane: Plane::from_coefficients(plane),
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    let b = measure_contact(
+        &mesh,
+        &ContactOptions {
+            plane: Plane::from_coefficients(flipped),
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(!a.plane_fit.fitted);
+    assert_eq!(a.plane_fit.plane, b.plane_fit.plane);
+    assert_eq!(a.tolerance_band.net_area_mm2, b.tolerance_band.net_area_mm2);
+    let exact = tread.contact_area(2.0);
+    assert!(relative(a.tolerance_band.net_area_mm2, exact).abs() < 0.01);
+}
+
+#[test]
+fn area_grows_with_deflection() {
+    let mut last = 0.0;
+    for deflection in [5.0, 10.0, 15.0, 20.0] {
+        let (mesh, _) = small_tread(deflection).mesh_in(&camera_pose());
+        let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+        let area = patch.real_contact.unwrap().net_area_mm2;
+        assert!(area > last, "{deflection}: {area} after {last}");
+        last = area;
+    }
+}
+
+#[test]
+fn noisy_estimate_sigma_and_real_band() {
+    let sigma = 0.3;
+    let tread = small_tread(15.0);
+    let (mut mesh, _) = tread.mesh_in(&camera_pose());
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let normal = camera_pose().rotation * Vector::z();
+    for p in &mut mesh.vertices.positions {
+        *p += normal * noise.sample(&mut rng);
+    }
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    assert_eq!(patch.uncertainty.source, SigmaSource::Penetration);
+    assert!(
+        (patch.uncertainty.sigma_mm - sigma).abs() < 0.05,
+        "σ estimate {}",
+        patch.uncertainty.sigma_mm
+    );
+    let real = patch.real_contact.unwrap();
+    let exact = tread.contact_area(0.0);
+    let error = relative(real.net_area_mm2, exact);
+    let band_error = relative(patch.tolerance_band.net_area_mm2, exact);
+    // The real band is much closer to the rubber touching than the 2 mm band.
+    assert!(
+        error.abs() < 0.05,
+        "real contact off by {:.1} %",
+        100.0 * error
+    );
+    assert!(band_error > 2.0 * error.abs(), "{band_error} vs {error}");
+}
+
+#[test]
+fn point_cloud_is_triangulated_in_the_plane() {
+    let tread = small_tread(12.0);
+    let (mesh, _) = tread.mesh_in(&camera_pose());
+    let cloud = TriangleMesh::from_cloud(mesh.vertices.clone());
+    let from_mesh = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let from_cloud = measure_contact(&cloud, &ContactOptions::default()).unwrap();
+    assert!(from_cloud.triangulated);
+    let (a, b) = (
+        from_mesh.tolerance_band.net_area_mm2,
+        from_cloud.tolerance_band.net_area_mm2,
+    );
+    assert!(relative(b, a).abs() < 0.01, "cloud {b} mesh {a}");
+}
+
+#[test]
+fn lift_off_of_an_overloaded_tread() {
+    let tread = PressedTread {
+        centre_lift: 3.0,
+        ..small_tread(20.0)
+    };
+    let (mesh, _) = tread.mesh_in(&camera_pose());
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let lift = patch.lift_off.unwrap();
+    // Block tops nearest the centre: the bulge minus a little for the centre groove (10 mm
+    // off-centre in y) — 3 · (1 − (10/40)²) = 2.81.
+    assert!((lift.max_mm - 2.81).abs() < 0.1, "{lift:?}");
+    let plain = measure_contact(
+        &small_tread(20.0).mesh_in(&camera_pose()).0,
+        &ContactOptions::default(),
+    )
+    .unwrap();
+    assert!(plain.lift_off.unwrap().max_mm < 0.1);
+}
+
+#[test]
+fn area_by_band_ends_at_the_tolerance_band() {
+    let (mesh, _) = small_tread(12.0).mesh_in(&camera_pose());
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let table = &patch.area_by_band;
+    assert_eq!(table.len(), 20);
+    assert!((table.last().unwrap().band_mm - 2.0).abs() < 1e-12);
+    assert_eq!(
+        table.last().unwrap().net_area_mm2,
+        patch.tolerance_band.net_area_mm2
+    );
+    assert!(
+        table
+            .windows(2)
+            .all(|w| w[1].net_area_mm2 >= w[0].net_area_mm2)
+    );
+}
