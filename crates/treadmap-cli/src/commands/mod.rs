@@ -1,2 +1,3 @@
+pub mod contact;
 pub mod convert;
 pub mod info;

@@ -9,8 +9,12 @@
 //! vertical walls. The rubber touching the obstacle is the block tops inside the ellipse where
 //! the crown is below the deflection.
 
+use super::print::PrintScan;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
 use nalgebra::Isometry3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
 
 /// Simpson steps per block in the exact integral.
 const INTEGRATION_STEPS: usize = 2000;
@@ -78,6 +82,67 @@ impl PressedTread {
             } else {
                 self.groove_depth
             }
+    }
+
+    /// Whether block top at (x, y) has envelope clearance ≤ `band` (no bulge).
+    pub fn in_contact(&self, x: f64, y: f64, band: f64) -> bool {
+        x.abs() <= self.half_extent[0]
+            && y.abs() <= self.half_extent[1]
+            && self.is_block(x, y)
+            && self.crown(x, y) <= self.deflection + band
+    }
+
+    /// A scanned ink print of the real contact (band 0) as a scanner would give it: ink 0.15
+    /// on paper 0.92, turned by `rotation_deg` on the sheet, Gaussian grey noise, ink
+    /// texture (paper showing through in single pixels), and a smudge beside the print.
+    pub fn render_print(&self, print: &PrintRendering) -> PrintScan {
+        const INK: f64 = 0.15;
+        const PAPER: f64 = 0.92;
+        const SMUDGE: f64 = 0.3;
+        const TEXTURE_FRACTION: f64 = 0.02;
+        let a = (2.0 * self.crown_radius_x * self.deflection).sqrt();
+        let b = (2.0 * self.crown_radius_y * self.deflection).sqrt();
+        let side = 2.0 * a.max(b) + 2.0 * print.margin_mm;
+        let pixel = 25.4 / print.dpi;
+        let n = (side / pixel).ceil() as usize;
+        let centre = 0.5 * n as f64 * pixel;
+        let (s, c) = print.rotation_deg.to_radians().sin_cos();
+        let mut rng = ChaCha8Rng::seed_from_u64(print.seed);
+        let noise = Normal::new(0.0, print.noise.max(1e-12)).expect("finite σ");
+        let smudge_centre = [0.85 * n as f64 * pixel, 0.2 * n as f64 * pixel];
+        let mut luminance = Vec::with_capacity(n * n);
+        for row in 0..n {
+            for col in 0..n {
+                let q = [(col as f64 + 0.5) * pixel, ((n - row) as f64 - 0.5) * pixel];
+                let (dx, dy) = (q[0] - centre, q[1] - centre);
+                let (mut x, y) = (c * dx + s * dy, -s * dx + c * dy);
+                if print.mirrored {
+                    x = -x;
+                }
+                let mut level = if self.in_contact(x, y, 0.0) {
+                    if rng.random::<f64>() < TEXTURE_FRACTION {
+                        PAPER
+                    } else {
+                        INK
+                    }
+                } else {
+                    PAPER
+                };
+                let (sx, sy) = (q[0] - smudge_centre[0], q[1] - smudge_centre[1]);
+                if print.smudge_mm > 0.0 && sx * sx + 0.3 * sy * sy < print.smudge_mm.powi(2) {
+                    level = SMUDGE;
+                }
+                if print.noise > 0.0 {
+                    level += noise.sample(&mut rng);
+                }
+                luminance.push(level.clamp(0.0, 1.0) as f32);
+            }
+        }
+        PrintScan {
+            width: n,
+            height: n,
+            luminance,
+        }
     }
 
     /// The exact area of block top with envelope clearance ≤ `band` (mm², no bulge).
@@ -165,6 +230,37 @@ impl PressedTread {
         let normal = camera_from_tread.rotation * Vector::z();
         let offset = -normal.dot(&camera_from_tread.translation.vector);
         (mesh, [normal.x, normal.y, normal.z, offset])
+    }
+}
+
+/// How [`PressedTread::render_print`] scans the print.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrintRendering {
+    pub dpi: f64,
+    /// Turn of the print on the sheet (degrees, counter-clockwise).
+    pub rotation_deg: f64,
+    /// Seen from the tyre side (as a print on paper is) rather than from the obstacle.
+    pub mirrored: bool,
+    /// Grey-level noise σ (0 to 1 scale).
+    pub noise: f64,
+    /// Half-length of an ink smudge beside the print (mm, 0 for none).
+    pub smudge_mm: f64,
+    /// Paper around the print (mm).
+    pub margin_mm: f64,
+    pub seed: u64,
+}
+
+impl Default for PrintRendering {
+    fn default() -> Self {
+        PrintRendering {
+            dpi: 100.0,
+            rotation_deg: 3.0,
+            mirrored: true,
+            noise: 0.06,
+            smudge_mm: 6.0,
+            margin_mm: 30.0,
+            seed: 1,
+        }
     }
 }
 

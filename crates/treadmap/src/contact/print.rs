@@ -91,11 +91,13 @@ fn otsu(histogram: &[u64; HISTOGRAM_BINS]) -> (f64, f64, f64) {
     let sum_all: f64 = (0..HISTOGRAM_BINS)
         .map(|b| histogram[b] as f64 * level(b))
         .sum();
-    let (mut best, mut best_split) = (-1.0, 0usize);
+    // Between two clean levels every split gives the same variance: take the middle of the
+    // best run, not its first bin.
+    let (mut best, mut best_first, mut best_last) = (-1.0, 0usize, 0usize);
     let (mut weight_low, mut sum_low) = (0.0, 0.0);
-    for b in 0..HISTOGRAM_BINS - 1 {
-        weight_low += histogram[b] as f64;
-        sum_low += histogram[b] as f64 * level(b);
+    for (b, &count) in histogram.iter().enumerate().take(HISTOGRAM_BINS - 1) {
+        weight_low += count as f64;
+        sum_low += count as f64 * level(b);
         let weight_high = total as f64 - weight_low;
         if weight_low == 0.0 || weight_high == 0.0 {
             continue;
@@ -103,15 +105,19 @@ fn otsu(histogram: &[u64; HISTOGRAM_BINS]) -> (f64, f64, f64) {
         let mean_low = sum_low / weight_low;
         let mean_high = (sum_all - sum_low) / weight_high;
         let between = weight_low * weight_high * (mean_low - mean_high).powi(2);
-        if between > best {
+        if between > best * (1.0 + 1e-12) {
             best = between;
-            best_split = b;
+            best_first = b;
+            best_last = b;
+        } else if between >= best * (1.0 - 1e-12) && best_last + 1 == b {
+            best_last = b;
         }
     }
+    let best_split = (best_first + best_last) / 2;
     let (mut w, mut s) = (0.0, 0.0);
-    for b in 0..=best_split {
-        w += histogram[b] as f64;
-        s += histogram[b] as f64 * level(b);
+    for (b, &count) in histogram.iter().enumerate().take(best_split + 1) {
+        w += count as f64;
+        s += count as f64 * level(b);
     }
     let low = if w > 0.0 { s / w } else { 0.0 };
     let high = if total as f64 > w {
@@ -253,7 +259,7 @@ struct Placement {
 
 impl Placement {
     /// Plane point → print point, given the print's ink centroid.
-    fn to_print(&self, centroid: [f64; 2], [x, y]: [f64; 2]) -> [f64; 2] {
+    fn print_point(&self, centroid: [f64; 2], [x, y]: [f64; 2]) -> [f64; 2] {
         let (s, c) = self.rotation.sin_cos();
         let (dx, dy) = (x - self.shift[0], y - self.shift[1]);
         // Inverse rotation, then the mirror (its own inverse).
@@ -312,7 +318,7 @@ fn iou(print: &PrintMask, centroid: [f64; 2], samples: &Samples, placement: &Pla
     let overlap: f64 = samples
         .points
         .iter()
-        .filter(|(p, _)| print.is_ink(placement.to_print(centroid, *p)))
+        .filter(|(p, _)| print.is_ink(placement.print_point(centroid, *p)))
         .map(|(_, a)| a)
         .sum();
     overlap / (samples.area + print.area_mm2() - overlap)

@@ -197,7 +197,9 @@ pub fn rasterize(
     let mut u_buf = vec![f32::NAN; if chart.is_some() { cells } else { 0 }];
     let mut v_buf = vec![f32::NAN; if chart.is_some() { cells } else { 0 }];
     let chunk = STRIP_ROWS * cols;
-    let strip_jobs: Vec<(usize, &mut [f32], &mut [f32], &mut [f32])> = {
+    /// A strip's index and its rows of the clearance, u and v buffers.
+    type StripJob<'a> = (usize, &'a mut [f32], &'a mut [f32], &'a mut [f32]);
+    let strip_jobs: Vec<StripJob> = {
         let d = depth.chunks_mut(chunk);
         let mut u_chunks = u_buf.chunks_mut(chunk);
         let mut v_chunks = v_buf.chunks_mut(chunk);

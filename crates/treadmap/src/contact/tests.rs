@@ -1,6 +1,6 @@
 //! The whole measurement on analytic treads with exact answers.
 
-use super::analytic::PressedTread;
+use super::analytic::{PressedTread, PrintRendering};
 use super::*;
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
@@ -17,7 +17,8 @@ fn camera_pose() -> Isometry3<f64> {
 
 fn small_tread(deflection: f64) -> PressedTread {
     PressedTread {
-        half_extent: [150.0, 120.0],
+        // Wider than the contact at 20 mm (±155 mm across) so that it ends on the tread.
+        half_extent: [150.0, 170.0],
         spacing: 1.0,
         ..PressedTread::agricultural(deflection)
     }
@@ -207,4 +208,38 @@ fn area_by_band_ends_at_the_tolerance_band() {
             .windows(2)
             .all(|w| w[1].net_area_mm2 >= w[0].net_area_mm2)
     );
+}
+
+#[test]
+fn print_with_noise_smudge_and_rotation_matches_the_real_contact() {
+    let tread = small_tread(15.0);
+    let (mesh, _) = tread.mesh_in(&camera_pose());
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let real = contact_mask(&patch.raster, patch.uncertainty.band_mm);
+    let band = contact_mask(&patch.raster, 2.0);
+    for mirrored in [true, false] {
+        let rendering = PrintRendering {
+            mirrored,
+            ..PrintRendering::default()
+        };
+        let scan = tread.render_print(&rendering);
+        let mask = threshold_print(&scan, rendering.dpi).unwrap();
+        assert!(mask.ink_is_dark);
+        let comparison = compare_print(&mask, &patch.raster, &real, &band).unwrap();
+        // The print was turned by 3° on the sheet; bringing it back turns by ∓3°. This
+        // pattern is symmetric under mirrors and half turns, so any of those does as well.
+        let turn = comparison.rotation_deg.rem_euclid(180.0);
+        assert!(
+            (turn - 3.0).abs() < 0.1 || (turn - 177.0).abs() < 0.1,
+            "{comparison:?}"
+        );
+        assert!(comparison.iou > 0.97, "{comparison:?}");
+        assert!(comparison.iou_other < comparison.iou, "{comparison:?}");
+        let exact = tread.contact_area(0.0);
+        // Ink area: the contact plus the smudge, pixelated at 0.25 mm.
+        assert!(
+            relative(comparison.area_mm2, exact).abs() < 0.02,
+            "{comparison:?}"
+        );
+    }
 }

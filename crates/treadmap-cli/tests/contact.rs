@@ -1,0 +1,393 @@
+//! `treadmap contact` on analytic pressed treads with exact contact areas, as a user runs it.
+
+mod common;
+
+use common::{assert_clean_failure, treadmap};
+use nalgebra::{Isometry3, Vector3};
+use serde_json::Value;
+use std::path::Path;
+use treadmap::TriangleMesh;
+use treadmap::contact::analytic::{PressedTread, PrintRendering};
+use treadmap_io::image::{RgbImage, write_png};
+
+fn camera_from_tread() -> Isometry3<f64> {
+    Isometry3::new(
+        Vector3::new(-60.0, 380.0, 700.0),
+        Vector3::new(-0.9, 1.3, 0.2),
+    )
+}
+
+/// A patch like an agricultural tyre's at `deflection` (mm), 1 mm grid.
+fn tread(deflection: f64) -> PressedTread {
+    PressedTread {
+        half_extent: [150.0, 170.0],
+        ..PressedTread::agricultural(deflection)
+    }
+}
+
+fn write_estimate(dir: &Path, name: &str, mesh: &TriangleMesh) {
+    treadmap_io::write_scan(&dir.join(name), mesh, &treadmap_io::WriteOptions::default()).unwrap();
+}
+
+fn write_print(dir: &Path, name: &str, tread: &PressedTread, rendering: &PrintRendering) {
+    let scan = tread.render_print(rendering);
+    let mut image = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
+    for (pixel, &l) in image.pixels.chunks_mut(3).zip(&scan.luminance) {
+        pixel.fill((l * 255.0).round() as u8);
+    }
+    write_png(&dir.join(name), &image).unwrap();
+}
+
+fn read_json(dir: &Path, name: &str) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(name)).unwrap()).unwrap()
+}
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b) / b
+}
+
+fn keep(dir: &Path, name: &str) {
+    if let Some(keep) = std::env::var_os(treadmap_io::image::KEEP_PICTURES_ENV) {
+        let keep = Path::new(&keep);
+        std::fs::create_dir_all(keep).unwrap();
+        std::fs::copy(dir.join(name), keep.join(name)).unwrap();
+    }
+}
+
+#[test]
+fn measures_a_pressed_tread_with_auto_plane() {
+    let dir = tempfile::tempdir().unwrap();
+    let tread = tread(15.0);
+    let (mesh, plane) = tread.mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let out = treadmap(
+        &[
+            "contact",
+            "--estimate",
+            "estimate.ply",
+            "--json",
+            "contact.json",
+            "--image",
+            "footprint.png",
+            "--out",
+            "annotated.ply",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stderr.is_empty(), "{}", out.stderr);
+    assert!(out.stdout.contains("real contact"), "{}", out.stdout);
+    let json = read_json(dir.path(), "contact.json");
+    // The SPEC fields, for the 2 mm band.
+    for key in [
+        "net_area_mm2",
+        "gross_area_mm2",
+        "void_ratio",
+        "length_mm",
+        "width_mm",
+        "centroid",
+        "plane",
+        "tolerance_mm",
+    ] {
+        assert!(!json[key].is_null(), "missing {key}");
+    }
+    assert_eq!(json["tolerance_mm"], 2.0);
+    let found: Vec<f64> = serde_json::from_value(json["plane"].clone()).unwrap();
+    let dot: f64 = (0..3).map(|i| found[i] * plane[i]).sum();
+    assert!(
+        dot > 1.0 - 1e-9 && (found[3] - plane[3]).abs() < 1e-3,
+        "{found:?} vs {plane:?}"
+    );
+    let band = json["net_area_mm2"].as_f64().unwrap();
+    let real = json["real_contact"]["net_area_mm2"].as_f64().unwrap();
+    let exact_band = tread.contact_area(2.0);
+    let exact_real = tread.contact_area(0.0);
+    assert!(
+        relative(band, exact_band).abs() < 0.01,
+        "{band} vs {exact_band}"
+    );
+    assert!(
+        relative(real, exact_real).abs() < 0.01,
+        "{real} vs {exact_real}"
+    );
+    assert!(band > real * 1.05, "the 2 mm band over-counts");
+    assert_eq!(json["raster"]["axes"], "chart");
+    let length_u = json["real_contact"]["length_u_mm"].as_f64().unwrap();
+    let length = json["real_contact"]["length_mm"].as_f64().unwrap();
+    assert!((length_u - length).abs() < 1.0, "{length_u} vs {length}");
+    assert!(json["lift_off"]["max_mm"].as_f64().unwrap() < 0.05);
+
+    // The picture: two panels (print and clearance) stacked.
+    let png = std::fs::read(dir.path().join("footprint.png")).unwrap();
+    assert_eq!(&png[1..4], b"PNG");
+    keep(dir.path(), "footprint.png");
+
+    // The annotated estimate keeps its fields and adds the clearance and the contact class.
+    let annotated = treadmap_io::read_scan(&dir.path().join("annotated.ply")).unwrap();
+    let cloud = &annotated.mesh.vertices;
+    assert!(cloud.field("u").is_some() && cloud.field("thickness").is_some());
+    let class = cloud.field("contact").unwrap();
+    let clearance = cloud.field("clearance_mm").unwrap();
+    let in_real = class.values.iter().filter(|&&c| c == 2.0).count();
+    assert_eq!(
+        in_real,
+        json["real_contact"]["vertices"].as_u64().unwrap() as usize
+    );
+    assert!(clearance.finite_range().unwrap().0 > -1e-3);
+}
+
+#[test]
+fn given_plane_in_either_orientation() {
+    let dir = tempfile::tempdir().unwrap();
+    let tread = tread(10.0);
+    let (mesh, plane) = tread.mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let mut areas = Vec::new();
+    for sign in [1.0, -3.0] {
+        let text = plane
+            .iter()
+            .map(|c| format!("{}", sign * c))
+            .collect::<Vec<_>>()
+            .join(",");
+        let out = treadmap(
+            &[
+                "contact",
+                "--estimate",
+                "estimate.ply",
+                "--json",
+                "contact.json",
+                "--plane",
+                &text,
+            ],
+            dir.path(),
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let json = read_json(dir.path(), "contact.json");
+        assert_eq!(json["plane_fit"]["source"], "given");
+        let oriented: Vec<f64> = serde_json::from_value(json["plane"].clone()).unwrap();
+        for i in 0..4 {
+            assert!((oriented[i] - plane[i]).abs() < 1e-9, "{oriented:?}");
+        }
+        areas.push(json["net_area_mm2"].as_f64().unwrap());
+    }
+    assert_eq!(areas[0], areas[1]);
+    assert!(relative(areas[0], tread.contact_area(2.0)).abs() < 0.01);
+}
+
+#[test]
+fn point_cloud_estimate_is_triangulated() {
+    let dir = tempfile::tempdir().unwrap();
+    let tread = tread(15.0);
+    let (mesh, _) = tread.mesh_in(&camera_from_tread());
+    let cloud = TriangleMesh::from_cloud(mesh.vertices);
+    write_estimate(dir.path(), "estimate.ply", &cloud);
+    let out = treadmap(
+        &["contact", "--estimate", "estimate.ply", "--json", "c.json"],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let json = read_json(dir.path(), "c.json");
+    assert_eq!(json["triangulated"], true);
+    let band = json["net_area_mm2"].as_f64().unwrap();
+    assert!(
+        relative(band, tread.contact_area(2.0)).abs() < 0.015,
+        "{band}"
+    );
+}
+
+#[test]
+fn print_with_noise_smudge_and_rotation() {
+    let dir = tempfile::tempdir().unwrap();
+    let tread = tread(15.0);
+    let (mesh, _) = tread.mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let rendering = PrintRendering {
+        rotation_deg: 4.0,
+        ..PrintRendering::default()
+    };
+    write_print(dir.path(), "print.png", &tread, &rendering);
+    let out = treadmap(
+        &[
+            "contact",
+            "--estimate",
+            "estimate.ply",
+            "--json",
+            "c.json",
+            "--print",
+            "print.png",
+            "--print-dpi",
+            "100",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let json = read_json(dir.path(), "c.json");
+    let print = &json["print"];
+    let iou = print["iou"].as_f64().unwrap();
+    assert!(iou > 0.95, "{print}");
+    assert!(print["iou_tolerance_band"].as_f64().unwrap() < iou);
+    let area = print["area_mm2"].as_f64().unwrap();
+    assert!(
+        relative(area, tread.contact_area(0.0)).abs() < 0.02,
+        "{print}"
+    );
+    assert!(out.stdout.contains("IoU"), "{}", out.stdout);
+}
+
+#[test]
+fn print_needs_its_dpi() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = treadmap(
+        &[
+            "contact",
+            "--estimate",
+            "e.ply",
+            "--json",
+            "c.json",
+            "--print",
+            "p.png",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.code, 2, "{}", out.stderr);
+}
+
+/// Runs a contact command that must fail, and checks that it wrote nothing.
+fn assert_fails_cleanly(dir: &Path, extra: &[&str], file: &str, needle: &str) {
+    let mut args = vec![
+        "contact",
+        "--estimate",
+        "estimate.ply",
+        "--json",
+        "c.json",
+        "--image",
+        "f.png",
+    ];
+    args.extend_from_slice(extra);
+    let out = treadmap(&args, dir);
+    assert_clean_failure(&out, file, needle);
+    for name in ["c.json", "f.png"] {
+        assert!(!dir.join(name).exists(), "{name} was written");
+    }
+}
+
+#[test]
+fn no_points_near_any_plane() {
+    // A blob of points has no plane with part of it near and the rest on one side.
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    let dir = tempfile::tempdir().unwrap();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let normal = Normal::new(0.0, 60.0).unwrap();
+    let points = (0..4000)
+        .map(|_| {
+            treadmap::Point::new(
+                normal.sample(&mut rng),
+                normal.sample(&mut rng),
+                400.0 + normal.sample(&mut rng),
+            )
+        })
+        .collect();
+    let blob = TriangleMesh::from_cloud(treadmap::PointCloud::from_positions(points));
+    write_estimate(dir.path(), "estimate.ply", &blob);
+    assert_fails_cleanly(dir.path(), &[], "estimate.ply", "no plane has the estimate");
+
+    // A given plane far from the tread.
+    let (mesh, plane) = tread(10.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let far = format!("{},{},{},{}", plane[0], plane[1], plane[2], plane[3] + 25.0);
+    assert_fails_cleanly(
+        dir.path(),
+        &["--plane", &far],
+        "estimate.ply",
+        "no part of the estimate is within 2 mm",
+    );
+}
+
+#[test]
+fn plane_with_the_tyre_on_both_sides() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, plane) = tread(10.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    // 20 mm into the tread: the plane cuts through it.
+    let through = format!("{},{},{},{}", plane[0], plane[1], plane[2], plane[3] - 20.0);
+    assert_fails_cleanly(
+        dir.path(),
+        &["--plane", &through],
+        "estimate.ply",
+        "the plane cuts through the estimate",
+    );
+}
+
+#[test]
+fn print_with_nothing_on_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, _) = tread(10.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    // Blank paper, then blank paper with scanner noise.
+    write_png(
+        &dir.path().join("blank.png"),
+        &RgbImage::new(300, 200, [240; 3]),
+    )
+    .unwrap();
+    assert_fails_cleanly(
+        dir.path(),
+        &["--print", "blank.png", "--print-dpi", "100"],
+        "blank.png",
+        "there is no print on it",
+    );
+    let tread = PressedTread {
+        deflection: 0.0,
+        ..tread(10.0)
+    };
+    write_print(
+        dir.path(),
+        "noise.png",
+        &tread,
+        &PrintRendering {
+            smudge_mm: 0.0,
+            margin_mm: 40.0,
+            ..PrintRendering::default()
+        },
+    );
+    assert_fails_cleanly(
+        dir.path(),
+        &["--print", "noise.png", "--print-dpi", "100"],
+        "noise.png",
+        "there is no print on it",
+    );
+    // Not an image at all.
+    std::fs::write(dir.path().join("text.png"), "not a picture").unwrap();
+    assert_fails_cleanly(
+        dir.path(),
+        &["--print", "text.png", "--print-dpi", "100"],
+        "text.png",
+        "PNG",
+    );
+}
+
+#[test]
+fn outputs_never_overwrite_inputs() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, _) = tread(10.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let before = std::fs::read(dir.path().join("estimate.ply")).unwrap();
+    let out = treadmap(
+        &[
+            "contact",
+            "--estimate",
+            "estimate.ply",
+            "--json",
+            "c.json",
+            "--out",
+            "estimate.ply",
+        ],
+        dir.path(),
+    );
+    assert_clean_failure(&out, "estimate.ply", "overwrite the input");
+    assert_eq!(
+        std::fs::read(dir.path().join("estimate.ply")).unwrap(),
+        before
+    );
+    assert!(!dir.path().join("c.json").exists());
+}
