@@ -10,6 +10,7 @@
 //! the crown is below the deflection.
 
 use super::print::PrintScan;
+use super::raster::ClearanceRaster;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
 use nalgebra::Isometry3;
 use rand::{Rng, SeedableRng};
@@ -92,57 +93,13 @@ impl PressedTread {
             && self.crown(x, y) <= self.deflection + band
     }
 
-    /// A scanned ink print of the real contact (band 0) as a scanner would give it: ink 0.15
-    /// on paper 0.92, turned by `rotation_deg` on the sheet, Gaussian grey noise, ink
-    /// texture (paper showing through in single pixels), and a smudge beside the print.
+    /// A scanned ink print of the real contact (band 0), see [`scan_print`].
     pub fn render_print(&self, print: &PrintRendering) -> PrintScan {
-        const INK: f64 = 0.15;
-        const PAPER: f64 = 0.92;
-        const SMUDGE: f64 = 0.3;
-        const TEXTURE_FRACTION: f64 = 0.02;
         let a = (2.0 * self.crown_radius_x * self.deflection).sqrt();
         let b = (2.0 * self.crown_radius_y * self.deflection).sqrt();
-        let side = 2.0 * a.max(b) + 2.0 * print.margin_mm;
-        let pixel = 25.4 / print.dpi;
-        let n = (side / pixel).ceil() as usize;
-        let centre = 0.5 * n as f64 * pixel;
-        let (s, c) = print.rotation_deg.to_radians().sin_cos();
-        let mut rng = ChaCha8Rng::seed_from_u64(print.seed);
-        let noise = Normal::new(0.0, print.noise.max(1e-12)).expect("finite σ");
-        let smudge_centre = [0.85 * n as f64 * pixel, 0.2 * n as f64 * pixel];
-        let mut luminance = Vec::with_capacity(n * n);
-        for row in 0..n {
-            for col in 0..n {
-                let q = [(col as f64 + 0.5) * pixel, ((n - row) as f64 - 0.5) * pixel];
-                let (dx, dy) = (q[0] - centre, q[1] - centre);
-                let (mut x, y) = (c * dx + s * dy, -s * dx + c * dy);
-                if print.mirrored {
-                    x = -x;
-                }
-                let mut level = if self.in_contact(x, y, 0.0) {
-                    if rng.random::<f64>() < TEXTURE_FRACTION {
-                        PAPER
-                    } else {
-                        INK
-                    }
-                } else {
-                    PAPER
-                };
-                let (sx, sy) = (q[0] - smudge_centre[0], q[1] - smudge_centre[1]);
-                if print.smudge_mm > 0.0 && sx * sx + 0.3 * sy * sy < print.smudge_mm.powi(2) {
-                    level = SMUDGE;
-                }
-                if print.noise > 0.0 {
-                    level += noise.sample(&mut rng);
-                }
-                luminance.push(level.clamp(0.0, 1.0) as f32);
-            }
-        }
-        PrintScan {
-            width: n,
-            height: n,
-            luminance,
-        }
+        scan_print([0.0, 0.0], 2.0 * a.max(b), print, |x, y| {
+            self.in_contact(x, y, 0.0)
+        })
     }
 
     /// The exact area of block top with envelope clearance ≤ `band` (mm², no bulge).
@@ -233,7 +190,80 @@ impl PressedTread {
     }
 }
 
-/// How [`PressedTread::render_print`] scans the print.
+/// A scanned ink print of the region where `in_contact(x, y)` (plane coordinates, mm) holds,
+/// as a scanner would give it: ink 0.15 on paper 0.92, the print turned by `rotation_deg` on a
+/// square sheet of side `size` + 2 × margin centred on `centre`, Gaussian grey noise, ink
+/// texture (paper showing through in single pixels) and a smudge beside the print.
+pub fn scan_print(
+    centre: [f64; 2],
+    size: f64,
+    print: &PrintRendering,
+    in_contact: impl Fn(f64, f64) -> bool,
+) -> PrintScan {
+    const INK: f64 = 0.15;
+    const PAPER: f64 = 0.92;
+    const SMUDGE: f64 = 0.3;
+    const TEXTURE_FRACTION: f64 = 0.02;
+    let side = size + 2.0 * print.margin_mm;
+    let pixel = 25.4 / print.dpi;
+    let n = (side / pixel).ceil() as usize;
+    let middle = 0.5 * n as f64 * pixel;
+    let (s, c) = print.rotation_deg.to_radians().sin_cos();
+    let mut rng = ChaCha8Rng::seed_from_u64(print.seed);
+    let noise = Normal::new(0.0, print.noise.max(1e-12)).expect("finite σ");
+    let smudge_centre = [0.85 * n as f64 * pixel, 0.2 * n as f64 * pixel];
+    let mut luminance = Vec::with_capacity(n * n);
+    for row in 0..n {
+        for col in 0..n {
+            let q = [(col as f64 + 0.5) * pixel, ((n - row) as f64 - 0.5) * pixel];
+            let (dx, dy) = (q[0] - middle, q[1] - middle);
+            let (mut x, y) = (c * dx + s * dy, -s * dx + c * dy);
+            if print.mirrored {
+                x = -x;
+            }
+            let mut level = if in_contact(centre[0] + x, centre[1] + y) {
+                if rng.random::<f64>() < TEXTURE_FRACTION {
+                    PAPER
+                } else {
+                    INK
+                }
+            } else {
+                PAPER
+            };
+            let (sx, sy) = (q[0] - smudge_centre[0], q[1] - smudge_centre[1]);
+            if print.smudge_mm > 0.0 && sx * sx + 0.3 * sy * sy < print.smudge_mm.powi(2) {
+                level = SMUDGE;
+            }
+            if print.noise > 0.0 {
+                level += noise.sample(&mut rng);
+            }
+            luminance.push(level.clamp(0.0, 1.0) as f32);
+        }
+    }
+    PrintScan {
+        width: n,
+        height: n,
+        luminance,
+    }
+}
+
+/// A scanned print of a footprint `mask` over the cells of `raster` (see [`scan_print`]).
+pub fn scan_footprint(
+    raster: &ClearanceRaster,
+    mask: &[bool],
+    print: &PrintRendering,
+) -> PrintScan {
+    let width = raster.cols as f64 * raster.resolution_mm;
+    let height = raster.rows as f64 * raster.resolution_mm;
+    let centre = [raster.x0 + 0.5 * width, raster.y0 + 0.5 * height];
+    scan_print(centre, width.max(height), print, |x, y| {
+        raster
+            .cell_at([x, y])
+            .is_some_and(|(col, row)| mask[row * raster.cols + col])
+    })
+}
+
+/// How [`scan_print`] scans the print.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PrintRendering {
     pub dpi: f64,

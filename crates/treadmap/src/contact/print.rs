@@ -6,6 +6,7 @@
 use super::error::PrintError;
 use super::footprint::label_regions;
 use super::raster::ClearanceRaster;
+use rayon::prelude::*;
 
 /// Ink and paper must differ by at least this much of the grey scale for an image to hold a
 /// print (blank paper with scanner noise splits into two classes only ~0.1 apart).
@@ -22,6 +23,9 @@ const SEARCH_START_SHIFT_MM: f64 = 4.0;
 const SEARCH_END_ROTATION_DEG: f64 = 0.01;
 const SEARCH_END_SHIFT_MM: f64 = 0.02;
 const MAX_SEARCH_EVALUATIONS: usize = 600;
+/// Starting placements searched from (of eight), best first: a mirror-symmetric pattern
+/// ties in pairs, so three keep a margin.
+const SEARCHED_STARTS: usize = 3;
 /// Polishing on the fine raster: steps and evaluations.
 const POLISH_ROTATION_DEG: f64 = 0.1;
 const POLISH_SHIFT_MM: f64 = 0.25;
@@ -317,7 +321,7 @@ fn coarse_samples(raster: &ClearanceRaster, mask: &[bool]) -> Samples {
 fn iou(print: &PrintMask, centroid: [f64; 2], samples: &Samples, placement: &Placement) -> f64 {
     let overlap: f64 = samples
         .points
-        .iter()
+        .par_iter()
         .filter(|(p, _)| print.is_ink(placement.print_point(centroid, *p)))
         .map(|(_, a)| a)
         .sum();
@@ -400,35 +404,42 @@ pub fn compare_print(
     }
     let (print_centroid, print_angle) = moments(print.ink_points().map(|p| (p, 1.0)));
     let (target_centroid, target_angle) = moments(coarse.points.iter().copied());
-    let mut best: Option<(Placement, f64)> = None;
-    for mirrored in [false, true] {
-        // Mirroring x turns an axis at angle α into one at π − α.
-        let angle = if mirrored {
-            std::f64::consts::PI - print_angle
-        } else {
-            print_angle
-        };
-        for quarter in 0..4 {
-            let start = Placement {
+    // Starts: the principal axes matched in each of their four senses, with and without
+    // the mirror; the search runs from the best few.
+    let mut starts: Vec<(Placement, f64)> = [false, true]
+        .into_iter()
+        .flat_map(|mirrored| {
+            // Mirroring x turns an axis at angle α into one at π − α.
+            let angle = if mirrored {
+                std::f64::consts::PI - print_angle
+            } else {
+                print_angle
+            };
+            (0..4).map(move |quarter| Placement {
                 mirrored,
                 rotation: target_angle - angle + quarter as f64 * std::f64::consts::FRAC_PI_2,
                 shift: target_centroid,
-            };
-            let found = search(
-                print,
-                print_centroid,
-                &coarse,
-                start,
-                (
-                    SEARCH_START_ROTATION_DEG.to_radians(),
-                    SEARCH_START_SHIFT_MM,
-                ),
-                (SEARCH_END_ROTATION_DEG.to_radians(), SEARCH_END_SHIFT_MM),
-                MAX_SEARCH_EVALUATIONS,
-            );
-            if best.is_none_or(|(_, b)| found.1 > b) {
-                best = Some(found);
-            }
+            })
+        })
+        .map(|p| (p, iou(print, print_centroid, &coarse, &p)))
+        .collect();
+    starts.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut best: Option<(Placement, f64)> = None;
+    for (start, _) in starts.into_iter().take(SEARCHED_STARTS) {
+        let found = search(
+            print,
+            print_centroid,
+            &coarse,
+            start,
+            (
+                SEARCH_START_ROTATION_DEG.to_radians(),
+                SEARCH_START_SHIFT_MM,
+            ),
+            (SEARCH_END_ROTATION_DEG.to_radians(), SEARCH_END_SHIFT_MM),
+            MAX_SEARCH_EVALUATIONS,
+        );
+        if best.is_none_or(|(_, b)| found.1 > b) {
+            best = Some(found);
         }
     }
     let (placement, _) = best.ok_or(PrintError::NoFootprint)?;

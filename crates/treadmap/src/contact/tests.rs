@@ -1,6 +1,6 @@
 //! The whole measurement on analytic treads with exact answers.
 
-use super::analytic::{PressedTread, PrintRendering};
+use super::analytic::{PressedTread, PrintRendering, scan_footprint};
 use super::*;
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
@@ -242,4 +242,20 @@ fn print_with_noise_smudge_and_rotation_matches_the_real_contact() {
             "{comparison:?}"
         );
     }
+}
+
+#[test]
+fn a_print_scanned_from_the_raster_matches_its_footprint() {
+    let tread = small_tread(12.0);
+    let (mesh, _) = tread.mesh_in(&camera_pose());
+    let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
+    let real = contact_mask(&patch.raster, patch.uncertainty.band_mm);
+    let rendering = PrintRendering {
+        rotation_deg: -5.0,
+        ..PrintRendering::default()
+    };
+    let scan = scan_footprint(&patch.raster, &real, &rendering);
+    let mask = threshold_print(&scan, rendering.dpi).unwrap();
+    let comparison = compare_print(&mask, &patch.raster, &real, &real).unwrap();
+    assert!(comparison.iou > 0.97, "{comparison:?}");
 }

@@ -1,0 +1,224 @@
+//! `contact` on the synthetic plate scenarios against their ground truth — the issue's "done
+//! when" figures. It needs `treadmap synth` (and, for the estimates, `bake` and `apply`),
+//! which are not on main yet, so it is ignored until they land:
+//!
+//! ```sh
+//! cargo test --release -p treadmap-cli --test contact_synth -- --ignored --nocapture
+//! ```
+//!
+//! Without `apply` it measures the truth surface (`outer_truth.ply`) as the estimate.
+
+mod common;
+
+use common::treadmap;
+use serde_json::Value;
+use std::path::Path;
+use treadmap::contact::analytic::{PrintRendering, scan_footprint};
+use treadmap::contact::{ContactOptions, Plane, contact_mask, measure_contact};
+use treadmap_io::image::{RgbImage, write_png};
+
+const DEFLECTIONS: [u32; 4] = [10, 20, 30, 40];
+/// Net area within this of the truth for 20–40 mm (SPEC §7).
+const AREA_TOLERANCE: f64 = 0.05;
+const MIN_SHELL_IOU: f64 = 0.9;
+
+/// The first `[A, B, C, D]` of an object with `"kind": "plate"` anywhere in the truth.
+fn plate_plane(value: &Value) -> Option<[f64; 4]> {
+    match value {
+        Value::Object(map) => {
+            if map.get("kind").and_then(Value::as_str) == Some("plate") {
+                let plane: Option<Vec<f64>> =
+                    serde_json::from_value(map.get("plane")?.clone()).ok();
+                return plane?.try_into().ok();
+            }
+            map.values().find_map(plate_plane)
+        }
+        Value::Array(items) => items.iter().find_map(plate_plane),
+        _ => None,
+    }
+}
+
+/// The first number whose key path names a net contact area (not a gross one).
+fn truth_net_area(value: &Value, path: &str) -> Option<f64> {
+    match value {
+        Value::Object(map) => map.iter().find_map(|(k, v)| {
+            let p = format!("{path}.{k}").to_lowercase();
+            if let Some(x) = v.as_f64()
+                && p.contains("contact")
+                && p.contains("area")
+                && !p.contains("gross")
+            {
+                return Some(x);
+            }
+            truth_net_area(v, &p)
+        }),
+        _ => None,
+    }
+}
+
+fn has_command(name: &str, dir: &Path) -> bool {
+    treadmap(&[name, "--help"], dir).code == 0
+}
+
+fn contact_json(dir: &Path, estimate: &Path, plane: Option<[f64; 4]>, extra: &[&str]) -> Value {
+    let json = dir.join("contact.json");
+    let plane_text = plane.map(|p| p.map(|c| c.to_string()).join(","));
+    let mut args = vec![
+        "contact".to_string(),
+        "--estimate".into(),
+        estimate.display().to_string(),
+        "--json".into(),
+        json.display().to_string(),
+    ];
+    if let Some(p) = &plane_text {
+        args.extend(["--plane".into(), p.clone()]);
+    }
+    args.extend(extra.iter().map(|s| s.to_string()));
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = treadmap(&refs, dir);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap()
+}
+
+fn real_area(json: &Value) -> f64 {
+    json["real_contact"]["net_area_mm2"].as_f64().unwrap_or(0.0)
+}
+
+#[test]
+#[ignore = "needs `treadmap synth` (and bake/apply for the estimates); run with --ignored"]
+fn plate_scenarios_against_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scenarios = DEFLECTIONS.map(|x| format!("plate:{x}")).join(",");
+    let out = treadmap(
+        &[
+            "synth",
+            "--tyre",
+            "agri",
+            "--scenarios",
+            &scenarios,
+            "--out",
+            "synth",
+            "--seed",
+            "1",
+        ],
+        d,
+    );
+    assert_eq!(out.code, 0, "synth: {}", out.stderr);
+    let synth = d.join("synth");
+    let with_estimates = has_command("apply", d) && has_command("bake", d);
+    if with_estimates {
+        let reference = synth.join("reference");
+        let out = treadmap(
+            &[
+                "bake",
+                "--inner",
+                &reference.join("inner.ply").display().to_string(),
+                "--outer",
+                &reference.join("outer.ply").display().to_string(),
+                "--tags",
+                &reference.join("tags.csv").display().to_string(),
+                "--out",
+                "map.tiff",
+            ],
+            d,
+        );
+        assert_eq!(out.code, 0, "bake: {}", out.stderr);
+    }
+    println!(
+        "| deflection | truth net mm² | truth surface: real / 2 mm band | map | shell | shell print IoU | constant |"
+    );
+    let mut last_area = 0.0;
+    for deflection in DEFLECTIONS {
+        let scenario = synth.join(format!("plate_{deflection}"));
+        let truth: Value =
+            serde_json::from_str(&std::fs::read_to_string(scenario.join("truth.json")).unwrap())
+                .unwrap();
+        let plane = plate_plane(&truth).expect("truth.json names the plate's plane");
+        let truth_area = truth_net_area(&truth, "").expect("truth.json has a net contact area");
+        let outer_truth = scenario.join("outer_truth.ply");
+        let on_truth = contact_json(d, &outer_truth, Some(plane), &[]);
+        let auto_on_truth = contact_json(d, &outer_truth, None, &[]);
+        let error = |area: f64| (area - truth_area) / truth_area;
+        let truth_error = error(real_area(&on_truth));
+        let auto_error = error(real_area(&auto_on_truth));
+        let band_error = error(on_truth["net_area_mm2"].as_f64().unwrap());
+        let mut row = format!(
+            "| {deflection} mm | {truth_area:.0} | {:+.1} % (auto plane {:+.1} %) / {:+.1} % |",
+            100.0 * truth_error,
+            100.0 * auto_error,
+            100.0 * band_error
+        );
+        if deflection >= 20 {
+            assert!(truth_error.abs() < AREA_TOLERANCE, "{row}");
+        }
+        assert!(
+            real_area(&on_truth) > last_area,
+            "area grows with deflection: {row}"
+        );
+        last_area = real_area(&on_truth);
+
+        if with_estimates {
+            // A print of the truth contact, scanned with noise, a smudge and a turn.
+            let truth_mesh = treadmap_io::read_scan(&outer_truth).unwrap().mesh;
+            let patch = measure_contact(
+                &truth_mesh,
+                &ContactOptions {
+                    plane: Plane::from_coefficients(plane),
+                    ..ContactOptions::default()
+                },
+            )
+            .unwrap();
+            let mask = contact_mask(&patch.raster, patch.uncertainty.band_mm);
+            let rendering = PrintRendering::default();
+            let scan = scan_footprint(&patch.raster, &mask, &rendering);
+            let mut image = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
+            for (pixel, &l) in image.pixels.chunks_mut(3).zip(&scan.luminance) {
+                pixel.fill((l * 255.0).round() as u8);
+            }
+            write_png(&d.join("print.png"), &image).unwrap();
+            for method in ["map", "shell", "constant"] {
+                let estimate = d.join(format!("estimate_{method}.ply"));
+                let mut args = vec![
+                    "apply".to_string(),
+                    "--map".into(),
+                    "map.tiff".into(),
+                    "--inner".into(),
+                    scenario.join("inner.ply").display().to_string(),
+                    "--tags".into(),
+                    scenario.join("tags.csv").display().to_string(),
+                    "--out".into(),
+                    estimate.display().to_string(),
+                    "--method".into(),
+                    method.into(),
+                ];
+                if method == "shell" {
+                    args.extend([
+                        "--reference-outer".into(),
+                        synth.join("reference/outer.ply").display().to_string(),
+                    ]);
+                }
+                let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+                let out = treadmap(&refs, d);
+                assert_eq!(out.code, 0, "apply {method}: {}", out.stderr);
+                let extra: &[&str] = if method == "shell" {
+                    &["--print", "print.png", "--print-dpi", "100"]
+                } else {
+                    &[]
+                };
+                let json = contact_json(d, &estimate, None, extra);
+                let e = error(real_area(&json));
+                row += &format!(" {:+.1} % |", 100.0 * e);
+                if deflection >= 20 && method != "constant" {
+                    assert!(e.abs() < AREA_TOLERANCE, "{method}: {row}");
+                }
+                if method == "shell" {
+                    let iou = json["print"]["iou"].as_f64().unwrap();
+                    row += &format!(" {iou:.3} |");
+                    assert!(iou >= MIN_SHELL_IOU, "{row}");
+                }
+            }
+        }
+        println!("{row}");
+    }
+}
