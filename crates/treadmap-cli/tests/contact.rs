@@ -252,6 +252,20 @@ fn print_needs_its_dpi() {
     assert_eq!(out.code, 2, "{}", out.stderr);
 }
 
+/// Writes `estimate.ply` and returns its plate moved `offset` mm away from the tyre
+/// (negative: into the tread), as `A,B,C,D`.
+fn write_tread_and_shifted_plane(dir: &Path, offset: f64) -> String {
+    let (mesh, plane) = tread(10.0).mesh_in(&camera_from_tread());
+    write_estimate(dir, "estimate.ply", &mesh);
+    format!(
+        "{},{},{},{}",
+        plane[0],
+        plane[1],
+        plane[2],
+        plane[3] + offset
+    )
+}
+
 /// Runs a contact command that must fail, and checks that it wrote nothing.
 fn assert_fails_cleanly(dir: &Path, extra: &[&str], file: &str, needle: &str) {
     let mut args = vec![
@@ -293,9 +307,7 @@ fn no_points_near_any_plane() {
     assert_fails_cleanly(dir.path(), &[], "estimate.ply", "no plane has the estimate");
 
     // A given plane far from the tread.
-    let (mesh, plane) = tread(10.0).mesh_in(&camera_from_tread());
-    write_estimate(dir.path(), "estimate.ply", &mesh);
-    let far = format!("{},{},{},{}", plane[0], plane[1], plane[2], plane[3] + 25.0);
+    let far = write_tread_and_shifted_plane(dir.path(), 25.0);
     assert_fails_cleanly(
         dir.path(),
         &["--plane", &far],
@@ -307,10 +319,8 @@ fn no_points_near_any_plane() {
 #[test]
 fn plane_with_the_tyre_on_both_sides() {
     let dir = tempfile::tempdir().unwrap();
-    let (mesh, plane) = tread(10.0).mesh_in(&camera_from_tread());
-    write_estimate(dir.path(), "estimate.ply", &mesh);
     // 20 mm into the tread: the plane cuts through it.
-    let through = format!("{},{},{},{}", plane[0], plane[1], plane[2], plane[3] - 20.0);
+    let through = write_tread_and_shifted_plane(dir.path(), -20.0);
     assert_fails_cleanly(
         dir.path(),
         &["--plane", &through],

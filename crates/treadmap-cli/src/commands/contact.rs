@@ -215,14 +215,8 @@ struct Report {
     plane: [f64; 4],
     plane_fit: PlaneFitJson,
     tolerance_mm: f64,
-    // The tolerance band's footprint (SPEC fields).
-    net_area_mm2: f64,
-    gross_area_mm2: f64,
-    void_ratio: f64,
-    length_mm: f64,
-    width_mm: f64,
-    centroid: [f64; 3],
-    centroid_uv: Option<[f64; 2]>,
+    /// The tolerance band's footprint at the top level: the SPEC fields.
+    #[serde(flatten)]
     tolerance_band: FootprintJson,
     tolerance_vertices: usize,
     real_contact: RealContactJson,
@@ -374,13 +368,6 @@ fn report(
             refinement_iterations: fit.refinement_iterations,
         },
         tolerance_mm: args.tolerance,
-        net_area_mm2: band.net_area_mm2,
-        gross_area_mm2: band.gross_area_mm2,
-        void_ratio: band.void_ratio,
-        length_mm: band.length_mm,
-        width_mm: band.width_mm,
-        centroid: band.centroid.coords.into(),
-        centroid_uv: band.centroid_uv,
         tolerance_band: FootprintJson::of(band),
         tolerance_vertices: patch.tolerance_vertices,
         real_contact: RealContactJson {

@@ -19,7 +19,8 @@ pub const TREAD_TOP_MAX_SLOPE: f64 = 1.0;
 /// The lift-off of the tread top inside the outline.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LiftOff {
-    /// Largest clearance of the tread top inside the outline (mm).
+    /// Largest clearance of the tread top inside the outline (mm; mean over 3 × 3 cells of
+    /// 1 mm, so that noise does not raise it).
     pub max_mm: f64,
     /// Where it is: plane coordinates (mm) and the surface point (estimate frame, mm).
     pub at_xy: [f64; 2],
@@ -37,7 +38,11 @@ pub fn measure_lift_off(
     let k = ((TREAD_TOP_CELL_MM / raster.resolution_mm).round() as usize).max(1);
     let (cols, rows) = (raster.cols.div_ceil(k), raster.rows.div_ceil(k));
     let cell = k as f64 * raster.resolution_mm;
-    // Lowest clearance in each coarse cell.
+    // Lowest clearance in each coarse cell (for the growth: a cell straddling a lug edge
+    // belongs to the top), and the mean of its top part, within twice the band of that lowest
+    // (for the value: the estimate's noise averages out, a lug wall in the cell does not count).
+    let step = (TREAD_TOP_MAX_SLOPE * cell) as f32;
+    let window = (2.0 * band) as f32;
     let mut coarse = vec![f32::NAN; cols * rows];
     for row in 0..raster.rows {
         for col in 0..raster.cols {
@@ -48,8 +53,19 @@ pub fn measure_lift_off(
             }
         }
     }
+    let mut sum = vec![0.0f64; cols * rows];
+    let mut count = vec![0u32; cols * rows];
+    for row in 0..raster.rows {
+        for col in 0..raster.cols {
+            let c = raster.clearance[row * raster.cols + col];
+            let i = (row / k) * cols + col / k;
+            if c <= coarse[i] + window {
+                sum[i] += c as f64;
+                count[i] += 1;
+            }
+        }
+    }
     let band = band as f32;
-    let step = (TREAD_TOP_MAX_SLOPE * cell) as f32;
     let mut top = vec![false; coarse.len()];
     let mut stack: Vec<usize> = (0..coarse.len()).filter(|&i| coarse[i] <= band).collect();
     for &i in &stack {
@@ -76,6 +92,26 @@ pub fn measure_lift_off(
             raster.y0 + ((i / cols) as f64 + 0.5) * cell,
         ]
     };
+    // The value of a tread-top cell: the mean clearance over it and its tread-top neighbours,
+    // so that the largest one is the lift-off and not the largest spike of noise.
+    let smoothed = |i: usize| {
+        let (col, row) = ((i % cols) as i64, (i / cols) as i64);
+        let (mut s, mut n) = (0.0, 0u32);
+        for dr in -1..=1 {
+            for dc in -1..=1 {
+                let (r, c) = (row + dr, col + dc);
+                if r < 0 || c < 0 || r >= rows as i64 || c >= cols as i64 {
+                    continue;
+                }
+                let j = r as usize * cols + c as usize;
+                if top[j] && count[j] > 0 {
+                    s += sum[j];
+                    n += count[j];
+                }
+            }
+        }
+        (s / n.max(1) as f64) as f32
+    };
     let mut best: Option<(f32, usize)> = None;
     let mut lifted = 0usize;
     for i in (0..coarse.len()).filter(|&i| top[i]) {
@@ -85,8 +121,9 @@ pub fn measure_lift_off(
         if coarse[i] > band {
             lifted += 1;
         }
-        if best.is_none_or(|(c, _)| coarse[i] > c) {
-            best = Some((coarse[i], i));
+        let value = smoothed(i);
+        if best.is_none_or(|(c, _)| value > c) {
+            best = Some((value, i));
         }
     }
     let (max, i) = best?;

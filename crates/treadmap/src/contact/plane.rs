@@ -230,6 +230,15 @@ impl SideCounts {
     fn is_supporting(&self) -> bool {
         self.beyond_fraction() <= MAX_BEYOND_FRACTION
     }
+
+    fn cutting_error(&self, tolerance: f64) -> ContactError {
+        let percent = |n: usize| 100.0 * n as f64 / self.total.max(1) as f64;
+        ContactError::TyreOnBothSides {
+            above_percent: percent(self.above),
+            beyond_percent: percent(self.beyond),
+            tolerance_mm: tolerance,
+        }
+    }
 }
 
 /// How the plane was found and how well the estimate sits on it.
@@ -296,11 +305,7 @@ pub fn orient_given_plane(
     };
     let sides = SideCounts::of(positions, &plane, tolerance);
     if !sides.is_supporting() {
-        return Err(ContactError::TyreOnBothSides {
-            above_percent: 100.0 * sides.above as f64 / sides.total as f64,
-            beyond_percent: 100.0 * sides.beyond as f64 / sides.total as f64,
-            tolerance_mm: tolerance,
-        });
+        return Err(sides.cutting_error(tolerance));
     }
     if sides.min_distance > tolerance {
         return Err(ContactError::NothingNearPlane {
@@ -396,11 +401,7 @@ pub fn fit_contact_plane(
         refine_to_contact_level(positions, band_plane, tolerance, min_band_mm);
     let sides = SideCounts::of(positions, &plane, tolerance);
     if !sides.is_supporting() {
-        return Err(ContactError::TyreOnBothSides {
-            above_percent: 100.0 * sides.above as f64 / sides.total as f64,
-            beyond_percent: 100.0 * sides.beyond as f64 / sides.total as f64,
-            tolerance_mm: tolerance,
-        });
+        return Err(sides.cutting_error(tolerance));
     }
     Ok(fit_summary(positions, plane, tolerance, true, iterations))
 }

@@ -184,6 +184,19 @@ fn lift_off_of_an_overloaded_tread() {
     // Block tops nearest the centre: the bulge minus a little for the centre groove (10 mm
     // off-centre in y) — 3 · (1 − (10/40)²) = 2.81.
     assert!((lift.max_mm - 2.81).abs() < 0.1, "{lift:?}");
+    // With noise (σ = 0.3 mm) the smoothed tread top is not raised by the largest spike.
+    let (mut noisy, _) = tread.mesh_in(&camera_pose());
+    let mut rng = ChaCha8Rng::seed_from_u64(2);
+    let noise = Normal::new(0.0, 0.3).unwrap();
+    let normal = camera_pose().rotation * Vector::z();
+    for p in &mut noisy.vertices.positions {
+        *p += normal * noise.sample(&mut rng);
+    }
+    let lift = measure_contact(&noisy, &ContactOptions::default())
+        .unwrap()
+        .lift_off
+        .unwrap();
+    assert!((lift.max_mm - 2.81).abs() < 0.25, "{lift:?}");
     let plain = measure_contact(
         &small_tread(20.0).mesh_in(&camera_pose()).0,
         &ContactOptions::default(),
