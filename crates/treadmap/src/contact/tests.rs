@@ -24,6 +24,17 @@ fn small_tread(deflection: f64) -> PressedTread {
     }
 }
 
+/// Gaussian noise of `sigma` mm along the plate normal, as an estimate carries it.
+fn with_noise(mut mesh: TriangleMesh, sigma: f64, seed: u64) -> TriangleMesh {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, sigma).unwrap();
+    let normal = camera_pose().rotation * Vector::z();
+    for p in &mut mesh.vertices.positions {
+        *p += normal * noise.sample(&mut rng);
+    }
+    mesh
+}
+
 fn relative(a: f64, b: f64) -> f64 {
     (a - b) / b
 }
@@ -130,13 +141,7 @@ fn area_grows_with_deflection() {
 fn noisy_estimate_sigma_and_real_band() {
     let sigma = 0.3;
     let tread = small_tread(15.0);
-    let (mut mesh, _) = tread.mesh_in(&camera_pose());
-    let mut rng = ChaCha8Rng::seed_from_u64(8);
-    let noise = Normal::new(0.0, sigma).unwrap();
-    let normal = camera_pose().rotation * Vector::z();
-    for p in &mut mesh.vertices.positions {
-        *p += normal * noise.sample(&mut rng);
-    }
+    let mesh = with_noise(tread.mesh_in(&camera_pose()).0, sigma, 8);
     let patch = measure_contact(&mesh, &ContactOptions::default()).unwrap();
     assert_eq!(patch.uncertainty.source, SigmaSource::Penetration);
     assert!(
@@ -185,13 +190,7 @@ fn lift_off_of_an_overloaded_tread() {
     // off-centre in y) — 3 · (1 − (10/40)²) = 2.81.
     assert!((lift.max_mm - 2.81).abs() < 0.1, "{lift:?}");
     // With noise (σ = 0.3 mm) the smoothed tread top is not raised by the largest spike.
-    let (mut noisy, _) = tread.mesh_in(&camera_pose());
-    let mut rng = ChaCha8Rng::seed_from_u64(2);
-    let noise = Normal::new(0.0, 0.3).unwrap();
-    let normal = camera_pose().rotation * Vector::z();
-    for p in &mut noisy.vertices.positions {
-        *p += normal * noise.sample(&mut rng);
-    }
+    let noisy = with_noise(tread.mesh_in(&camera_pose()).0, 0.3, 2);
     let lift = measure_contact(&noisy, &ContactOptions::default())
         .unwrap()
         .lift_off
