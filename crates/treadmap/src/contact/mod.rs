@@ -205,20 +205,14 @@ pub fn measure_contact(
             .filter(|(_, c)| **c <= widest_band)
             .map(|(p, _)| frame.plane_coordinates(p)),
     )
-    .ok_or(ContactError::NothingNearPlane {
-        closest_mm: plane_fit.max_penetration_mm,
-        tolerance_mm: tolerance,
-    })?;
+    .ok_or_else(|| nothing_near(&clearance, tolerance))?;
     let margin = MIN_MARGIN_MM.max(MARGIN_FRACTION * contact.width().max(contact.height()));
     let region = contact.grown(margin);
     let resolution = usable_resolution(&region, options.resolution_mm);
     let raster = rasterize(mesh, &clearance, &frame, &region, resolution);
 
     let tolerance_band =
-        measure_footprint(&raster, tolerance).ok_or(ContactError::NothingNearPlane {
-            closest_mm: clearance.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
-            tolerance_mm: tolerance,
-        })?;
+        measure_footprint(&raster, tolerance).ok_or_else(|| nothing_near(&clearance, tolerance))?;
     let real_contact = measure_footprint(&raster, uncertainty.band_mm);
     let area_by_band = area_by_band(&raster, tolerance);
     let lift_off = real_contact
@@ -239,6 +233,13 @@ pub fn measure_contact(
         area_by_band,
         lift_off,
     })
+}
+
+fn nothing_near(clearance: &[f64], tolerance: f64) -> ContactError {
+    ContactError::NothingNearPlane {
+        closest_mm: clearance.iter().fold(f64::INFINITY, |a, &b| a.min(b)),
+        tolerance_mm: tolerance,
+    }
 }
 
 /// Net area (raster) within bands of 0.1 mm steps up to `tolerance`.
