@@ -20,6 +20,8 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
+    Section(commands::section::SectionArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +29,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Section(args) => commands::section::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

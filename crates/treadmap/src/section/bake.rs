@@ -145,7 +145,12 @@ fn outer_side(inner: &[Vector2<f64>], outer: &[Point2<f64>]) -> Result<Side, Sec
     for i in (1..inner.len() - 1).step_by(step) {
         let tangent = inner[i + 1] - inner[i - 1];
         let p = Point2::from(inner[i]);
-        let to_outer = project(outer, p).point - p;
+        let nearest = project(outer, p);
+        if nearest.at_an_end(outer.len() - 1) {
+            // Beyond the outer curve's ends: says nothing about its side.
+            continue;
+        }
+        let to_outer = nearest.point - p;
         let across = tangent.x * to_outer.y - tangent.y * to_outer.x;
         if across > 0.0 {
             left += 1;
@@ -153,7 +158,10 @@ fn outer_side(inner: &[Vector2<f64>], outer: &[Point2<f64>]) -> Result<Side, Sec
             right += 1;
         }
     }
-    let total = (left + right).max(1) as f64;
+    if left + right == 0 {
+        return Err(SectionProblem::OuterMissesOrigin);
+    }
+    let total = (left + right) as f64;
     if left as f64 >= SIDE_MAJORITY * total {
         Ok(Side::Left)
     } else if right as f64 >= SIDE_MAJORITY * total {

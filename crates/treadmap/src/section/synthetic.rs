@@ -14,6 +14,7 @@
 //! adds a curvature change whose three amplitudes are solved so that the bead keeps its
 //! tangent and lateral position and the crown rises by the requested deflection.
 
+use super::extract::{GreyImage, gaussian_blur};
 use crate::Curve2;
 use nalgebra::{Matrix3, Point2, Rotation2, Vector2, Vector3};
 use rand::SeedableRng;
@@ -467,20 +468,6 @@ fn advance<C: Fn(f64) -> f64>(
     (angle_at(h), position + step * h)
 }
 
-/// A grey picture, values in [0, 1], rows from the top.
-#[derive(Clone, Debug, PartialEq)]
-pub struct GreyImage {
-    pub width: usize,
-    pub height: usize,
-    pub pixels: Vec<f32>,
-}
-
-impl GreyImage {
-    pub fn get(&self, x: usize, y: usize) -> f32 {
-        self.pixels[y * self.width + x]
-    }
-}
-
 /// How a painted section is pictured.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScanLook {
@@ -518,17 +505,24 @@ pub fn render_painted_section(
         .chain(inner.points.iter().rev())
         .map(to_px)
         .collect();
-    let coverage = coverage(&polygon, width, height);
-    let mut grey: Vec<f64> = coverage;
+    let mut grey = GreyImage {
+        width,
+        height,
+        pixels: coverage(&polygon, width, height)
+            .into_iter()
+            .map(|c| c as f32)
+            .collect(),
+    };
     if look.blur_px > 0.0 {
-        grey = gaussian_blur(&grey, width, height, look.blur_px);
+        grey = gaussian_blur(&grey, look.blur_px);
     }
     let mut rng = ChaCha8Rng::seed_from_u64(look.seed);
     let noise = Normal::new(0.0, look.noise.max(0.0)).expect("a non-negative sigma");
     let pixels = grey
+        .pixels
         .iter()
         .map(|&c| {
-            let v = look.background as f64 + (look.paint - look.background) as f64 * c;
+            let v = look.background as f64 + (look.paint - look.background) as f64 * c as f64;
             let v = if look.noise > 0.0 {
                 v + noise.sample(&mut rng)
             } else {
@@ -603,36 +597,6 @@ fn add_span(line: &mut [f64], x0: f64, x1: f64, weight: f64) {
     if i1 < line.len() {
         line[i1] += weight * (x1 - i1 as f64);
     }
-}
-
-/// Separable Gaussian blur (edges extended).
-fn gaussian_blur(values: &[f64], width: usize, height: usize, sigma: f64) -> Vec<f64> {
-    let radius = (3.0 * sigma).ceil() as isize;
-    let kernel: Vec<f64> = (-radius..=radius)
-        .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp())
-        .collect();
-    let total: f64 = kernel.iter().sum();
-    let kernel: Vec<f64> = kernel.iter().map(|k| k / total).collect();
-    let pass = |src: &[f64], along_x: bool| {
-        let mut out = vec![0.0; src.len()];
-        for y in 0..height {
-            for x in 0..width {
-                let mut acc = 0.0;
-                for (j, k) in kernel.iter().enumerate() {
-                    let d = j as isize - radius;
-                    let (xx, yy) = if along_x {
-                        ((x as isize + d).clamp(0, width as isize - 1) as usize, y)
-                    } else {
-                        (x, (y as isize + d).clamp(0, height as isize - 1) as usize)
-                    };
-                    acc += k * src[yy * width + xx];
-                }
-                out[y * width + x] = acc;
-            }
-        }
-        out
-    };
-    pass(&pass(values, true), false)
 }
 
 #[cfg(test)]

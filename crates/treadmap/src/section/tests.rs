@@ -99,3 +99,117 @@ fn pressed_section_error_table() {
         }
     }
 }
+
+/// Largest and mean distance from `points` to the polyline `truth`.
+fn distances_to(points: &crate::Curve2, truth: &crate::Curve2) -> (f64, f64) {
+    let d: Vec<f64> = points
+        .points
+        .iter()
+        .map(|&p| polyline::project(&truth.points, p).distance)
+        .collect();
+    (
+        d.iter().sum::<f64>() / d.len() as f64,
+        d.iter().fold(0.0, |m: f64, v| m.max(*v)),
+    )
+}
+
+/// Moves a section so that its curves lie `margin` mm inside the positive quadrant; returns
+/// the picture size in pixels at `dpi`.
+fn place_for_picture(
+    section: &mut synthetic::SectionCurves,
+    margin: f64,
+    dpi: f64,
+) -> (usize, usize) {
+    let all = || section.inner.points.iter().chain(&section.outer.points);
+    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
+    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
+    let shift = Vector2::new(margin - x0, margin - y0);
+    for p in section
+        .inner
+        .points
+        .iter_mut()
+        .chain(section.outer.points.iter_mut())
+    {
+        *p += shift;
+    }
+    section.origin += shift;
+    let px = dpi / 25.4;
+    (
+        ((x1 - x0 + 2.0 * margin) * px).ceil() as usize,
+        ((y1 - y0 + 2.0 * margin) * px).ceil() as usize,
+    )
+}
+
+#[test]
+fn extract_finds_the_curves_of_a_scanned_section() {
+    let mut section = pressed(0.5).reference;
+    let dpi = 150.0;
+    let (w, h) = place_for_picture(&mut section, 10.0, dpi);
+    let look = synthetic::ScanLook {
+        dpi,
+        background: 0.08,
+        paint: 0.92,
+        blur_px: 0.8,
+        noise: 0.02,
+        seed: 3,
+    };
+    let image = synthetic::render_painted_section(&section.inner, &section.outer, w, h, &look);
+    let options = extract::ExtractOptions {
+        mm_per_pixel: 25.4 / dpi,
+        threshold: None,
+        point_spacing: None,
+        presmooth_px: extract::DEFAULT_PRESMOOTH_PX,
+        smoothing_px: extract::DEFAULT_SMOOTHING_PX,
+    };
+    let found = extract::extract_section(&image, &options).unwrap();
+    let (inner_mean, inner_max) = distances_to(&found.inner, &section.inner);
+    let (outer_mean, outer_max) = distances_to(&found.outer, &section.outer);
+    eprintln!(
+        "{dpi} dpi: inner mean {inner_mean:.4} max {inner_max:.4}; outer mean {outer_mean:.4} max {outer_max:.4}; threshold {}",
+        found.threshold
+    );
+    // The inner curve ends at the bead corners, as the truth does.
+    let ends = |c: &crate::Curve2| (c.points[0], c.points[c.len() - 1]);
+    let (a, b) = ends(&found.inner);
+    let (ta, tb) = ends(&section.inner);
+    assert!(
+        (a - ta).norm() < 1.0 && (b - tb).norm() < 1.0,
+        "{a} {ta} {b} {tb}"
+    );
+    assert!(
+        inner_mean < 0.02 && outer_mean < 0.03,
+        "{inner_mean} {outer_mean}"
+    );
+    assert!(
+        inner_max < 0.2 && outer_max < 0.3,
+        "{inner_max} {outer_max}"
+    );
+}
+
+#[test]
+fn outer_that_dodges_some_normals_is_a_gap_not_an_invention() {
+    let line = |pts: &[(f64, f64)]| {
+        crate::Curve2::new(pts.iter().map(|&(x, y)| Point2::new(x, y)).collect())
+    };
+    let inner = crate::Curve2::new((-50..=50).map(|x| Point2::new(x as f64, 0.0)).collect());
+    // The outer curve dips below the inner one between x = -8 and 8: normals there meet it
+    // only behind their nodes.
+    let outer = line(&[
+        (-50.0, 5.0),
+        (-8.0, 5.0),
+        (-8.0, -5.0),
+        (8.0, -5.0),
+        (8.0, 5.0),
+        (50.0, 5.0),
+    ]);
+    let err = bake(&inner, &outer, &options(1.0, 0.0, Point2::new(-30.0, 0.0))).unwrap_err();
+    assert_eq!(err.role, CurveRole::ReferenceOuter);
+    assert_eq!(
+        err.problem,
+        // The normal at s = 38 (x = 8) only grazes the corner at (8, 5): no crossing.
+        SectionProblem::OuterGap {
+            from_s: 22.0,
+            to_s: 39.0
+        }
+    );
+}

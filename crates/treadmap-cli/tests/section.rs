@@ -1,0 +1,531 @@
+//! `treadmap section bake|apply|extract` on analytic sections with known answers, run through
+//! the real binary.
+
+mod common;
+
+use common::{assert_clean_failure, treadmap};
+use nalgebra::{Point2, Rotation2, Vector2};
+use std::path::Path;
+use treadmap::Curve2;
+use treadmap::section::synthetic::{
+    self, MeridianPair, MeridianSpec, Sampling, ScanLook, SectionCurves,
+};
+
+fn write(dir: &Path, name: &str, curve: &Curve2) {
+    treadmap_io::write_curve(&dir.join(name), curve).unwrap();
+}
+
+fn origin_arg(p: Point2<f64>) -> String {
+    format!("--origin={},{}", p.x, p.y)
+}
+
+fn json(dir: &Path, name: &str) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(name)).unwrap()).unwrap()
+}
+
+/// The SUV section pressed 20 mm, the deformed one in another frame.
+fn pressed() -> MeridianPair {
+    let sampling = Sampling {
+        inner_step: 1.0,
+        outer_step: 0.2,
+    };
+    let frame = (Rotation2::new(-0.4), Vector2::new(-60.0, 310.0));
+    synthetic::meridian_pair(&MeridianSpec::suv(20.0), sampling, frame).unwrap()
+}
+
+fn write_pair(dir: &Path, pair: &MeridianPair) {
+    write(dir, "ref_inner.csv", &pair.reference.inner);
+    write(dir, "ref_outer.csv", &pair.reference.outer);
+    write(dir, "def_inner.csv", &pair.deformed.inner);
+    write(dir, "def_outer.csv", &pair.deformed.outer);
+}
+
+#[test]
+fn ring_thickness_is_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let ring = synthetic::ring(150.0, 11.25, 1.3, 0.5f64.to_radians());
+    write(dir.path(), "inner.csv", &ring.inner);
+    write(dir.path(), "outer.csv", &ring.outer);
+    let out = treadmap(
+        &[
+            "section",
+            "bake",
+            "--inner",
+            "inner.csv",
+            "--outer",
+            "outer.csv",
+            &origin_arg(ring.origin),
+            "--out",
+            "profile.csv",
+        ],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let profile = treadmap_io::read_profile(&dir.path().join("profile.csv")).unwrap();
+    assert!(profile.nodes.len() > 300);
+    for n in &profile.nodes {
+        assert!(
+            (n.thickness - 11.25).abs() < 1e-6,
+            "s {}: {}",
+            n.s,
+            n.thickness
+        );
+    }
+}
+
+#[test]
+fn pressed_section_is_predicted_within_the_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pair = pressed();
+    write_pair(d, &pair);
+    let mut mean_abs = Vec::new();
+    for offset in ["0", "5"] {
+        let bake = treadmap(
+            &[
+                "section",
+                "bake",
+                "--inner",
+                "ref_inner.csv",
+                "--outer",
+                "ref_outer.csv",
+                &origin_arg(pair.reference.origin),
+                "--out",
+                "profile.csv",
+                "--neutral-offset",
+                offset,
+            ],
+            d,
+        );
+        assert_eq!(bake.code, 0, "{}", bake.stderr);
+        let apply = treadmap(
+            &[
+                "section",
+                "apply",
+                "--profile",
+                "profile.csv",
+                "--inner",
+                "def_inner.csv",
+                &origin_arg(pair.deformed.origin),
+                "--out",
+                "pred.csv",
+                "--measured",
+                "def_outer.csv",
+                "--json",
+                "err.json",
+                "--plot",
+                "figure.png",
+            ],
+            d,
+        );
+        assert_eq!(apply.code, 0, "{}", apply.stderr);
+        let report = json(d, "err.json");
+        let m = report["mean_abs_mm"].as_f64().unwrap();
+        assert!(m <= 0.3, "offset {offset}: mean |error| {m}");
+        assert!(report["n"].as_u64().unwrap() > 400);
+        // Beads held, neutral line kept: the whole inner liner changes length by < 0.1 %.
+        let change = report["inner_length"]["total"]["change_percent"]
+            .as_f64()
+            .unwrap();
+        assert!(change.abs() < 0.1, "{change}");
+        mean_abs.push(m);
+        let predicted = treadmap_io::read_curve(&d.join("pred.csv")).unwrap();
+        assert_eq!(
+            predicted.len() as u64,
+            report["n_predicted"].as_u64().unwrap()
+        );
+        let png = std::fs::read(d.join("figure.png")).unwrap();
+        assert_eq!(&png[1..4], b"PNG");
+    }
+    // Measuring arc length on the neutral line removes most of the error.
+    assert!(mean_abs[1] < 0.5 * mean_abs[0], "{mean_abs:?}");
+}
+
+#[test]
+fn reversed_deformed_curve_gives_the_same_prediction() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pair = pressed();
+    write_pair(d, &pair);
+    let mut reversed = pair.deformed.inner.clone();
+    reversed.points.reverse();
+    write(d, "def_inner_reversed.csv", &reversed);
+    let bake = treadmap(
+        &[
+            "section",
+            "bake",
+            "--inner",
+            "ref_inner.csv",
+            "--outer",
+            "ref_outer.csv",
+            &origin_arg(pair.reference.origin),
+            "--out",
+            "profile.csv",
+            "--spacing",
+            "2",
+            "--dense-range=-60,60",
+            "--dense-spacing",
+            "0.5",
+        ],
+        d,
+    );
+    assert_eq!(bake.code, 0, "{}", bake.stderr);
+    let mut errors = Vec::new();
+    for inner in ["def_inner.csv", "def_inner_reversed.csv"] {
+        let apply = treadmap(
+            &[
+                "section",
+                "apply",
+                "--profile",
+                "profile.csv",
+                "--inner",
+                inner,
+                &origin_arg(pair.deformed.origin),
+                "--out",
+                "pred.csv",
+                "--measured",
+                "def_outer.csv",
+                "--json",
+                "err.json",
+                "--plot",
+                "figure.svg",
+            ],
+            d,
+        );
+        assert_eq!(apply.code, 0, "{}", apply.stderr);
+        let report = json(d, "err.json");
+        assert_eq!(
+            report["reversed"].as_bool(),
+            Some(inner.contains("reversed"))
+        );
+        errors.push(report["mean_abs_mm"].as_f64().unwrap());
+        let svg = std::fs::read_to_string(d.join("figure.svg")).unwrap();
+        assert!(svg.starts_with("<svg") && svg.contains("thickness profile"));
+    }
+    assert!((errors[0] - errors[1]).abs() < 1e-3, "{errors:?}");
+    // The dense range shows in the profile: 0.5 mm steps around the origin, 2 mm outside.
+    let profile = treadmap_io::read_profile(&d.join("profile.csv")).unwrap();
+    let s: Vec<f64> = profile.nodes.iter().map(|n| n.s).collect();
+    assert!(s.contains(&0.5) && s.contains(&-59.5) && s.contains(&62.0) && !s.contains(&63.0));
+}
+
+/// Renders a section as a flat-bed scan would see it, placed inside the picture; returns the
+/// section as placed (mm).
+fn scan(dir: &Path, name: &str, section: &SectionCurves, dpi: f64) -> SectionCurves {
+    let margin = 8.0;
+    let all = || section.inner.points.iter().chain(&section.outer.points);
+    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
+    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
+    let shift = Vector2::new(margin - x0, margin - y0);
+    let moved = |c: &Curve2| Curve2::new(c.points.iter().map(|p| p + shift).collect());
+    let placed = SectionCurves {
+        inner: moved(&section.inner),
+        outer: moved(&section.outer),
+        origin: section.origin + shift,
+    };
+    let px = dpi / 25.4;
+    let (w, h) = (
+        ((x1 - x0 + 2.0 * margin) * px).ceil() as usize,
+        ((y1 - y0 + 2.0 * margin) * px).ceil() as usize,
+    );
+    let look = ScanLook {
+        dpi,
+        background: 0.1,
+        paint: 0.9,
+        blur_px: 0.8,
+        noise: 0.02,
+        seed: 9,
+    };
+    let image = synthetic::render_painted_section(&placed.inner, &placed.outer, w, h, &look);
+    treadmap_io::write_grey_png(&dir.join(name), &image, Some(dpi)).unwrap();
+    placed
+}
+
+fn worst_distance(found: &Curve2, truth: &Curve2) -> f64 {
+    found
+        .points
+        .iter()
+        .map(|&p| treadmap::section::polyline::project(&truth.points, p).distance)
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn extract_then_bake_from_a_scan() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pair = pressed();
+    let placed = scan(d, "scan.png", &pair.reference, 150.0);
+    let out = treadmap(
+        &[
+            "section",
+            "extract",
+            "--image",
+            "scan.png",
+            "--inner",
+            "inner.csv",
+            "--outer",
+            "outer.csv",
+        ],
+        d,
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("150"),
+        "dpi read from the file: {}",
+        out.stdout
+    );
+    let inner = treadmap_io::read_curve(&d.join("inner.csv")).unwrap();
+    let outer = treadmap_io::read_curve(&d.join("outer.csv")).unwrap();
+    let (wi, wo) = (
+        worst_distance(&inner, &placed.inner),
+        worst_distance(&outer, &placed.outer),
+    );
+    assert!(wi < 0.25 && wo < 0.35, "worst distances {wi} {wo} mm");
+    // The extracted curves bake to the same profile as the true ones, within a few hundredths.
+    for (i, o, p) in [
+        ("inner.csv", "outer.csv", "extracted.csv"),
+        ("true_inner.csv", "true_outer.csv", "true.csv"),
+    ] {
+        write(d, "true_inner.csv", &placed.inner);
+        write(d, "true_outer.csv", &placed.outer);
+        let bake = treadmap(
+            &[
+                "section",
+                "bake",
+                "--inner",
+                i,
+                "--outer",
+                o,
+                &origin_arg(placed.origin),
+                "--out",
+                p,
+            ],
+            d,
+        );
+        assert_eq!(bake.code, 0, "{}", bake.stderr);
+    }
+    let a = treadmap_io::read_profile(&d.join("extracted.csv")).unwrap();
+    let b = treadmap_io::read_profile(&d.join("true.csv")).unwrap();
+    let thick = |p: &treadmap::section::Profile, s: f64| {
+        p.nodes.iter().find(|n| n.s == s).map(|n| n.thickness)
+    };
+    // Away from the lug walls (where a tiny shift in s changes the thickness a lot).
+    for s in [0.0, 30.0, -60.0, 120.0, -150.0, 200.0] {
+        let (ta, tb) = (thick(&a, s).unwrap(), thick(&b, s).unwrap());
+        assert!((ta - tb).abs() < 0.05, "s {s}: {ta} vs {tb}");
+    }
+}
+
+// ---- bad input: one line naming the file, exit 1, no output ----
+
+fn ring_files(dir: &Path) -> SectionCurves {
+    let ring = synthetic::ring(100.0, 10.0, 1.2, 2f64.to_radians());
+    let sparse = Curve2::new(ring.outer.points.iter().step_by(20).copied().collect());
+    write(dir, "inner.csv", &ring.inner);
+    write(dir, "outer.csv", &sparse);
+    ring
+}
+
+fn bake_args<'a>(inner: &'a str, outer: &'a str, origin: &'a str) -> Vec<&'a str> {
+    vec![
+        "section",
+        "bake",
+        "--inner",
+        inner,
+        "--outer",
+        outer,
+        origin,
+        "--out",
+        "profile.csv",
+    ]
+}
+
+fn assert_no_file(dir: &Path, name: &str) {
+    assert!(
+        !dir.join(name).exists(),
+        "{name} should not have been written"
+    );
+}
+
+#[test]
+fn too_few_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ring = ring_files(d);
+    std::fs::write(
+        d.join("short.csv"),
+        "x,y\n0,-100\n1,-100\n1,-100\n2,-99.9\n",
+    )
+    .unwrap();
+    let out = treadmap(
+        &bake_args("short.csv", "outer.csv", &origin_arg(ring.origin)),
+        d,
+    );
+    assert_clean_failure(&out, "short.csv", "only 3 distinct points after dropping 1");
+    assert_no_file(d, "profile.csv");
+}
+
+#[test]
+fn self_intersecting_curve() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ring = ring_files(d);
+    let mut outer = treadmap_io::read_curve(&d.join("outer.csv")).unwrap();
+    let n = outer.len();
+    outer.points.swap(n / 2, n / 2 + 3);
+    write(d, "tangled.csv", &outer);
+    let out = treadmap(
+        &bake_args("inner.csv", "tangled.csv", &origin_arg(ring.origin)),
+        d,
+    );
+    assert_clean_failure(&out, "tangled.csv", "crosses itself");
+    assert_no_file(d, "profile.csv");
+}
+
+#[test]
+fn origin_far_from_the_curve() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ring_files(d);
+    let out = treadmap(&bake_args("inner.csv", "outer.csv", "--origin=0,-150"), d);
+    assert_clean_failure(&out, "inner.csv", "is 50.00 mm from the curve");
+    assert_no_file(d, "profile.csv");
+}
+
+#[test]
+fn outer_not_covering_the_inner() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ring = ring_files(d);
+    let outer = treadmap_io::read_curve(&d.join("outer.csv")).unwrap();
+    // Only the part well to one side of the origin.
+    let part = Curve2::new(
+        outer
+            .points
+            .iter()
+            .filter(|p| p.x > 30.0)
+            .copied()
+            .collect(),
+    );
+    write(d, "part.csv", &part);
+    let out = treadmap(
+        &bake_args("inner.csv", "part.csv", &origin_arg(ring.origin)),
+        d,
+    );
+    assert_clean_failure(
+        &out,
+        "part.csv",
+        "does not cover the inner curve at the origin",
+    );
+    assert_no_file(d, "profile.csv");
+}
+
+#[test]
+fn apply_refuses_bad_profiles_and_curves() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let ring = ring_files(d);
+    let bake = treadmap(
+        &bake_args("inner.csv", "outer.csv", &origin_arg(ring.origin)),
+        d,
+    );
+    assert_eq!(bake.code, 0, "{}", bake.stderr);
+    let text = std::fs::read_to_string(d.join("profile.csv")).unwrap();
+    std::fs::write(
+        d.join("broken.csv"),
+        text.replace("# outer_side = ", "# side = "),
+    )
+    .unwrap();
+    let apply = |profile: &str, inner: &str, extra: &[&str]| {
+        let origin = origin_arg(ring.origin);
+        let mut args = vec![
+            "section",
+            "apply",
+            "--profile",
+            profile,
+            "--inner",
+            inner,
+            &origin,
+            "--out",
+            "pred.csv",
+            "--json",
+            "err.json",
+        ];
+        args.extend_from_slice(extra);
+        treadmap(&args, d)
+    };
+    assert_clean_failure(
+        &apply("broken.csv", "inner.csv", &[]),
+        "broken.csv",
+        "outer_side",
+    );
+    assert_clean_failure(
+        &apply("profile.csv", "inner.csv", &["--neutral-offset", "3"]),
+        "profile.csv",
+        "baked with neutral offset 0 mm",
+    );
+    std::fs::write(d.join("two.csv"), "0,-100\n1,-100\n").unwrap();
+    assert_clean_failure(
+        &apply("profile.csv", "two.csv", &[]),
+        "two.csv",
+        "at least 4",
+    );
+    assert_clean_failure(
+        &apply("profile.csv", "inner.csv", &["--measured", "two.csv"]),
+        "two.csv",
+        "at least 4",
+    );
+    assert_clean_failure(
+        &apply("profile.csv", "inner.csv", &["--plot", "figure.pdf"]),
+        "figure.pdf",
+        "unknown figure type",
+    );
+    // Writing over an input is refused.
+    let over = treadmap(
+        &[
+            "section",
+            "apply",
+            "--profile",
+            "profile.csv",
+            "--inner",
+            "inner.csv",
+            &origin_arg(ring.origin),
+            "--out",
+            "inner.csv",
+        ],
+        d,
+    );
+    assert_clean_failure(&over, "inner.csv", "overwrite the input");
+    for name in ["pred.csv", "err.json", "figure.pdf"] {
+        assert_no_file(d, name);
+    }
+}
+
+#[test]
+fn extract_refuses_pictures_without_a_section() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let flat = treadmap::section::extract::GreyImage {
+        width: 50,
+        height: 40,
+        pixels: vec![0.2; 2000],
+    };
+    treadmap_io::write_grey_png(&d.join("flat.png"), &flat, None).unwrap();
+    let args = |image: &'static str| {
+        vec![
+            "section", "extract", "--image", image, "--inner", "i.csv", "--outer", "o.csv",
+        ]
+    };
+    assert_clean_failure(&treadmap(&args("flat.png"), d), "flat.png", "--dpi");
+    let mut with_dpi = args("flat.png");
+    with_dpi.extend(["--dpi", "300"]);
+    assert_clean_failure(&treadmap(&with_dpi, d), "flat.png", "no contrast");
+    std::fs::write(d.join("fake.png"), b"not a png at all").unwrap();
+    assert_clean_failure(
+        &treadmap(&args("fake.png"), d),
+        "fake.png",
+        "not a readable PNG",
+    );
+    assert_no_file(d, "i.csv");
+    assert_no_file(d, "o.csv");
+}
