@@ -354,7 +354,7 @@ fn too_few_points() {
     let ring = ring_files(d);
     std::fs::write(
         d.join("short.csv"),
-        "x,y\n0,-100\n1,-100\n1,-100\n2,-99.9\n",
+        "x,y\n0,-100\n50,-100\n50,-100\n100,-90\n",
     )
     .unwrap();
     let out = treadmap(
@@ -362,6 +362,22 @@ fn too_few_points() {
         d,
     );
     assert_clean_failure(&out, "short.csv", "only 3 distinct points after dropping 1");
+    assert_no_file(d, "profile.csv");
+}
+
+#[test]
+fn curve_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    ring_files(d);
+    let inner = treadmap_io::read_curve(&d.join("inner.csv")).unwrap();
+    write(
+        d,
+        "metres.csv",
+        &Curve2::new(inner.points.iter().map(|p| p / 1000.0).collect()),
+    );
+    let out = treadmap(&bake_args("metres.csv", "outer.csv", "--origin=0,-0.1"), d);
+    assert_clean_failure(&out, "metres.csv", "looks like m rather than mm");
     assert_no_file(d, "profile.csv");
 }
 
@@ -464,7 +480,7 @@ fn apply_refuses_bad_profiles_and_curves() {
         "profile.csv",
         "baked with neutral offset 0 mm",
     );
-    std::fs::write(d.join("two.csv"), "0,-100\n1,-100\n").unwrap();
+    std::fs::write(d.join("two.csv"), "0,-100\n100,-100\n").unwrap();
     assert_clean_failure(
         &apply("profile.csv", "two.csv", &[]),
         "two.csv",

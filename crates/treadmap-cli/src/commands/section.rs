@@ -7,11 +7,13 @@ use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::Point2;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
+use treadmap::Bounds;
 use treadmap::section::{
     self, ApplyOptions, BakeOptions, Comparison, CoverageStats, CurveRole,
     DEFAULT_ORIGIN_TOLERANCE_MM, DenseRange, InnerLengths, LengthChange, NodeSpacing, NormalMethod,
     Prediction, Profile, SectionError, extract,
 };
+use treadmap::units::guess_units;
 use treadmap_io::plot::{SectionFigure, write_section_figure};
 
 #[derive(Args)]
@@ -148,8 +150,27 @@ pub fn check_output_folder(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Reads a section curve, refusing one whose size says it is not in millimetres.
 fn read_curve(path: &Path) -> Result<treadmap::Curve2> {
-    Ok(treadmap_io::read_curve(path)?)
+    let curve = treadmap_io::read_curve(path)?;
+    let (mut min, mut max) = ([f64::MAX; 3], [f64::MIN; 3]);
+    for p in &curve.points {
+        for (k, c) in [p.x, p.y, 0.0].into_iter().enumerate() {
+            min[k] = min[k].min(c);
+            max[k] = max[k].max(c);
+        }
+    }
+    let guess = guess_units(&Bounds { min, max });
+    if !guess.is_millimetres() {
+        bail!(
+            "{}: the curve is {:.3} across, which looks like {} rather than mm; scale it to \
+millimetres (treadmap works in mm)",
+            path.display(),
+            guess.largest_extent,
+            guess.unit
+        );
+    }
+    Ok(curve)
 }
 
 fn bake(args: BakeArgs) -> Result<()> {

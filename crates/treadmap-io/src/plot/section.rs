@@ -27,6 +27,7 @@ const INNER_COLOUR: RGBColor = RGBColor(31, 119, 180);
 const OUTER_COLOUR: RGBColor = RGBColor(30, 30, 30);
 const NORMAL_COLOUR: RGBColor = RGBColor(170, 170, 170);
 const PREDICTED_COLOUR: RGBColor = RGBColor(214, 39, 40);
+const RIM_COLOUR: RGBColor = RGBColor(90, 90, 90);
 
 /// What the section figure shows (all in mm; each section in its own frame).
 #[derive(Clone, Debug, Default)]
@@ -287,13 +288,33 @@ fn draw_deformed<DB: DrawingBackend>(
         .label("deformed inner")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], INNER_COLOUR.stroke_width(2)));
     chart
-        .draw_series(figure.predicted.iter().map(|(_, p, e)| {
-            let colour = e.map_or(PREDICTED_COLOUR, |e| error_colour(e, limit));
-            Circle::new((p.x, p.y), 2, colour.filled())
-        }))
+        .draw_series(LineSeries::new(
+            figure.predicted.iter().map(|(_, p, _)| (p.x, p.y)),
+            PREDICTED_COLOUR.mix(0.7).stroke_width(1),
+        ))
         .map_err(drawing)?
-        .label("predicted outer (coloured by error)")
-        .legend(|(x, y)| Circle::new((x + 10, y), 3, PREDICTED_COLOUR.filled()));
+        .label("predicted outer")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PREDICTED_COLOUR.mix(0.7)));
+    // Error-coloured dots with a dark rim, so that near-zero (white) errors still show.
+    if figure.predicted.iter().any(|p| p.2.is_some()) {
+        chart
+            .draw_series(figure.predicted.iter().filter_map(|(_, p, e)| {
+                let e = (*e)?;
+                Some(Circle::new((p.x, p.y), 3, error_colour(e, limit).filled()))
+            }))
+            .map_err(drawing)?
+            .label("predicted nodes, coloured by error")
+            .legend(|(x, y)| Circle::new((x + 10, y), 3, RIM_COLOUR.stroke_width(1)));
+        chart
+            .draw_series(
+                figure
+                    .predicted
+                    .iter()
+                    .filter(|p| p.2.is_some())
+                    .map(|(_, p, _)| Circle::new((p.x, p.y), 3, RIM_COLOUR.stroke_width(1))),
+            )
+            .map_err(drawing)?;
+    }
     legend(&mut chart)
 }
 
@@ -403,7 +424,14 @@ fn draw_errors<DB: DrawingBackend>(
         .draw_series(
             compared
                 .iter()
-                .map(|&(s, e)| Circle::new((s, e), 2, error_colour(e, limit).filled())),
+                .map(|&(s, e)| Circle::new((s, e), 3, error_colour(e, limit).filled())),
+        )
+        .map_err(drawing)?;
+    chart
+        .draw_series(
+            compared
+                .iter()
+                .map(|&(s, e)| Circle::new((s, e), 3, RIM_COLOUR.mix(0.6).stroke_width(1))),
         )
         .map_err(drawing)?;
     Ok(())

@@ -20,6 +20,7 @@
 use super::error::SectionProblem;
 use crate::Curve2;
 use nalgebra::{Point2, Vector2};
+use rayon::prelude::*;
 use std::collections::HashMap;
 use std::f64::consts::PI;
 
@@ -226,10 +227,11 @@ pub fn gaussian_blur(image: &GreyImage, sigma: f64) -> GreyImage {
         let total: f64 = k.iter().sum();
         k.iter().map(|v| (v / total) as f32).collect()
     };
+    // Rows in parallel: each output row depends on the source only.
     let pass = |src: &[f32], along_x: bool| {
         let mut out = vec![0.0f32; src.len()];
-        for y in 0..height {
-            for x in 0..width {
+        out.par_chunks_mut(width).enumerate().for_each(|(y, row)| {
+            for (x, value) in row.iter_mut().enumerate() {
                 let mut acc = 0.0;
                 for (j, k) in kernel.iter().enumerate() {
                     let d = j as isize - radius;
@@ -240,9 +242,9 @@ pub fn gaussian_blur(image: &GreyImage, sigma: f64) -> GreyImage {
                     };
                     acc += k * src[yy * width + xx];
                 }
-                out[y * width + x] = acc;
+                *value = acc;
             }
-        }
+        });
         out
     };
     GreyImage {
@@ -280,42 +282,50 @@ pub fn contour_loops(image: &GreyImage, threshold: f32) -> Vec<Vec<Vector2<f64>>
             Vector2::new(x, y + t)
         }
     };
-    let mut segments: Vec<[i64; 2]> = Vec::new();
-    for j in -1..h {
-        for i in -1..w {
-            let corners = [
-                value(i, j),
-                value(i + 1, j),
-                value(i + 1, j + 1),
-                value(i, j + 1),
-            ];
-            let case = corners
-                .iter()
-                .enumerate()
-                .fold(0, |c, (b, &v)| c | (usize::from(v >= threshold) << b));
-            let (top, right, bottom, left) = (
-                key(i, j, 0),
-                key(i + 1, j, 1),
-                key(i, j + 1, 0),
-                key(i, j, 1),
-            );
-            let centre_light = corners.iter().sum::<f32>() / 4.0 >= threshold;
-            let pairs: &[[i64; 2]] = match case {
-                1 | 14 => &[[top, left]],
-                2 | 13 => &[[top, right]],
-                4 | 11 => &[[right, bottom]],
-                8 | 7 => &[[bottom, left]],
-                3 | 12 => &[[left, right]],
-                6 | 9 => &[[top, bottom]],
-                5 if centre_light => &[[top, right], [bottom, left]],
-                5 => &[[top, left], [right, bottom]],
-                10 if centre_light => &[[top, left], [right, bottom]],
-                10 => &[[top, right], [bottom, left]],
-                _ => &[],
-            };
-            segments.extend_from_slice(pairs);
-        }
-    }
+    // Cells row by row in parallel; the segments of each row are kept in order.
+    let segments: Vec<[i64; 2]> = (-1..h)
+        .into_par_iter()
+        .flat_map_iter(|j| {
+            let mut row = Vec::new();
+            for i in -1..w {
+                let corners = [
+                    value(i, j),
+                    value(i + 1, j),
+                    value(i + 1, j + 1),
+                    value(i, j + 1),
+                ];
+                let case = corners
+                    .iter()
+                    .enumerate()
+                    .fold(0, |c, (b, &v)| c | (usize::from(v >= threshold) << b));
+                if case == 0 || case == 15 {
+                    continue;
+                }
+                let (top, right, bottom, left) = (
+                    key(i, j, 0),
+                    key(i + 1, j, 1),
+                    key(i, j + 1, 0),
+                    key(i, j, 1),
+                );
+                let centre_light = corners.iter().sum::<f32>() / 4.0 >= threshold;
+                let pairs: &[[i64; 2]] = match case {
+                    1 | 14 => &[[top, left]],
+                    2 | 13 => &[[top, right]],
+                    4 | 11 => &[[right, bottom]],
+                    8 | 7 => &[[bottom, left]],
+                    3 | 12 => &[[left, right]],
+                    6 | 9 => &[[top, bottom]],
+                    5 if centre_light => &[[top, right], [bottom, left]],
+                    5 => &[[top, left], [right, bottom]],
+                    10 if centre_light => &[[top, left], [right, bottom]],
+                    10 => &[[top, right], [bottom, left]],
+                    _ => &[],
+                };
+                row.extend_from_slice(pairs);
+            }
+            row
+        })
+        .collect();
     // Every crossed grid edge is shared by exactly two segments: chain them into loops.
     let mut at_edge: HashMap<i64, [usize; 2]> = HashMap::with_capacity(segments.len());
     for (s, seg) in segments.iter().enumerate() {

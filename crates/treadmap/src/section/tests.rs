@@ -213,3 +213,45 @@ fn outer_that_dodges_some_normals_is_a_gap_not_an_invention() {
         }
     );
 }
+
+#[test]
+fn normals_beyond_the_outer_ends_are_marked_not_invented() {
+    let inner = ring(100.0, 10.0, 1.2, 1f64.to_radians());
+    let narrow = ring(100.0, 10.0, 0.8, 1f64.to_radians());
+    let baked = bake(
+        &inner.inner,
+        &narrow.outer,
+        &options(1.0, 0.0, inner.origin),
+    )
+    .unwrap();
+    assert!(baked.misses_before > 30 && baked.misses_after > 30);
+    assert_eq!(
+        baked.misses_before + baked.misses_after,
+        baked.profile.nodes.len() - baked.profile.hits()
+    );
+    for n in &baked.profile.nodes {
+        // The outer arc spans ±0.8 rad: its end normals are at s = ±80 mm.
+        if n.s.abs() < 79.5 {
+            assert!(
+                (n.thickness - 10.0).abs() < 1e-5,
+                "s {}: {}",
+                n.s,
+                n.thickness
+            );
+        } else if n.s.abs() > 80.5 {
+            assert!(n.thickness.is_nan(), "s {}: {}", n.s, n.thickness);
+        }
+    }
+    // Applied, the nodes without a thickness get no predicted point.
+    let prediction = apply(
+        &baked.profile,
+        &inner.inner,
+        &ApplyOptions {
+            origin: inner.origin,
+            origin_tolerance: 1.0,
+            neutral_offset: Some(0.0),
+        },
+    )
+    .unwrap();
+    assert_eq!(prediction.outer_points().count(), baked.profile.hits());
+}
