@@ -9,13 +9,12 @@
 //! tables; with OUT_DIR it also writes the 20 mm case's curves and a 300 dpi scan there, for
 //! trying the commands by hand.
 
-use nalgebra::{Point2, Rotation2, Vector2};
+use nalgebra::{Rotation2, Vector2};
 use std::path::PathBuf;
 use treadmap::Curve2;
-use treadmap::section::synthetic::{self, MeridianSpec, Sampling, ScanLook, SectionCurves};
+use treadmap::section::synthetic::{self, MeridianSpec, Sampling, ScanLook};
 use treadmap::section::{
-    self, ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, NormalMethod,
-    extract, polyline,
+    self, ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, extract, polyline,
 };
 
 fn main() {
@@ -71,10 +70,7 @@ coverage max | inner length change |"
                     &BakeOptions {
                         spacing: NodeSpacing::uniform(spacing),
                         neutral_offset: offset,
-                        normals: NormalMethod::AveragedChords,
-                        origin: pair.reference.origin,
-                        origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-                        max_thickness: None,
+                        ..BakeOptions::at(pair.reference.origin)
                     },
                 )
                 .expect("bake");
@@ -112,7 +108,16 @@ coverage max | inner length change |"
     println!("|---|---|---|---|---|---|---|---|");
     let pair = synthetic::meridian_pair(&MeridianSpec::suv(20.0), sampling, frame).expect("bends");
     for dpi in [150.0, 300.0, 600.0] {
-        let (placed, image) = scan(&pair.reference, dpi);
+        let look = ScanLook {
+            dpi,
+            background: 0.1,
+            paint: 0.9,
+            blur_px: 0.8,
+            noise: 0.02,
+            seed: 5,
+        };
+        let synthetic::ScannedSection { placed, image } =
+            synthetic::scan_section(&pair.reference, &look, 10.0);
         if dpi == 300.0
             && let Some(dir) = &out
         {
@@ -121,17 +126,8 @@ coverage max | inner length change |"
             treadmap_io::write_curve(&dir.join("scan_true_inner.csv"), &placed.inner).unwrap();
             treadmap_io::write_curve(&dir.join("scan_true_outer.csv"), &placed.outer).unwrap();
         }
-        let found = extract::extract_section(
-            &image,
-            &extract::ExtractOptions {
-                mm_per_pixel: 25.4 / dpi,
-                threshold: None,
-                point_spacing: None,
-                presmooth_px: extract::DEFAULT_PRESMOOTH_PX,
-                smoothing_px: extract::DEFAULT_SMOOTHING_PX,
-            },
-        )
-        .expect("extract");
+        let found = extract::extract_section(&image, &extract::ExtractOptions::at_dpi(dpi))
+            .expect("extract");
         let (im, ip, ix) = distances(&found.inner, &placed.inner);
         let (om, op, ox) = distances(&found.outer, &placed.outer);
         println!(
@@ -155,33 +151,4 @@ fn distances(found: &Curve2, truth: &Curve2) -> (f64, f64, f64) {
         d[(0.95 * (d.len() - 1) as f64) as usize],
         d[d.len() - 1],
     )
-}
-
-fn scan(section: &SectionCurves, dpi: f64) -> (SectionCurves, extract::GreyImage) {
-    let margin = 10.0;
-    let all = || section.inner.points.iter().chain(&section.outer.points);
-    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
-    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
-    let shift = Vector2::new(margin - x0, margin - y0);
-    let moved = |c: &Curve2| Curve2::new(c.points.iter().map(|p| p + shift).collect());
-    let placed = SectionCurves {
-        inner: moved(&section.inner),
-        outer: moved(&section.outer),
-        origin: Point2::from(section.origin.coords + shift),
-    };
-    let px = dpi / 25.4;
-    let (w, h) = (
-        ((x1 - x0 + 2.0 * margin) * px).ceil() as usize,
-        ((y1 - y0 + 2.0 * margin) * px).ceil() as usize,
-    );
-    let look = ScanLook {
-        dpi,
-        background: 0.1,
-        paint: 0.9,
-        blur_px: 0.8,
-        noise: 0.02,
-        seed: 5,
-    };
-    let image = synthetic::render_painted_section(&placed.inner, &placed.outer, w, h, &look);
-    (placed, image)
 }

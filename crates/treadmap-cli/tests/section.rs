@@ -40,27 +40,59 @@ fn write_pair(dir: &Path, pair: &MeridianPair) {
     write(dir, "def_outer.csv", &pair.deformed.outer);
 }
 
+/// `section bake` of `inner`/`outer` into `out`, with more arguments after.
+fn bake(d: &Path, inner: &str, outer: &str, origin: Point2<f64>, out: &str, extra: &[&str]) {
+    let origin = origin_arg(origin);
+    let mut args = vec![
+        "section", "bake", "--inner", inner, "--outer", outer, &origin, "--out", out,
+    ];
+    args.extend_from_slice(extra);
+    let run = treadmap(&args, d);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+}
+
+/// `section apply` of `profile.csv` to `inner` against `def_outer.csv`, writing `pred.csv`,
+/// `err.json` and the figure `plot`; returns the report.
+fn apply_measured(d: &Path, inner: &str, origin: Point2<f64>, plot: &str) -> serde_json::Value {
+    let origin = origin_arg(origin);
+    let run = treadmap(
+        &[
+            "section",
+            "apply",
+            "--profile",
+            "profile.csv",
+            "--inner",
+            inner,
+            &origin,
+            "--out",
+            "pred.csv",
+            "--measured",
+            "def_outer.csv",
+            "--json",
+            "err.json",
+            "--plot",
+            plot,
+        ],
+        d,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    json(d, "err.json")
+}
+
 #[test]
 fn ring_thickness_is_exact() {
     let dir = tempfile::tempdir().unwrap();
     let ring = synthetic::ring(150.0, 11.25, 1.3, 0.5f64.to_radians());
     write(dir.path(), "inner.csv", &ring.inner);
     write(dir.path(), "outer.csv", &ring.outer);
-    let out = treadmap(
-        &[
-            "section",
-            "bake",
-            "--inner",
-            "inner.csv",
-            "--outer",
-            "outer.csv",
-            &origin_arg(ring.origin),
-            "--out",
-            "profile.csv",
-        ],
+    bake(
         dir.path(),
+        "inner.csv",
+        "outer.csv",
+        ring.origin,
+        "profile.csv",
+        &[],
     );
-    assert_eq!(out.code, 0, "{}", out.stderr);
     let profile = treadmap_io::read_profile(&dir.path().join("profile.csv")).unwrap();
     assert!(profile.nodes.len() > 300);
     for n in &profile.nodes {
@@ -81,45 +113,16 @@ fn pressed_section_is_predicted_within_the_target() {
     write_pair(d, &pair);
     let mut mean_abs = Vec::new();
     for offset in ["0", "5"] {
-        let bake = treadmap(
-            &[
-                "section",
-                "bake",
-                "--inner",
-                "ref_inner.csv",
-                "--outer",
-                "ref_outer.csv",
-                &origin_arg(pair.reference.origin),
-                "--out",
-                "profile.csv",
-                "--neutral-offset",
-                offset,
-            ],
+        let extra = ["--neutral-offset", offset];
+        bake(
             d,
+            "ref_inner.csv",
+            "ref_outer.csv",
+            pair.reference.origin,
+            "profile.csv",
+            &extra,
         );
-        assert_eq!(bake.code, 0, "{}", bake.stderr);
-        let apply = treadmap(
-            &[
-                "section",
-                "apply",
-                "--profile",
-                "profile.csv",
-                "--inner",
-                "def_inner.csv",
-                &origin_arg(pair.deformed.origin),
-                "--out",
-                "pred.csv",
-                "--measured",
-                "def_outer.csv",
-                "--json",
-                "err.json",
-                "--plot",
-                "figure.png",
-            ],
-            d,
-        );
-        assert_eq!(apply.code, 0, "{}", apply.stderr);
-        let report = json(d, "err.json");
+        let report = apply_measured(d, "def_inner.csv", pair.deformed.origin, "figure.png");
         let m = report["mean_abs_mm"].as_f64().unwrap();
         assert!(m <= 0.3, "offset {offset}: mean |error| {m}");
         assert!(report["n"].as_u64().unwrap() > 400);
@@ -150,50 +153,24 @@ fn reversed_deformed_curve_gives_the_same_prediction() {
     let mut reversed = pair.deformed.inner.clone();
     reversed.points.reverse();
     write(d, "def_inner_reversed.csv", &reversed);
-    let bake = treadmap(
-        &[
-            "section",
-            "bake",
-            "--inner",
-            "ref_inner.csv",
-            "--outer",
-            "ref_outer.csv",
-            &origin_arg(pair.reference.origin),
-            "--out",
-            "profile.csv",
-            "--spacing",
-            "2",
-            "--dense-range=-60,60",
-            "--dense-spacing",
-            "0.5",
-        ],
+    let dense = [
+        "--spacing",
+        "2",
+        "--dense-range=-60,60",
+        "--dense-spacing",
+        "0.5",
+    ];
+    bake(
         d,
+        "ref_inner.csv",
+        "ref_outer.csv",
+        pair.reference.origin,
+        "profile.csv",
+        &dense,
     );
-    assert_eq!(bake.code, 0, "{}", bake.stderr);
     let mut errors = Vec::new();
     for inner in ["def_inner.csv", "def_inner_reversed.csv"] {
-        let apply = treadmap(
-            &[
-                "section",
-                "apply",
-                "--profile",
-                "profile.csv",
-                "--inner",
-                inner,
-                &origin_arg(pair.deformed.origin),
-                "--out",
-                "pred.csv",
-                "--measured",
-                "def_outer.csv",
-                "--json",
-                "err.json",
-                "--plot",
-                "figure.svg",
-            ],
-            d,
-        );
-        assert_eq!(apply.code, 0, "{}", apply.stderr);
-        let report = json(d, "err.json");
+        let report = apply_measured(d, inner, pair.deformed.origin, "figure.svg");
         assert_eq!(
             report["reversed"].as_bool(),
             Some(inner.contains("reversed"))
@@ -209,25 +186,8 @@ fn reversed_deformed_curve_gives_the_same_prediction() {
     assert!(s.contains(&0.5) && s.contains(&-59.5) && s.contains(&62.0) && !s.contains(&63.0));
 }
 
-/// Renders a section as a flat-bed scan would see it, placed inside the picture; returns the
-/// section as placed (mm).
+/// Renders a section as a flat-bed scan would see it; returns the section as placed (mm).
 fn scan(dir: &Path, name: &str, section: &SectionCurves, dpi: f64) -> SectionCurves {
-    let margin = 8.0;
-    let all = || section.inner.points.iter().chain(&section.outer.points);
-    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
-    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
-    let shift = Vector2::new(margin - x0, margin - y0);
-    let moved = |c: &Curve2| Curve2::new(c.points.iter().map(|p| p + shift).collect());
-    let placed = SectionCurves {
-        inner: moved(&section.inner),
-        outer: moved(&section.outer),
-        origin: section.origin + shift,
-    };
-    let px = dpi / 25.4;
-    let (w, h) = (
-        ((x1 - x0 + 2.0 * margin) * px).ceil() as usize,
-        ((y1 - y0 + 2.0 * margin) * px).ceil() as usize,
-    );
     let look = ScanLook {
         dpi,
         background: 0.1,
@@ -236,9 +196,9 @@ fn scan(dir: &Path, name: &str, section: &SectionCurves, dpi: f64) -> SectionCur
         noise: 0.02,
         seed: 9,
     };
-    let image = synthetic::render_painted_section(&placed.inner, &placed.outer, w, h, &look);
-    treadmap_io::write_grey_png(&dir.join(name), &image, Some(dpi)).unwrap();
-    placed
+    let scanned = synthetic::scan_section(section, &look, 8.0);
+    treadmap_io::write_grey_png(&dir.join(name), &scanned.image, Some(dpi)).unwrap();
+    scanned.placed
 }
 
 fn worst_distance(found: &Curve2, truth: &Curve2) -> f64 {
@@ -288,21 +248,7 @@ fn extract_then_bake_from_a_scan() {
     ] {
         write(d, "true_inner.csv", &placed.inner);
         write(d, "true_outer.csv", &placed.outer);
-        let bake = treadmap(
-            &[
-                "section",
-                "bake",
-                "--inner",
-                i,
-                "--outer",
-                o,
-                &origin_arg(placed.origin),
-                "--out",
-                p,
-            ],
-            d,
-        );
-        assert_eq!(bake.code, 0, "{}", bake.stderr);
+        bake(d, i, o, placed.origin, p, &[]);
     }
     let a = treadmap_io::read_profile(&d.join("extracted.csv")).unwrap();
     let b = treadmap_io::read_profile(&d.join("true.csv")).unwrap();
@@ -441,11 +387,7 @@ fn apply_refuses_bad_profiles_and_curves() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let ring = ring_files(d);
-    let bake = treadmap(
-        &bake_args("inner.csv", "outer.csv", &origin_arg(ring.origin)),
-        d,
-    );
-    assert_eq!(bake.code, 0, "{}", bake.stderr);
+    bake(d, "inner.csv", "outer.csv", ring.origin, "profile.csv", &[]);
     let text = std::fs::read_to_string(d.join("profile.csv")).unwrap();
     std::fs::write(
         d.join("broken.csv"),

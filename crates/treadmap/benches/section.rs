@@ -8,8 +8,7 @@ use nalgebra::{Rotation2, Vector2};
 use std::hint::black_box;
 use treadmap::section::synthetic::{self, MeridianSpec, Sampling, ScanLook};
 use treadmap::section::{
-    ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, NormalMethod, apply, bake,
-    extract,
+    ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, apply, bake, extract,
 };
 
 fn section_method(c: &mut Criterion) {
@@ -23,10 +22,7 @@ fn section_method(c: &mut Criterion) {
         let options = BakeOptions {
             spacing: NodeSpacing::uniform(spacing),
             neutral_offset: 5.0,
-            normals: NormalMethod::AveragedChords,
-            origin: pair.reference.origin,
-            origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-            max_thickness: None,
+            ..BakeOptions::at(pair.reference.origin)
         };
         c.bench_function(&format!("section bake, {spacing} mm nodes"), |b| {
             b.iter(|| {
@@ -79,7 +75,7 @@ fn section_method(c: &mut Criterion) {
     };
     let mut group = c.benchmark_group("section extract");
     group.sample_size(10);
-    group.bench_function("300 dpi scan, 2800 × 2300 px", |b| {
+    group.bench_function("300 dpi scan, 2791 × 2273 px", |b| {
         b.iter(|| extract::extract_section(black_box(&image), &options).unwrap())
     });
     group.finish();

@@ -625,7 +625,7 @@ fn extract(args: ExtractArgs) -> Result<()> {
         bail!("--dpi {dpi}: give a positive resolution");
     }
     let options = extract::ExtractOptions {
-        mm_per_pixel: MM_PER_INCH / dpi,
+        mm_per_pixel: extract::MM_PER_INCH / dpi,
         threshold: args.threshold,
         point_spacing: args.point_spacing,
         presmooth_px: args.presmooth,
@@ -653,7 +653,7 @@ fn extract(args: ExtractArgs) -> Result<()> {
 {:.3} and paint {:.3}; {} light region{}, the largest taken",
         scan.image.width,
         scan.image.height,
-        MM_PER_INCH / dpi,
+        extract::MM_PER_INCH / dpi,
         found.threshold,
         found.background_level,
         found.paint_level,
@@ -672,5 +672,3 @@ fn extract(args: ExtractArgs) -> Result<()> {
     );
     Ok(())
 }
-
-const MM_PER_INCH: f64 = 25.4;

@@ -37,6 +37,21 @@ pub struct BakeOptions {
     pub max_thickness: Option<f64>,
 }
 
+impl BakeOptions {
+    /// The defaults at a reference point: 1 mm nodes, arc length on the inner curve (the
+    /// paper's), averaged-chord normals, origin within 10 mm, no thickness limit.
+    pub fn at(origin: Point2<f64>) -> BakeOptions {
+        BakeOptions {
+            spacing: NodeSpacing::uniform(1.0),
+            neutral_offset: 0.0,
+            normals: NormalMethod::AveragedChords,
+            origin,
+            origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
+            max_thickness: None,
+        }
+    }
+}
+
 /// A baked profile and what happened on the way.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Baked {

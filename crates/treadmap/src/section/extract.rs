@@ -54,6 +54,23 @@ pub struct ExtractOptions {
     pub smoothing_px: f64,
 }
 
+impl ExtractOptions {
+    /// The defaults for a scan at `dpi`: threshold half-way, points a pixel apart, default
+    /// blur and smoothing.
+    pub fn at_dpi(dpi: f64) -> ExtractOptions {
+        ExtractOptions {
+            mm_per_pixel: MM_PER_INCH / dpi,
+            threshold: None,
+            point_spacing: None,
+            presmooth_px: DEFAULT_PRESMOOTH_PX,
+            smoothing_px: DEFAULT_SMOOTHING_PX,
+        }
+    }
+}
+
+/// Millimetres per inch, for dpi.
+pub const MM_PER_INCH: f64 = 25.4;
+
 /// Default blur before tracing (pixels). Linear interpolation between pixel centres is
 /// biased on the sharp, box-filtered edges of an ideal scan (up to 0.13 px on a disc); on a
 /// slightly blurred picture the grey profile across an edge is smooth and the bias drops to
@@ -609,13 +626,7 @@ mod tests {
     #[test]
     fn a_disc_has_no_beads() {
         let image = disc(60, (30.0, 30.0), 20.0);
-        let options = ExtractOptions {
-            mm_per_pixel: 0.1,
-            threshold: None,
-            point_spacing: None,
-            presmooth_px: DEFAULT_PRESMOOTH_PX,
-            smoothing_px: DEFAULT_SMOOTHING_PX,
-        };
+        let options = ExtractOptions::at_dpi(254.0);
         let err = extract_section(&image, &options).unwrap_err();
         assert!(matches!(err, SectionProblem::Extract(_)), "{err:?}");
     }

@@ -482,6 +482,34 @@ pub struct ScanLook {
     pub seed: u64,
 }
 
+/// A section moved into a picture, and the picture.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScannedSection {
+    /// The section as placed on the scanner bed (mm, picture coordinates as in
+    /// [`render_painted_section`]): the truth to compare extracted curves with.
+    pub placed: SectionCurves,
+    pub image: GreyImage,
+}
+
+/// Lays a section on the scanner bed `margin` mm from the picture's edges and scans it.
+pub fn scan_section(section: &SectionCurves, look: &ScanLook, margin: f64) -> ScannedSection {
+    let all = || section.inner.points.iter().chain(&section.outer.points);
+    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
+    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
+    let shift = Vector2::new(margin - x0, margin - y0);
+    let moved = |c: &Curve2| Curve2::new(c.points.iter().map(|p| p + shift).collect());
+    let placed = SectionCurves {
+        inner: moved(&section.inner),
+        outer: moved(&section.outer),
+        origin: section.origin + shift,
+    };
+    let px_per_mm = look.dpi / 25.4;
+    let width = ((x1 - x0 + 2.0 * margin) * px_per_mm).ceil() as usize;
+    let height = ((y1 - y0 + 2.0 * margin) * px_per_mm).ceil() as usize;
+    let image = render_painted_section(&placed.inner, &placed.outer, width, height, look);
+    ScannedSection { placed, image }
+}
+
 /// Sub-scanlines per pixel row in the coverage rasteriser: coverage is exact along a row and
 /// resolved to 1/16 pixel across rows.
 const SUBSCANLINES: usize = 16;

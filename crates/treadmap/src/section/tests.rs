@@ -8,10 +8,7 @@ fn options(spacing: f64, neutral_offset: f64, origin: Point2<f64>) -> BakeOption
     BakeOptions {
         spacing: NodeSpacing::uniform(spacing),
         neutral_offset,
-        normals: NormalMethod::AveragedChords,
-        origin,
-        origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-        max_thickness: None,
+        ..BakeOptions::at(origin)
     }
 }
 
@@ -113,38 +110,9 @@ fn distances_to(points: &crate::Curve2, truth: &crate::Curve2) -> (f64, f64) {
     )
 }
 
-/// Moves a section so that its curves lie `margin` mm inside the positive quadrant; returns
-/// the picture size in pixels at `dpi`.
-fn place_for_picture(
-    section: &mut synthetic::SectionCurves,
-    margin: f64,
-    dpi: f64,
-) -> (usize, usize) {
-    let all = || section.inner.points.iter().chain(&section.outer.points);
-    let (x0, y0) = all().fold((f64::MAX, f64::MAX), |(x, y), p| (x.min(p.x), y.min(p.y)));
-    let (x1, y1) = all().fold((f64::MIN, f64::MIN), |(x, y), p| (x.max(p.x), y.max(p.y)));
-    let shift = Vector2::new(margin - x0, margin - y0);
-    for p in section
-        .inner
-        .points
-        .iter_mut()
-        .chain(section.outer.points.iter_mut())
-    {
-        *p += shift;
-    }
-    section.origin += shift;
-    let px = dpi / 25.4;
-    (
-        ((x1 - x0 + 2.0 * margin) * px).ceil() as usize,
-        ((y1 - y0 + 2.0 * margin) * px).ceil() as usize,
-    )
-}
-
 #[test]
 fn extract_finds_the_curves_of_a_scanned_section() {
-    let mut section = pressed(0.5).reference;
     let dpi = 150.0;
-    let (w, h) = place_for_picture(&mut section, 10.0, dpi);
     let look = synthetic::ScanLook {
         dpi,
         background: 0.08,
@@ -153,15 +121,10 @@ fn extract_finds_the_curves_of_a_scanned_section() {
         noise: 0.02,
         seed: 3,
     };
-    let image = synthetic::render_painted_section(&section.inner, &section.outer, w, h, &look);
-    let options = extract::ExtractOptions {
-        mm_per_pixel: 25.4 / dpi,
-        threshold: None,
-        point_spacing: None,
-        presmooth_px: extract::DEFAULT_PRESMOOTH_PX,
-        smoothing_px: extract::DEFAULT_SMOOTHING_PX,
-    };
-    let found = extract::extract_section(&image, &options).unwrap();
+    let scan = synthetic::scan_section(&pressed(0.5).reference, &look, 10.0);
+    let section = &scan.placed;
+    let found =
+        extract::extract_section(&scan.image, &extract::ExtractOptions::at_dpi(dpi)).unwrap();
     let (inner_mean, inner_max) = distances_to(&found.inner, &section.inner);
     let (outer_mean, outer_max) = distances_to(&found.outer, &section.outer);
     eprintln!(
