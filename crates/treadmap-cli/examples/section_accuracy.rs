@@ -13,9 +13,7 @@ use nalgebra::{Rotation2, Vector2};
 use std::path::PathBuf;
 use treadmap::Curve2;
 use treadmap::section::synthetic::{self, MeridianSpec, Sampling, ScanLook};
-use treadmap::section::{
-    self, ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, extract, polyline,
-};
+use treadmap::section::{self, ApplyOptions, BakeOptions, NodeSpacing, extract, polyline};
 
 fn main() {
     let out: Option<PathBuf> = std::env::args().nth(1).map(PathBuf::from);
@@ -77,11 +75,7 @@ coverage max | inner length change |"
                 let prediction = section::apply(
                     &baked.profile,
                     &pair.deformed.inner,
-                    &ApplyOptions {
-                        origin: pair.deformed.origin,
-                        origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-                        neutral_offset: None,
-                    },
+                    &ApplyOptions::at(pair.deformed.origin),
                 )
                 .expect("apply");
                 let c = section::compare(&prediction, &pair.deformed.outer).expect("compare");
@@ -108,14 +102,7 @@ coverage max | inner length change |"
     println!("|---|---|---|---|---|---|---|---|");
     let pair = synthetic::meridian_pair(&MeridianSpec::suv(20.0), sampling, frame).expect("bends");
     for dpi in [150.0, 300.0, 600.0] {
-        let look = ScanLook {
-            dpi,
-            background: 0.1,
-            paint: 0.9,
-            blur_px: 0.8,
-            noise: 0.02,
-            seed: 5,
-        };
+        let look = ScanLook::flatbed(dpi, 5);
         let synthetic::ScannedSection { placed, image } =
             synthetic::scan_section(&pair.reference, &look, 10.0);
         if dpi == 300.0

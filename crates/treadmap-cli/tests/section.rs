@@ -188,14 +188,7 @@ fn reversed_deformed_curve_gives_the_same_prediction() {
 
 /// Renders a section as a flat-bed scan would see it; returns the section as placed (mm).
 fn scan(dir: &Path, name: &str, section: &SectionCurves, dpi: f64) -> SectionCurves {
-    let look = ScanLook {
-        dpi,
-        background: 0.1,
-        paint: 0.9,
-        blur_px: 0.8,
-        noise: 0.02,
-        seed: 9,
-    };
+    let look = ScanLook::flatbed(dpi, 9);
     let scanned = synthetic::scan_section(section, &look, 8.0);
     treadmap_io::write_grey_png(&dir.join(name), &scanned.image, Some(dpi)).unwrap();
     scanned.placed

@@ -92,7 +92,7 @@ pub struct Scan {
 }
 
 /// Opens a file for reading, with the checks every reader needs.
-fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
+pub(crate) fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
         return Err(ReadErrorKind::IsDirectory);

@@ -90,14 +90,8 @@ pub fn write_profile_to<W: Write>(w: &mut W, profile: &Profile) -> io::Result<()
 /// Reads a profile written by [`write_profile`].
 pub fn read_profile(path: &Path) -> Result<Profile, ReadError> {
     (|| {
-        let meta = std::fs::metadata(path)?;
-        if meta.is_dir() {
-            return Err(ReadErrorKind::IsDirectory);
-        }
-        if meta.len() == 0 {
-            return Err(ReadErrorKind::Empty);
-        }
-        let text = std::fs::read_to_string(path)?;
+        let (file, _) = crate::open_input(path)?;
+        let text = io::read_to_string(file)?;
         read_profile_from(BufReader::new(text.as_bytes()))
     })()
     .map_err(|k| k.at(path))

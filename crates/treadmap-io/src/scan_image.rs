@@ -26,13 +26,7 @@ pub struct ScanImage {
 /// Reads a PNG scan as grey levels in [0, 1] (colour is reduced to luma; alpha is ignored).
 pub fn read_scan_image(path: &Path) -> Result<ScanImage, ReadError> {
     (|| {
-        let meta = std::fs::metadata(path)?;
-        if meta.is_dir() {
-            return Err(ReadErrorKind::IsDirectory);
-        }
-        if meta.len() == 0 {
-            return Err(ReadErrorKind::Empty);
-        }
+        let (file, _) = crate::open_input(path)?;
         let is_png = path
             .extension()
             .and_then(|e| e.to_str())
@@ -42,7 +36,6 @@ pub fn read_scan_image(path: &Path) -> Result<ScanImage, ReadError> {
                 "scans are read from PNG files (convert TIFF or JPEG scans to PNG first)",
             ));
         }
-        let file = std::fs::File::open(path)?;
         decode(BufReader::new(file))
     })()
     .map_err(|k| k.at(path))

@@ -7,9 +7,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Rotation2, Vector2};
 use std::hint::black_box;
 use treadmap::section::synthetic::{self, MeridianSpec, Sampling, ScanLook};
-use treadmap::section::{
-    ApplyOptions, BakeOptions, DEFAULT_ORIGIN_TOLERANCE_MM, NodeSpacing, apply, bake, extract,
-};
+use treadmap::section::{ApplyOptions, BakeOptions, NodeSpacing, apply, bake, extract};
 
 fn section_method(c: &mut Criterion) {
     let sampling = Sampling {
@@ -36,11 +34,7 @@ fn section_method(c: &mut Criterion) {
         let profile = bake(&pair.reference.inner, &pair.reference.outer, &options)
             .unwrap()
             .profile;
-        let apply_options = ApplyOptions {
-            origin: pair.deformed.origin,
-            origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-            neutral_offset: None,
-        };
+        let apply_options = ApplyOptions::at(pair.deformed.origin);
         c.bench_function(&format!("section apply, {spacing} mm nodes"), |b| {
             b.iter(|| apply(&profile, black_box(&pair.deformed.inner), &apply_options))
         });
@@ -56,14 +50,7 @@ fn section_method(c: &mut Criterion) {
     {
         *p += Vector2::new(120.0, 40.0);
     }
-    let look = ScanLook {
-        dpi,
-        background: 0.1,
-        paint: 0.9,
-        blur_px: 0.8,
-        noise: 0.02,
-        seed: 1,
-    };
+    let look = ScanLook::flatbed(dpi, 1);
     let image =
         synthetic::render_painted_section(&section.inner, &section.outer, 2800, 2300, &look);
     let options = extract::ExtractOptions {

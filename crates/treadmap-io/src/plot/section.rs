@@ -166,23 +166,11 @@ fn draw_reference<DB: DrawingBackend>(
         .chain(&figure.reference_outer)
         .chain(figure.reference_hits.iter().map(|h| &h.1))
         .copied();
-    let (xr, yr) = equal_aspect(area, all, LABEL_SPACE);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "reference section: inner, outer, thickness normals (mm)",
-            (FONT_FAMILY, 18),
-        )
-        .margin(10)
-        .x_label_area_size(LABEL_SPACE.1)
-        .y_label_area_size(LABEL_SPACE.0)
-        .build_cartesian_2d(xr, yr)
-        .map_err(drawing)?;
-    chart
-        .configure_mesh()
-        .light_line_style(WHITE.mix(0.0))
-        .label_style((FONT_FAMILY, 13))
-        .draw()
-        .map_err(drawing)?;
+    let mut chart = section_panel(
+        area,
+        "reference section: inner, outer, thickness normals (mm)",
+        all,
+    )?;
     let step = (figure.reference_hits.len() / NORMALS_DRAWN).max(1);
     chart
         .draw_series(
@@ -194,38 +182,70 @@ fn draw_reference<DB: DrawingBackend>(
         )
         .map_err(drawing)?;
     if !figure.reference_outer.is_empty() {
-        chart
-            .draw_series(LineSeries::new(
-                figure.reference_outer.iter().map(|p| (p.x, p.y)),
-                OUTER_COLOUR.stroke_width(1),
-            ))
-            .map_err(drawing)?
-            .label("outer")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OUTER_COLOUR));
+        labelled_line(
+            &mut chart,
+            figure.reference_outer.iter().map(|p| (p.x, p.y)),
+            OUTER_COLOUR.stroke_width(1),
+            "outer",
+        )?;
     } else {
-        chart
-            .draw_series(LineSeries::new(
-                figure.reference_hits.iter().map(|(_, b)| (b.x, b.y)),
-                OUTER_COLOUR.stroke_width(1),
-            ))
-            .map_err(drawing)?
-            .label("outer (baked: node + thickness × normal)")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OUTER_COLOUR));
+        labelled_line(
+            &mut chart,
+            figure.reference_hits.iter().map(|(_, b)| (b.x, b.y)),
+            OUTER_COLOUR.stroke_width(1),
+            "outer (baked: node + thickness × normal)",
+        )?;
     }
-    chart
-        .draw_series(LineSeries::new(
-            figure.reference_inner.iter().map(|p| (p.x, p.y)),
-            INNER_COLOUR.stroke_width(2),
-        ))
-        .map_err(drawing)?
-        .label("inner")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], INNER_COLOUR.stroke_width(2)));
+    labelled_line(
+        &mut chart,
+        figure.reference_inner.iter().map(|p| (p.x, p.y)),
+        INNER_COLOUR.stroke_width(2),
+        "inner",
+    )?;
     chart
         .draw_series(std::iter::once(PathElement::new(vec![], NORMAL_COLOUR)))
         .map_err(drawing)?
         .label("normals (every few nodes)")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], NORMAL_COLOUR));
     legend(&mut chart)
+}
+
+/// Draws a polyline with a legend entry in the same style.
+fn labelled_line<'a, DB: DrawingBackend + 'a>(
+    chart: &mut SectionChart<'a, DB>,
+    points: impl Iterator<Item = (f64, f64)>,
+    style: ShapeStyle,
+    label: &str,
+) -> Result<(), PlotError> {
+    chart
+        .draw_series(LineSeries::new(points, style))
+        .map_err(drawing)?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+    Ok(())
+}
+
+/// A panel for a section drawing: equal aspect, axes in mm, no grid.
+fn section_panel<'a, DB: DrawingBackend + 'a>(
+    area: &'a DrawingArea<DB, Shift>,
+    caption: &str,
+    points: impl Iterator<Item = Point2<f64>>,
+) -> Result<SectionChart<'a, DB>, PlotError> {
+    let (xr, yr) = equal_aspect(area, points, LABEL_SPACE);
+    let mut chart = ChartBuilder::on(area)
+        .caption(caption, (FONT_FAMILY, 18))
+        .margin(10)
+        .x_label_area_size(LABEL_SPACE.1)
+        .y_label_area_size(LABEL_SPACE.0)
+        .build_cartesian_2d(xr, yr)
+        .map_err(drawing)?;
+    chart
+        .configure_mesh()
+        .light_line_style(WHITE.mix(0.0))
+        .label_style((FONT_FAMILY, 13))
+        .draw()
+        .map_err(drawing)?;
+    Ok(chart)
 }
 
 type SectionChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
@@ -252,49 +272,31 @@ fn draw_deformed<DB: DrawingBackend>(
         .chain(&figure.measured_outer)
         .copied()
         .chain(figure.predicted.iter().map(|p| p.1));
-    let (xr, yr) = equal_aspect(area, all, LABEL_SPACE);
-    let mut chart = ChartBuilder::on(area)
-        .caption(
-            "deformed section: predicted vs measured outer (mm)",
-            (FONT_FAMILY, 18),
-        )
-        .margin(10)
-        .x_label_area_size(LABEL_SPACE.1)
-        .y_label_area_size(LABEL_SPACE.0)
-        .build_cartesian_2d(xr, yr)
-        .map_err(drawing)?;
-    chart
-        .configure_mesh()
-        .light_line_style(WHITE.mix(0.0))
-        .label_style((FONT_FAMILY, 13))
-        .draw()
-        .map_err(drawing)?;
+    let mut chart = section_panel(
+        area,
+        "deformed section: predicted vs measured outer (mm)",
+        all,
+    )?;
     if !figure.measured_outer.is_empty() {
-        chart
-            .draw_series(LineSeries::new(
-                figure.measured_outer.iter().map(|p| (p.x, p.y)),
-                OUTER_COLOUR.stroke_width(1),
-            ))
-            .map_err(drawing)?
-            .label("measured outer")
-            .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], OUTER_COLOUR));
+        labelled_line(
+            &mut chart,
+            figure.measured_outer.iter().map(|p| (p.x, p.y)),
+            OUTER_COLOUR.stroke_width(1),
+            "measured outer",
+        )?;
     }
-    chart
-        .draw_series(LineSeries::new(
-            figure.deformed_inner.iter().map(|p| (p.x, p.y)),
-            INNER_COLOUR.stroke_width(2),
-        ))
-        .map_err(drawing)?
-        .label("deformed inner")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], INNER_COLOUR.stroke_width(2)));
-    chart
-        .draw_series(LineSeries::new(
-            figure.predicted.iter().map(|(_, p, _)| (p.x, p.y)),
-            PREDICTED_COLOUR.mix(0.7).stroke_width(1),
-        ))
-        .map_err(drawing)?
-        .label("predicted outer")
-        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], PREDICTED_COLOUR.mix(0.7)));
+    labelled_line(
+        &mut chart,
+        figure.deformed_inner.iter().map(|p| (p.x, p.y)),
+        INNER_COLOUR.stroke_width(2),
+        "deformed inner",
+    )?;
+    labelled_line(
+        &mut chart,
+        figure.predicted.iter().map(|(_, p, _)| (p.x, p.y)),
+        PREDICTED_COLOUR.mix(0.7).stroke_width(1),
+        "predicted outer",
+    )?;
     // Error-coloured dots with a dark rim, so that near-zero (white) errors still show.
     if figure.predicted.iter().any(|p| p.2.is_some()) {
         chart

@@ -23,6 +23,17 @@ pub struct ApplyOptions {
     pub neutral_offset: Option<f64>,
 }
 
+impl ApplyOptions {
+    /// The defaults at a reference point: origin within 10 mm, the profile's neutral offset.
+    pub fn at(origin: Point2<f64>) -> ApplyOptions {
+        ApplyOptions {
+            origin,
+            origin_tolerance: super::bake::DEFAULT_ORIGIN_TOLERANCE_MM,
+            neutral_offset: None,
+        }
+    }
+}
+
 /// One node of the deformed inner curve and its predicted outer point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PredictedNode {

@@ -510,6 +510,21 @@ pub fn scan_section(section: &SectionCurves, look: &ScanLook, margin: f64) -> Sc
     ScannedSection { placed, image }
 }
 
+impl ScanLook {
+    /// A flat-bed scan at `dpi`: dark grey background (0.1), light paint (0.9), optics blur
+    /// of 0.8 pixel and 2 % grey noise.
+    pub fn flatbed(dpi: f64, seed: u64) -> ScanLook {
+        ScanLook {
+            dpi,
+            background: 0.1,
+            paint: 0.9,
+            blur_px: 0.8,
+            noise: 0.02,
+            seed,
+        }
+    }
+}
+
 /// Sub-scanlines per pixel row in the coverage rasteriser: coverage is exact along a row and
 /// resolved to 1/16 pixel across rows.
 const SUBSCANLINES: usize = 16;

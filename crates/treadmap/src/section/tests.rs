@@ -63,11 +63,7 @@ fn predict(pair: &MeridianPair, spacing: f64, offset: f64) -> (Comparison, Inner
     let prediction = apply(
         &baked.profile,
         &pair.deformed.inner,
-        &ApplyOptions {
-            origin: pair.deformed.origin,
-            origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
-            neutral_offset: None,
-        },
+        &ApplyOptions::at(pair.deformed.origin),
     )
     .unwrap();
     let comparison = compare(&prediction, &pair.deformed.outer).unwrap();
