@@ -418,6 +418,14 @@ fn print_apply_summary(
             args.inner.display()
         );
     }
+    if prediction.dropped > 0 {
+        println!(
+            "  dropped {} repeated point{} from {}",
+            prediction.dropped,
+            if prediction.dropped == 1 { "" } else { "s" },
+            args.inner.display()
+        );
+    }
     let without = prediction.nodes.len() - written;
     if without + prediction.outside_range > 0 {
         println!(
