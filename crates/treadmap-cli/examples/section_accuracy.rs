@@ -95,12 +95,55 @@ coverage max | inner length change |"
             }
         }
     }
+    println!("\n## Hand-sampled curves (all four), pressed 20 mm, 1 mm nodes\n");
+    println!("| sampling step | noise sigma | smoothing | offset C | mean abs | rms | max abs |");
+    println!("|---|---|---|---|---|---|---|");
+    let pair = synthetic::meridian_pair(&MeridianSpec::suv(20.0), sampling, frame).expect("bends");
+    for (step, sigma, smoothing) in [
+        (2.0, 0.0, 0.0),
+        (2.0, 0.1, 0.0),
+        (2.0, 0.1, 4.0),
+        (2.0, 0.25, 4.0),
+        (2.0, 0.25, 8.0),
+        (5.0, 0.25, 8.0),
+    ] {
+        let hand = |c: &Curve2, seed| synthetic::hand_sampled(c, step, sigma, seed);
+        let (ri, ro, di) = (
+            hand(&pair.reference.inner, 1),
+            hand(&pair.reference.outer, 2),
+            hand(&pair.deformed.inner, 3),
+        );
+        let measured = hand(&pair.deformed.outer, 4);
+        for offset in [0.0, 5.0] {
+            let options = BakeOptions {
+                neutral_offset: offset,
+                smoothing,
+                ..BakeOptions::at(pair.reference.origin)
+            };
+            let apply_options = ApplyOptions {
+                smoothing,
+                ..ApplyOptions::at(pair.deformed.origin)
+            };
+            let result = section::bake(&ri, &ro, &options).and_then(|baked| {
+                let prediction = section::apply(&baked.profile, &di, &apply_options)?;
+                section::compare(&prediction, &measured)
+            });
+            match result {
+                Ok(c) => println!(
+                    "| {step} | {sigma} | {smoothing} | {offset} | {:.3} | {:.3} | {:.3} |",
+                    c.stats.mean_abs_mm, c.stats.rms_mm, c.stats.max_abs_mm
+                ),
+                Err(e) => {
+                    println!("| {step} | {sigma} | {smoothing} | {offset} | refused: {e} | | |")
+                }
+            }
+        }
+    }
     println!("\n## section extract on rendered scans (blur 0.8 px, noise 2 % grey)\n");
     println!(
         "| dpi | pixel (mm) | inner mean | inner p95 | inner max | outer mean | outer p95 | outer max |"
     );
     println!("|---|---|---|---|---|---|---|---|");
-    let pair = synthetic::meridian_pair(&MeridianSpec::suv(20.0), sampling, frame).expect("bends");
     for dpi in [150.0, 300.0, 600.0] {
         let look = ScanLook::flatbed(dpi, 5);
         let synthetic::ScannedSection { placed, image } =

@@ -480,3 +480,68 @@ fn extract_refuses_pictures_without_a_section() {
     assert_no_file(d, "i.csv");
     assert_no_file(d, "o.csv");
 }
+
+#[test]
+fn noisy_hand_sampled_curves_need_smoothing_for_a_neutral_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pair = pressed();
+    let hand = |c: &Curve2, seed| synthetic::hand_sampled(c, 2.0, 0.1, seed);
+    write(d, "ref_inner.csv", &hand(&pair.reference.inner, 1));
+    write(d, "ref_outer.csv", &hand(&pair.reference.outer, 2));
+    write(d, "def_inner.csv", &hand(&pair.deformed.inner, 3));
+    write(d, "def_outer.csv", &hand(&pair.deformed.outer, 4));
+    // Interpolated, the noise bends the spline so tightly that a 5 mm offset line folds.
+    let origin = origin_arg(pair.reference.origin);
+    let folds = treadmap(
+        &[
+            "section",
+            "bake",
+            "--inner",
+            "ref_inner.csv",
+            "--outer",
+            "ref_outer.csv",
+            &origin,
+            "--out",
+            "profile.csv",
+            "--neutral-offset",
+            "5",
+        ],
+        d,
+    );
+    assert_clean_failure(&folds, "ref_inner.csv", "would fold");
+    assert_no_file(d, "profile.csv");
+    let extra = ["--neutral-offset", "5", "--smooth", "4"];
+    bake(
+        d,
+        "ref_inner.csv",
+        "ref_outer.csv",
+        pair.reference.origin,
+        "profile.csv",
+        &extra,
+    );
+    let origin = origin_arg(pair.deformed.origin);
+    let run = treadmap(
+        &[
+            "section",
+            "apply",
+            "--profile",
+            "profile.csv",
+            "--inner",
+            "def_inner.csv",
+            &origin,
+            "--out",
+            "pred.csv",
+            "--measured",
+            "def_outer.csv",
+            "--json",
+            "err.json",
+            "--smooth",
+            "4",
+        ],
+        d,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let m = json(d, "err.json")["mean_abs_mm"].as_f64().unwrap();
+    assert!(m < 0.3, "mean |error| {m}");
+}

@@ -69,6 +69,7 @@ pub fn write_profile_to<W: Write>(w: &mut W, profile: &Profile) -> io::Result<()
         None => "unknown",
     };
     writeln!(w, "# outer_on_loop_exterior = {exterior}")?;
+    writeln!(w, "# smoothing_mm = {}", m.smoothing)?;
     writeln!(w, "# inner_length_mm = {}", m.inner_length)?;
     writeln!(w, "# s_range_mm = {}", pair(m.s_from, m.s_to))?;
     writeln!(w, "{}", PROFILE_COLUMNS.join(","))?;
@@ -165,6 +166,11 @@ section bake`"
         origin_on_curve: nalgebra::Point2::new(origin_on_curve.0, origin_on_curve.1),
         outer_side,
         outer_on_loop_exterior,
+        // Optional: profiles made before smoothing existed were not smoothed.
+        smoothing: match header.keys.contains_key("smoothing_mm") {
+            true => header.number("smoothing_mm")?,
+            false => 0.0,
+        },
         inner_length: header.number("inner_length_mm")?,
         s_from,
         s_to,
@@ -310,6 +316,7 @@ mod tests {
                 origin_on_curve: Point2::new(10.0, 0.1),
                 outer_side: Side::Right,
                 outer_on_loop_exterior: Some(true),
+                smoothing: 2.5,
                 inner_length: 123.456_789_012_345,
                 s_from: -60.1,
                 s_to: 63.356_789,

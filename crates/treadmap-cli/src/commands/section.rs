@@ -76,6 +76,10 @@ struct BakeArgs {
     /// Crossings farther along the normal than this count as misses (mm).
     #[arg(long)]
     max_thickness: Option<f64>,
+    /// Smooth the inner curve's points over this arc length before fitting (mm, Gaussian
+    /// sigma), for noisy hand-sampled curves; 0 fits the spline through them.
+    #[arg(long, default_value_t = 0.0)]
+    smooth: f64,
 }
 
 #[derive(Args)]
@@ -107,6 +111,9 @@ struct ApplyArgs {
     /// Largest distance of the origin from the inner curve (mm).
     #[arg(long, default_value_t = DEFAULT_ORIGIN_TOLERANCE_MM)]
     origin_tolerance: f64,
+    /// Smooth the deformed inner curve's points over this arc length (mm, Gaussian sigma).
+    #[arg(long, default_value_t = 0.0)]
+    smooth: f64,
 }
 
 pub fn parse_pair(s: &str) -> Result<(f64, f64), String> {
@@ -199,6 +206,7 @@ fn bake(args: BakeArgs) -> Result<()> {
         origin: args.origin,
         origin_tolerance: args.origin_tolerance,
         max_thickness: args.max_thickness,
+        smoothing: args.smooth,
     };
     let baked = section::bake(&inner, &outer, &options).map_err(|e| {
         at_file(e, |role| match role {
@@ -340,6 +348,7 @@ fn apply(args: ApplyArgs) -> Result<()> {
             origin: args.origin,
             origin_tolerance: args.origin_tolerance,
             neutral_offset: args.neutral_offset,
+            smoothing: args.smooth,
         },
     )
     .map_err(|e| at_file(e, file_of))?;

@@ -1,8 +1,8 @@
 //! Apply: sample a deformed inner curve as the reference was sampled, and offset each node
 //! along its normal by the baked thickness.
 
-use super::bake::{check_offset, loop_exterior_side};
-use super::curve::clean_curve;
+use super::bake::{check_offset, check_smoothing, loop_exterior_side};
+use super::curve::{clean_curve, smooth_points};
 use super::error::{CurveRole, SectionError, SectionProblem};
 use super::line::SectionLine;
 use super::nodes::place_nodes;
@@ -21,6 +21,8 @@ pub struct ApplyOptions {
     pub origin_tolerance: f64,
     /// Must match the profile's when given: its s is measured on that line.
     pub neutral_offset: Option<f64>,
+    /// Smooth the deformed inner curve's points over this arc length (mm; 0: none).
+    pub smoothing: f64,
 }
 
 impl ApplyOptions {
@@ -30,6 +32,7 @@ impl ApplyOptions {
             origin,
             origin_tolerance: super::bake::DEFAULT_ORIGIN_TOLERANCE_MM,
             neutral_offset: None,
+            smoothing: 0.0,
         }
     }
 }
@@ -109,8 +112,9 @@ on that line (bake again, or leave --neutral-offset out)",
             reversed = true;
         }
     }
+    check_smoothing(options.smoothing).map_err(deformed)?;
     let line = SectionLine::new(
-        &clean.points,
+        &smooth_points(&clean.points, options.smoothing),
         meta.outer_side,
         meta.neutral_offset,
         options.origin,

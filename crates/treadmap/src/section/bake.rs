@@ -1,6 +1,6 @@
 //! Bake: the thickness along each nodal normal of the reference inner curve.
 
-use super::curve::{CleanCurve, clean_curve, closed_signed_area2};
+use super::curve::{CleanCurve, clean_curve, closed_signed_area2, smooth_points};
 use super::error::{CurveRole, SectionError, SectionProblem};
 use super::line::{SectionLine, Side};
 use super::nodes::{NodeSpacing, NormalMethod, place_nodes};
@@ -35,6 +35,9 @@ pub struct BakeOptions {
     pub origin_tolerance: f64,
     /// Crossings farther than this along the normal are treated as misses (mm).
     pub max_thickness: Option<f64>,
+    /// Smooth the inner curve's points over this arc length before fitting (mm, Gaussian
+    /// sigma; 0 fits through them), for noisy hand-sampled curves.
+    pub smoothing: f64,
 }
 
 impl BakeOptions {
@@ -48,6 +51,7 @@ impl BakeOptions {
             origin,
             origin_tolerance: DEFAULT_ORIGIN_TOLERANCE_MM,
             max_thickness: None,
+            smoothing: 0.0,
         }
     }
 }
@@ -75,8 +79,9 @@ pub fn bake(inner: &Curve2, outer: &Curve2, options: &BakeOptions) -> Result<Bak
     let outer_pts: Vec<Point2<f64>> = outer_clean.points.iter().map(|&p| p.into()).collect();
     let side =
         outer_side(&inner_clean.points, &outer_pts).map_err(|p| p.of(CurveRole::ReferenceOuter))?;
+    check_smoothing(options.smoothing).map_err(bad)?;
     let line = SectionLine::new(
-        &inner_clean.points,
+        &smooth_points(&inner_clean.points, options.smoothing),
         side,
         options.neutral_offset,
         options.origin,
@@ -119,6 +124,7 @@ pub fn bake(inner: &Curve2, outer: &Curve2, options: &BakeOptions) -> Result<Bak
             outer_side: side,
             outer_on_loop_exterior: loop_side.map(|ext| ext == side),
             inner_length: line.inner_length(),
+            smoothing: options.smoothing,
             s_from,
             s_to,
         },
@@ -139,6 +145,16 @@ pub fn bake(inner: &Curve2, outer: &Curve2, options: &BakeOptions) -> Result<Bak
         misses_after: s.len() - 1 - last,
         origin_distance,
     })
+}
+
+pub(crate) fn check_smoothing(smoothing: f64) -> Result<(), SectionProblem> {
+    if smoothing.is_finite() && smoothing >= 0.0 {
+        Ok(())
+    } else {
+        Err(SectionProblem::BadOptions(format!(
+            "smoothing {smoothing} mm must be zero or positive"
+        )))
+    }
 }
 
 pub(crate) fn check_offset(offset: f64) -> Result<(), SectionProblem> {

@@ -130,6 +130,56 @@ fn segments_meet(points: &[Vector2<f64>], a: usize, b: usize) -> Option<Vector2<
     ((0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u)).then(|| p + d1 * t)
 }
 
+/// Points closer than this many window widths (sigma) take part in a point's local fit.
+const SMOOTHING_REACH: f64 = 3.0;
+
+/// Smooths noisy curve points (hand-sampled, say) by local quadratic regression along the
+/// curve: each point is replaced by the value at its own arc length of x(t) and y(t)
+/// quadratics fitted to its neighbours with Gaussian weights of width `sigma` mm. Unlike
+/// moving averages this leaves circles (and so curvature) unbiased to second order, and at
+/// the ends the fit simply becomes one-sided. Interpolating noisy points instead makes the
+/// nodal normals swing by about noise / spacing, and the thickness offset multiplies that.
+pub fn smooth_points(points: &[Vector2<f64>], sigma: f64) -> Vec<Vector2<f64>> {
+    if sigma.is_nan() || sigma <= 0.0 {
+        return points.to_vec();
+    }
+    let mut t = Vec::with_capacity(points.len());
+    t.push(0.0);
+    for w in points.windows(2) {
+        let last = *t.last().expect("starts with 0");
+        t.push(last + (w[1] - w[0]).norm());
+    }
+    let reach = SMOOTHING_REACH * sigma;
+    let mut lo = 0;
+    let mut hi = 0;
+    (0..points.len())
+        .map(|i| {
+            while t[i] - t[lo] > reach {
+                lo += 1;
+            }
+            while hi + 1 < points.len() && t[hi + 1] - t[i] <= reach {
+                hi += 1;
+            }
+            let mut normal = nalgebra::Matrix3::<f64>::zeros();
+            let mut rhs = nalgebra::Matrix3x2::<f64>::zeros();
+            for j in lo..=hi {
+                let u = t[j] - t[i];
+                let w = (-(u * u) / (2.0 * sigma * sigma)).exp();
+                let basis = nalgebra::Vector3::new(1.0, u, u * u);
+                normal += basis * basis.transpose() * w;
+                rhs += basis * points[j].transpose() * w;
+            }
+            match normal.try_inverse() {
+                Some(inverse) => {
+                    let fit = inverse * rhs;
+                    Vector2::new(fit[(0, 0)], fit[(0, 1)])
+                }
+                None => points[i],
+            }
+        })
+        .collect()
+}
+
 /// Twice the signed area of the polygon closed by joining the last point to the first
 /// (positive when counter-clockwise).
 pub fn closed_signed_area2(points: &[Vector2<f64>]) -> f64 {
@@ -223,6 +273,38 @@ mod tests {
                 .any(|(a, b)| segments_meet(&pts, a, b).is_some());
             assert_eq!(check_no_crossing(&pts).is_err(), slow);
         }
+    }
+
+    #[test]
+    fn smoothing_keeps_a_circle_and_removes_noise() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let radius = 60.0;
+        let noisy: Vec<Vector2<f64>> = (0..400)
+            .map(|i| {
+                let a = i as f64 * 0.005;
+                let r = radius + rng.random_range(-0.2..0.2);
+                Vector2::new(r * a.cos(), r * a.sin())
+            })
+            .collect();
+        let smooth = smooth_points(&noisy, 3.0);
+        let worst = |pts: &[Vector2<f64>]| {
+            pts[20..380]
+                .iter()
+                .map(|p| (p.norm() - radius).abs())
+                .fold(0.0, f64::max)
+        };
+        assert!(worst(&noisy) > 0.15);
+        assert!(worst(&smooth) < 0.06, "{}", worst(&smooth));
+        // Noise-free points on a circle stay on it: no shrinkage.
+        let exact: Vec<Vector2<f64>> = (0..400)
+            .map(|i| {
+                Vector2::new(
+                    radius * (i as f64 * 0.005).cos(),
+                    radius * (i as f64 * 0.005).sin(),
+                )
+            })
+            .collect();
+        assert!(worst(&smooth_points(&exact, 3.0)) < 1e-3);
     }
 
     #[test]

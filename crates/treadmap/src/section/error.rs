@@ -89,9 +89,15 @@ no outer segment); sample the outer curve over the same part of the section"
     OuterGap { from_s: f64, to_s: f64 },
     #[error(
         "neutral offset {offset} mm is more than the radius of curvature on the outer side \
-({radius:.2} mm near s = {s:.1} mm): the offset curve would fold; use a smaller offset"
+({radius:.2} mm near ({x:.1}, {y:.1}) mm): the offset curve would fold; use a smaller offset, \
+or --smooth a noisy curve"
     )]
-    OffsetFolds { offset: f64, radius: f64, s: f64 },
+    OffsetFolds {
+        offset: f64,
+        radius: f64,
+        x: f64,
+        y: f64,
+    },
     #[error(
         "the curve covers none of the profile's nodes (s from {curve_from:.1} to {curve_to:.1} \
 mm, profile from {profile_from:.1} to {profile_to:.1} mm); is the origin right?"

@@ -127,7 +127,8 @@ impl SectionLine {
                     return Err(SectionProblem::OffsetFolds {
                         offset: self.neutral_offset,
                         radius: 1.0 / curvature.abs(),
-                        s: self.spline.arc_length_at(t) - self.spline.arc_length_at(0.0),
+                        x: d.point.x,
+                        y: d.point.y,
                     });
                 }
             }

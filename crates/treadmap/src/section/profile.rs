@@ -40,6 +40,8 @@ pub struct ProfileMeta {
     /// a U-shaped tyre section); `None` when the curve is too straight to tell. Lets `apply`
     /// recognise a deformed curve whose points run the other way.
     pub outer_on_loop_exterior: Option<bool>,
+    /// Smoothing applied to the reference inner curve's points (mm, 0: none).
+    pub smoothing: f64,
     /// Length of the whole reference inner curve (mm).
     pub inner_length: f64,
     /// The range of s the reference inner curve covers.

@@ -468,6 +468,27 @@ fn advance<C: Fn(f64) -> f64>(
     (angle_at(h), position + step * h)
 }
 
+/// A curve as sampled by hand from a picture: points every `step` mm along it, each off by
+/// isotropic Gaussian noise of `sigma` mm (the paper's hand sampling was good to 0.7 mm).
+pub fn hand_sampled(curve: &Curve2, step: f64, sigma: f64, seed: u64) -> Curve2 {
+    let points: Vec<Vector2<f64>> = curve.points.iter().map(|p| p.coords).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let noise = Normal::new(0.0, sigma.max(0.0)).expect("a non-negative sigma");
+    Curve2::new(
+        super::extract::resample_open(&points, step)
+            .into_iter()
+            .map(|p| {
+                let jitter = if sigma > 0.0 {
+                    Vector2::new(noise.sample(&mut rng), noise.sample(&mut rng))
+                } else {
+                    Vector2::zeros()
+                };
+                Point2::from(p + jitter)
+            })
+            .collect(),
+    )
+}
+
 /// How a painted section is pictured.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ScanLook {

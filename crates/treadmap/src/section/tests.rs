@@ -209,6 +209,7 @@ fn normals_beyond_the_outer_ends_are_marked_not_invented() {
             origin: inner.origin,
             origin_tolerance: 1.0,
             neutral_offset: Some(0.0),
+            smoothing: 0.0,
         },
     )
     .unwrap();
