@@ -22,6 +22,8 @@ enum Command {
     Convert(commands::convert::ConvertArgs),
     /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
     Contact(commands::contact::ContactArgs),
+    /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
+    Section(commands::section::SectionArgs),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
         Command::Contact(args) => commands::contact::run(args),
+        Command::Section(args) => commands::section::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -9,8 +9,11 @@ pub mod curve;
 mod error;
 pub mod image;
 pub mod obj;
+pub mod plot;
 pub mod ply;
 pub mod print;
+pub mod profile;
+pub mod scan_image;
 pub mod stl;
 pub mod tags;
 pub mod xyz;
@@ -18,6 +21,8 @@ pub mod xyz;
 pub use atomic::{write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::{ReadError, ReadErrorKind, WriteError, WriteErrorKind};
 pub use ply::PlyEncoding;
+pub use profile::{read_profile, write_prediction, write_profile};
+pub use scan_image::{ScanImage, read_scan_image, write_grey_png};
 
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -89,7 +94,7 @@ pub struct Scan {
 }
 
 /// Opens a file for reading, with the checks every reader needs.
-fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
+pub(crate) fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
         return Err(ReadErrorKind::IsDirectory);
