@@ -5,12 +5,14 @@
 //!
 //! 1. [`geometry`] — the data: point clouds, triangle meshes, tags, cross-section curves (mm).
 //! 2. [`units`] — millimetres everywhere; recognising scans that were saved in metres.
+//! 3. [`spatial`] — BVH over mesh triangles: exact signed closest points, first-hit rays.
 //!
 //! Later stages (frame fit, chart, bake, apply, compare, contact) are added as modules in that
 //! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
 //! binary.
 
 pub mod geometry;
+pub mod spatial;
 pub mod units;
 
 pub use geometry::{
