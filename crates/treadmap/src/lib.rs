@@ -6,11 +6,13 @@
 //! 1. [`geometry`] — the data: point clouds, triangle meshes, tags, cross-section curves (mm).
 //! 2. [`units`] — millimetres everywhere; recognising scans that were saved in metres.
 //! 3. [`spatial`] — BVH over mesh triangles: exact signed closest points, first-hit rays.
+//! 4. [`compare`] — an estimate against a measured outside: ICP, signed distances, statistics.
 //!
 //! Later stages (frame fit, chart, bake, apply, compare, contact) are added as modules in that
 //! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
 //! binary.
 
+pub mod compare;
 pub mod geometry;
 pub mod spatial;
 pub mod units;

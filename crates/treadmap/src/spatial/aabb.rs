@@ -65,17 +65,9 @@ impl StoredAabb {
     #[inline(always)]
     pub fn distance_squared(&self, p: &[f64; 3]) -> f64 {
         let mut d2 = 0.0;
-        for axis in 0..3 {
-            let lo = self.min[axis] as f64;
-            let hi = self.max[axis] as f64;
-            let v = p[axis];
-            let d = if v < lo {
-                lo - v
-            } else if v > hi {
-                v - hi
-            } else {
-                0.0
-            };
+        for ((&lo, &hi), &v) in self.min.iter().zip(&self.max).zip(p) {
+            // Outside on at most one side; both terms are ≤ 0 inside.
+            let d = (lo as f64 - v).max(v - hi as f64).max(0.0);
             d2 += d * d;
         }
         d2
