@@ -20,6 +20,8 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
+    Compare(Box<commands::compare::CompareArgs>),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +29,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Compare(args) => commands::compare::run(*args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -8,6 +8,7 @@ pub mod curve;
 mod error;
 pub mod image;
 pub mod obj;
+pub mod plot;
 pub mod ply;
 pub mod stl;
 pub mod tags;
