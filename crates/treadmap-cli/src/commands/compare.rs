@@ -477,11 +477,8 @@ fn heat_map(
         x_range: raster.u_range,
         y_range: raster.v_range,
         title: format!(
-            "Signed distance to the measured outside: mean {:+.2} mm, RMS {:.2} mm, {:.1} % within ±{} mm",
-            stats.mean_mm,
-            stats.rms_mm,
-            100.0 * stats.fraction_within,
-            stats.within_mm
+            "Signed distance: mean {:+.2} mm, RMS {:.2} mm",
+            stats.mean_mm, stats.rms_mm
         ),
         x_label: "u (mm)".into(),
         y_label: "v (mm)".into(),

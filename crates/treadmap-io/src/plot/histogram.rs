@@ -3,9 +3,12 @@
 
 use crate::image::{ColourScale, FONT_FAMILY, RenderError, RgbImage, register_fonts};
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 
 const WIDTH: u32 = 960;
-const HEIGHT: u32 = 560;
+const HEIGHT: u32 = 580;
+/// Strip under the chart for the note.
+const FOOTER_HEIGHT: u32 = 26;
 
 /// A labelled vertical line (the ±within band, the mean).
 #[derive(Clone, Debug, PartialEq)]
@@ -55,10 +58,11 @@ pub fn render_histogram(plot: &HistogramPlot) -> Result<RgbImage, RenderError> {
         let root =
             BitMapBackend::with_buffer(&mut image.pixels, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE).map_err(drawing)?;
-        let mut chart = ChartBuilder::on(&root)
+        let (main, footer) = root.split_vertically(HEIGHT - FOOTER_HEIGHT);
+        let mut chart = ChartBuilder::on(&main)
             .caption(&plot.title, (FONT_FAMILY, 22).into_font())
             .margin(16)
-            .margin_top(if plot.note.is_some() { 30 } else { 16 })
+            .margin_right(30)
             .x_label_area_size(50)
             .y_label_area_size(80)
             .build_cartesian_2d(plot.lower..upper, 0.0..top)
@@ -66,6 +70,8 @@ pub fn render_histogram(plot: &HistogramPlot) -> Result<RgbImage, RenderError> {
         chart
             .configure_mesh()
             .disable_x_mesh()
+            .light_line_style(WHITE)
+            .y_label_formatter(&|v| format!("{v:.0}"))
             .x_desc(&plot.x_label)
             .y_desc(&plot.y_label)
             .label_style((FONT_FAMILY, 14))
@@ -106,23 +112,37 @@ pub fn render_histogram(plot: &HistogramPlot) -> Result<RgbImage, RenderError> {
                     colour.stroke_width(2),
                 ))
                 .map_err(drawing)?;
-            // Labels stagger down so that neighbouring markers do not overprint.
+            // Labels stagger down so that neighbouring markers do not overprint; near the
+            // right end they go to the left of their line.
             let y = top * (0.97 - 0.06 * (k % 3) as f64);
+            let right_end = marker.at > plot.lower + 0.85 * (upper - plot.lower);
+            let (text, anchor) = if right_end {
+                (
+                    format!("{} ", marker.label),
+                    Pos::new(HPos::Right, VPos::Top),
+                )
+            } else {
+                (
+                    format!(" {}", marker.label),
+                    Pos::new(HPos::Left, VPos::Top),
+                )
+            };
             chart
                 .draw_series(std::iter::once(Text::new(
-                    format!(" {}", marker.label),
+                    text,
                     (marker.at, y),
-                    (FONT_FAMILY, 14).into_font().color(&colour),
+                    (FONT_FAMILY, 14).into_font().color(&colour).pos(anchor),
                 )))
                 .map_err(drawing)?;
         }
         if let Some(note) = &plot.note {
-            root.draw(&Text::new(
-                note.clone(),
-                (100, 40),
-                (FONT_FAMILY, 14).into_font().color(&RGBColor(70, 70, 70)),
-            ))
-            .map_err(drawing)?;
+            footer
+                .draw(&Text::new(
+                    note.clone(),
+                    (96, 2),
+                    (FONT_FAMILY, 14).into_font().color(&RGBColor(70, 70, 70)),
+                ))
+                .map_err(drawing)?;
         }
         root.present().map_err(drawing)?;
     }

@@ -56,10 +56,14 @@ impl Histogram {
 }
 
 /// A round half-range (1, 2, 2.5 or 5 × a power of ten) that shows the bulk of the
-/// distribution and the `within` band: at least `within_mm` and the 95th percentile of
-/// |distance| × 2, at most the largest |distance|, rounded up.
+/// distribution and the `within` band with some room outside it: at least 1.2 × `within_mm`,
+/// and twice the 95th percentile of |distance| unless the largest |distance| is smaller;
+/// rounded up.
 pub fn default_half_range(p95_abs_mm: f64, max_abs_mm: f64, within_mm: f64) -> f64 {
-    let wanted = (2.0 * p95_abs_mm).min(max_abs_mm).max(within_mm);
+    const ROOM_OUTSIDE_BAND: f64 = 1.2;
+    let wanted = (2.0 * p95_abs_mm)
+        .min(max_abs_mm)
+        .max(ROOM_OUTSIDE_BAND * within_mm);
     nice_ceil(wanted)
 }
 
@@ -91,7 +95,8 @@ mod tests {
 
     #[test]
     fn round_ranges() {
-        assert_eq!(default_half_range(0.3, 4.0, 2.5), 2.5);
+        assert_eq!(default_half_range(0.3, 4.0, 2.5), 5.0);
+        assert_eq!(default_half_range(0.3, 4.0, 2.0), 2.5);
         assert_eq!(default_half_range(3.1, 40.0, 2.5), 10.0);
         assert_eq!(default_half_range(3.1, 4.2, 2.5), 5.0);
         assert_eq!(nice_ceil(0.0012), 0.002);
