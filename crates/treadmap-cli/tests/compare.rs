@@ -234,6 +234,16 @@ fn known_offsets_come_back_signed_and_holes_are_excluded() {
     assert_eq!(written.vertices.len(), n);
     assert_eq!(written.faces, estimate.faces);
     let field = |name: &str| written.vertices.field(name).unwrap().values.clone();
+    // The same values under the names CloudCompare and MeshLab load as scalars.
+    for alias in ["scalar_signed_distance_mm", "quality"] {
+        let a = field(alias);
+        assert!(
+            a.iter()
+                .zip(&d)
+                .all(|(x, y)| x == y || (x.is_nan() && y.is_nan())),
+            "{alias}"
+        );
+    }
     let (red, blue) = (field("red"), field("blue"));
     let (u, v) = (field("u"), field("v"));
     let (mut in_hole, mut past_rim) = (0, 0);
@@ -613,6 +623,52 @@ fn distances_agree_with_cloudcompare() {
         }
         worst = worst.max(diff);
     }
+    // And CloudCompare opens our PLY with the distance as a scalar field.
+    let reload = std::process::Command::new(&cloudcompare)
+        .args([
+            "-SILENT",
+            "-AUTO_SAVE",
+            "OFF",
+            "-C_EXPORT_FMT",
+            "ASC",
+            "-ADD_HEADER",
+            "-PREC",
+            "9",
+        ])
+        .args(["-O", "ours.ply", "-SAVE_CLOUDS", "FILE", "reloaded.asc"])
+        .env("QT_QPA_PLATFORM", "offscreen")
+        .current_dir(dir.path())
+        .output()
+        .expect("CloudCompare runs");
+    assert!(reload.status.success());
+    let text = std::fs::read_to_string(dir.path().join("reloaded.asc")).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .unwrap()
+        .trim_start_matches("//")
+        .split_whitespace()
+        .collect();
+    let column = header
+        .iter()
+        .position(|h| *h == "signed_distance_mm")
+        .expect("scalar field loaded");
+    let mut rows = 0;
+    for (i, line) in lines.enumerate() {
+        let value: f64 = line
+            .split_whitespace()
+            .nth(column)
+            .unwrap()
+            .parse()
+            .unwrap();
+        assert!(
+            (value - ours[i]).abs() < 1e-6 || (value.is_nan() && ours[i].is_nan()),
+            "row {i}: {value} vs {}",
+            ours[i]
+        );
+        rows += 1;
+    }
+    assert_eq!(rows, ours.len());
     eprintln!(
         "CloudCompare C2M vs treadmap: {compared} points compared, worst |difference| {worst:.2e} mm, \
 {sign_flips} with the same distance and opposite sign"

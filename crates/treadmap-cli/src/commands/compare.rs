@@ -22,6 +22,11 @@ use treadmap_io::{PlyEncoding, WriteOptions};
 
 /// Name of the distance property in `--out`.
 const DISTANCE_FIELD: &str = "signed_distance_mm";
+/// The same values under the names the viewers look for: CloudCompare (2.11, command line
+/// and default import) loads `scalar_*` properties as scalar fields, named without the prefix;
+/// MeshLab loads `quality` as the vertex quality and ignores other properties.
+const CLOUDCOMPARE_FIELD: &str = "scalar_signed_distance_mm";
+const MESHLAB_FIELD: &str = "quality";
 /// Colour of points without a distance in `--out` (CloudCompare's grey for invalid values).
 const EXCLUDED_GREY: [u8; 3] = [160, 160, 160];
 const SIGN_CONVENTION: &str =
@@ -399,6 +404,9 @@ revolution); the alignment along it is arbitrary"
                     "{DISTANCE_FIELD}: signed distance to {mesh_name}, {SIGN_CONVENTION}; NaN where excluded"
                 ),
                 format!(
+                    "{CLOUDCOMPARE_FIELD}, {MESHLAB_FIELD}: the same, for CloudCompare and MeshLab"
+                ),
+                format!(
                     "colours: blue -{colour_half} mm, white 0, red +{colour_half} mm, grey excluded"
                 ),
             ],
@@ -444,8 +452,10 @@ fn with_distances(
             }
         })
         .collect();
-    out.vertices
-        .set_field(ScalarField::new(DISTANCE_FIELD, ScalarType::F32, distances));
+    for name in [DISTANCE_FIELD, CLOUDCOMPARE_FIELD, MESHLAB_FIELD] {
+        out.vertices
+            .set_field(ScalarField::new(name, ScalarType::F32, distances.clone()));
+    }
     for (k, name) in ["red", "green", "blue"].into_iter().enumerate() {
         let channel = colours.iter().map(|c| c[k] as f64).collect();
         out.vertices
