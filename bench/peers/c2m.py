@@ -14,7 +14,7 @@ an estimate sampled from it and moved by 1.5 deg / 6 mm; `treadmap compare --ali
 vertices with their normals (in-process, KD-tree build included), on the same points, the same
 10 mm cut-off and at most 50 iterations.
 
-Usage: python3 bench/peers/c2m.py [--repeats 3] [--skip-icp]
+Usage: python3 bench/peers/c2m.py [--repeats 3] [--skip-icp] [--skip-distances]
 """
 
 import argparse
@@ -224,6 +224,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--skip-icp", action="store_true")
+    ap.add_argument("--skip-distances", action="store_true")
     args = ap.parse_args()
     binary = ensure_binary()
     import open3d as o3d
@@ -232,7 +233,8 @@ def main():
           f"rayon threads {os.environ.get('RAYON_NUM_THREADS', 'all cores')}")
     started = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        distances(Path(tmp), args.repeats, binary, o3d)
+        if not args.skip_distances:
+            distances(Path(tmp), args.repeats, binary, o3d)
         if not args.skip_icp:
             icp(Path(tmp), args.repeats, binary, o3d)
     print(f"(whole run {time.perf_counter() - started:.0f} s)")

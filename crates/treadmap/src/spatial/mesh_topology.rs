@@ -51,81 +51,115 @@ impl MeshTopology {
             })
             .collect();
 
-        // Every face edge keyed by its (smaller, larger) vertex pair; equal keys are the
-        // faces that share an edge.
-        let mut keyed: Vec<(u64, u32)> = mesh
+        // Faces around each vertex (compressed rows, filled in face order), built by counting
+        // rather than by sorting the 3F edges: the edge queries below then look only at the
+        // handful of faces around one vertex, in parallel.
+        let n_vertices = positions.len();
+        let mut offsets = vec![0usize; n_vertices + 1];
+        for face in &mesh.faces {
+            for &i in face {
+                offsets[i as usize + 1] += 1;
+            }
+        }
+        for v in 0..n_vertices {
+            offsets[v + 1] += offsets[v];
+        }
+        let mut incident = vec![0u32; offsets[n_vertices]];
+        let mut fill = offsets.clone();
+        for (f, face) in mesh.faces.iter().enumerate() {
+            for &i in face {
+                incident[fill[i as usize]] = f as u32;
+                fill[i as usize] += 1;
+            }
+        }
+        drop(fill);
+        let around = |v: u32| &incident[offsets[v as usize]..offsets[v as usize + 1]];
+
+        // Per face edge: the other faces on it, whether this slot is the one that counts the
+        // edge (lowest face index), and whether the two faces wind it the same way.
+        let slots: Vec<[(u32, bool, bool); 3]> = mesh
             .faces
             .par_iter()
             .enumerate()
-            .flat_map_iter(|(f, face)| {
-                (0..3).map(move |k| {
+            .map(|(f, face)| {
+                let f = f as u32;
+                std::array::from_fn(|k| {
                     let (i, j) = (face[k], face[(k + 1) % 3]);
-                    let key = ((i.min(j) as u64) << 32) | i.max(j) as u64;
-                    (key, (f * 3 + k) as u32)
+                    if i == j {
+                        return (NON_MANIFOLD_EDGE, false, false);
+                    }
+                    let (mut others, mut lowest, mut last) = (0usize, f, u32::MAX);
+                    let mut same_direction = false;
+                    let mut neighbour = BOUNDARY_EDGE;
+                    for &g in around(i) {
+                        // A face listing a vertex twice appears twice in a row.
+                        if g == f || g == last {
+                            continue;
+                        }
+                        last = g;
+                        let other = &mesh.faces[g as usize];
+                        if !other.contains(&j) {
+                            continue;
+                        }
+                        others += 1;
+                        lowest = lowest.min(g);
+                        neighbour = g;
+                        let at = other.iter().position(|&x| x == i).unwrap_or(0);
+                        same_direction = other[(at + 1) % 3] == j;
+                    }
+                    match others {
+                        0 => (BOUNDARY_EDGE, true, false),
+                        1 => (neighbour, f < neighbour, same_direction),
+                        _ => (NON_MANIFOLD_EDGE, lowest == f, false),
+                    }
                 })
             })
             .collect();
-        keyed.par_sort_unstable();
 
-        let mut edge_neighbours = vec![[BOUNDARY_EDGE; 3]; mesh.faces.len()];
-        let mut boundary_vertices = vec![false; positions.len()];
         let mut counts = TopologyCounts::default();
-        let mut start = 0;
-        while start < keyed.len() {
-            let key = keyed[start].0;
-            let mut end = start + 1;
-            while end < keyed.len() && keyed[end].0 == key {
-                end += 1;
-            }
-            let (i, j) = ((key >> 32) as u32, key as u32);
-            let group = &keyed[start..end];
-            let slot = |entry: u32| ((entry / 3) as usize, (entry % 3) as usize);
-            if i == j {
-                for &(_, e) in group {
-                    let (f, k) = slot(e);
-                    edge_neighbours[f][k] = NON_MANIFOLD_EDGE;
+        let mut boundary_vertices = vec![false; n_vertices];
+        let mut edge_neighbours = Vec::with_capacity(slots.len());
+        for (face, slot) in mesh.faces.iter().zip(&slots) {
+            for (k, &(neighbour, counts_edge, same_direction)) in slot.iter().enumerate() {
+                if !counts_edge {
+                    continue;
                 }
-            } else if group.len() == 1 {
-                counts.boundary_edges += 1;
-                boundary_vertices[i as usize] = true;
-                boundary_vertices[j as usize] = true;
-            } else if group.len() == 2 {
-                let (f0, k0) = slot(group[0].1);
-                let (f1, k1) = slot(group[1].1);
-                edge_neighbours[f0][k0] = f1 as u32;
-                edge_neighbours[f1][k1] = f0 as u32;
-                // Consistent winding runs the shared edge in opposite directions.
-                if mesh.faces[f0][k0] == mesh.faces[f1][k1] {
-                    counts.inconsistently_oriented_edges += 1;
-                }
-            } else {
-                counts.non_manifold_edges += 1;
-                for &(_, e) in group {
-                    let (f, k) = slot(e);
-                    edge_neighbours[f][k] = NON_MANIFOLD_EDGE;
+                match neighbour {
+                    BOUNDARY_EDGE => {
+                        counts.boundary_edges += 1;
+                        boundary_vertices[face[k] as usize] = true;
+                        boundary_vertices[face[(k + 1) % 3] as usize] = true;
+                    }
+                    NON_MANIFOLD_EDGE => counts.non_manifold_edges += 1,
+                    _ => counts.inconsistently_oriented_edges += same_direction as usize,
                 }
             }
-            start = end;
+            edge_neighbours.push(slot.map(|(neighbour, _, _)| neighbour));
         }
 
-        let mut vertex_normals = vec![Vector::zeros(); positions.len()];
-        for (f, face) in mesh.faces.iter().enumerate() {
-            let n = face_normals[f];
-            if n == Vector::zeros() {
-                continue;
-            }
-            for k in 0..3 {
-                let p = positions[face[k] as usize];
-                let e1 = positions[face[(k + 1) % 3] as usize] - p;
-                let e2 = positions[face[(k + 2) % 3] as usize] - p;
-                if let Some(angle) = corner_angle(&e1, &e2) {
-                    vertex_normals[face[k] as usize] += n * angle;
+        let vertex_normals: Vec<Vector> = (0..n_vertices as u32)
+            .into_par_iter()
+            .map(|v| {
+                let mut sum = Vector::zeros();
+                let mut last = u32::MAX;
+                for &g in around(v) {
+                    if g == last {
+                        continue;
+                    }
+                    last = g;
+                    let n = face_normals[g as usize];
+                    let face = &mesh.faces[g as usize];
+                    let k = face.iter().position(|&x| x == v).unwrap_or(0);
+                    let p = positions[v as usize];
+                    let e1 = positions[face[(k + 1) % 3] as usize] - p;
+                    let e2 = positions[face[(k + 2) % 3] as usize] - p;
+                    if let Some(angle) = corner_angle(&e1, &e2) {
+                        sum += n * angle;
+                    }
                 }
-            }
-        }
-        vertex_normals.par_iter_mut().for_each(|n| {
-            *n = n.try_normalize(0.0).unwrap_or_else(Vector::zeros);
-        });
+                sum.try_normalize(0.0).unwrap_or_else(Vector::zeros)
+            })
+            .collect();
 
         MeshTopology {
             face_normals,

@@ -31,14 +31,19 @@ const QUERY_CHUNK: usize = 512;
 /// Relative slack on a warm-start bound, for the rounding in `|p − p_prev| + d(p_prev)`.
 const WARM_START_SLACK: f64 = 1e-9;
 
-/// A flattened node: a leaf holds `count > 0` triangles from `first`; an inner node has
-/// `count == 0`, its left child right after it and its right child at `first`.
+/// An inner node holding the boxes of both its children, so that one cache line answers
+/// both box tests (a node per child would cost a second, usually distant, load). Child `k`
+/// is a leaf of `count[k] > 0` triangles from `first[k]`, an inner node at `first[k]` when
+/// `count[k] == 0`, or nothing when `first[k] == EMPTY_CHILD` (only in a one-leaf tree).
 #[derive(Clone, Copy, Debug)]
+#[repr(C, align(64))]
 struct Node {
-    bounds: StoredAabb,
-    first: u32,
-    count: u32,
+    bounds: [StoredAabb; 2],
+    first: [u32; 2],
+    count: [u32; 2],
 }
+
+const EMPTY_CHILD: u32 = u32::MAX;
 
 /// A triangle as stored: one corner and the two edges from it.
 #[derive(Clone, Copy, Debug)]
@@ -152,7 +157,7 @@ impl TriangleBvh {
             .collect();
         let degenerate_faces = prims.iter().filter(|p| p.is_none()).count();
         let mut prims: Vec<BuildPrim> = prims.into_iter().flatten().collect();
-        let mut nodes = Vec::with_capacity(2 * prims.len() / MAX_LEAF_TRIANGLES + 1);
+        let mut nodes = Vec::with_capacity(prims.len() / 2 + 1);
         if !prims.is_empty() {
             let root = build_node(&mut prims, 0, 0);
             flatten(&root, &mut nodes);
@@ -244,41 +249,40 @@ impl TriangleBvh {
         let mut best: Option<(usize, Point, TriangleFeature)> = None;
         let mut stack = [(0u32, 0.0f64); TRAVERSAL_STACK];
         let mut depth = 0usize;
-        let mut node_index = 0usize;
-        if self.nodes[0].bounds.distance_squared(&query) > best_d2 {
-            return None;
-        }
+        let mut current = 0usize;
         loop {
-            let node = &self.nodes[node_index];
-            if node.count > 0 {
-                let start = node.first as usize;
-                for t in start..start + node.count as usize {
-                    let tri = &self.triangles[t];
-                    let c = closest_point_on_triangle(p, &tri.a, &tri.ab, &tri.ac);
-                    let d2 = (p - c.point).norm_squared();
-                    if d2 <= best_d2 {
-                        best_d2 = d2;
-                        best = Some((t, c.point, c.feature));
-                    }
-                }
-            } else {
-                let left = node_index + 1;
-                let right = node.first as usize;
-                let dl = self.nodes[left].bounds.distance_squared(&query);
-                let dr = self.nodes[right].bounds.distance_squared(&query);
-                let (near, d_near, far, d_far) = if dl <= dr {
-                    (left, dl, right, dr)
-                } else {
-                    (right, dr, left, dl)
-                };
-                if d_near <= best_d2 {
-                    if d_far <= best_d2 {
-                        stack[depth] = (far as u32, d_far);
-                        depth += 1;
-                    }
-                    node_index = near;
+            let node = &self.nodes[current];
+            let d = [
+                node.bounds[0].distance_squared(&query),
+                node.bounds[1].distance_squared(&query),
+            ];
+            let order = if d[0] <= d[1] { [0, 1] } else { [1, 0] };
+            let mut next = None;
+            for k in order {
+                if d[k] > best_d2 || node.first[k] == EMPTY_CHILD {
                     continue;
                 }
+                if node.count[k] > 0 {
+                    let start = node.first[k] as usize;
+                    for t in start..start + node.count[k] as usize {
+                        let tri = &self.triangles[t];
+                        let c = closest_point_on_triangle(p, &tri.a, &tri.ab, &tri.ac);
+                        let d2 = (p - c.point).norm_squared();
+                        if d2 <= best_d2 {
+                            best_d2 = d2;
+                            best = Some((t, c.point, c.feature));
+                        }
+                    }
+                } else if next.is_none() {
+                    next = Some(node.first[k] as usize);
+                } else {
+                    stack[depth] = (node.first[k], d[k]);
+                    depth += 1;
+                }
+            }
+            if let Some(n) = next {
+                current = n;
+                continue;
             }
             // Pop the next subtree that can still hold something closer.
             loop {
@@ -293,7 +297,7 @@ impl TriangleBvh {
                 depth -= 1;
                 let (n, d2) = stack[depth];
                 if d2 <= best_d2 {
-                    node_index = n as usize;
+                    current = n as usize;
                     break;
                 }
             }
@@ -311,62 +315,60 @@ impl TriangleBvh {
         let mut best: Option<(usize, f64, f64)> = None;
         let mut stack = [(0u32, 0.0f64); TRAVERSAL_STACK];
         let mut depth = 0usize;
-        let mut node_index = 0usize;
-        self.nodes[0].bounds.ray_entry(&origin, &inv_dir, best_t)?;
+        let mut current = 0usize;
         loop {
-            let node = &self.nodes[node_index];
-            if node.count > 0 {
-                let start = node.first as usize;
-                for t in start..start + node.count as usize {
-                    let tri = &self.triangles[t];
-                    if let Some(hit) = ray_triangle(
-                        &ray.origin,
-                        &ray.direction,
-                        best_t,
-                        &tri.a,
-                        &tri.ab,
-                        &tri.ac,
-                    ) {
-                        best_t = hit.t;
-                        best = Some((t, hit.u, hit.v));
-                    }
+            let node = &self.nodes[current];
+            let entry = |k: usize| {
+                if node.first[k] == EMPTY_CHILD {
+                    None
+                } else {
+                    node.bounds[k].ray_entry(&origin, &inv_dir, best_t)
                 }
-            } else {
-                let left = node_index + 1;
-                let right = node.first as usize;
-                let tl = self.nodes[left].bounds.ray_entry(&origin, &inv_dir, best_t);
-                let tr = self.nodes[right]
-                    .bounds
-                    .ray_entry(&origin, &inv_dir, best_t);
-                match (tl, tr) {
-                    (Some(a), Some(b)) => {
-                        let (near, far, t_far) = if a <= b {
-                            (left, right, b)
-                        } else {
-                            (right, left, a)
-                        };
-                        stack[depth] = (far as u32, t_far);
-                        depth += 1;
-                        node_index = near;
-                        continue;
-                    }
-                    (Some(_), None) => {
-                        node_index = left;
-                        continue;
-                    }
-                    (None, Some(_)) => {
-                        node_index = right;
-                        continue;
-                    }
-                    (None, None) => {}
+            };
+            let t = [entry(0), entry(1)];
+            let order = match t {
+                [Some(a), Some(b)] if b < a => [1, 0],
+                _ => [0, 1],
+            };
+            let mut next = None;
+            for k in order {
+                let Some(t_entry) = t[k] else { continue };
+                if t_entry > best_t {
+                    continue;
                 }
+                if node.count[k] > 0 {
+                    let start = node.first[k] as usize;
+                    for i in start..start + node.count[k] as usize {
+                        let tri = &self.triangles[i];
+                        if let Some(hit) = ray_triangle(
+                            &ray.origin,
+                            &ray.direction,
+                            best_t,
+                            &tri.a,
+                            &tri.ab,
+                            &tri.ac,
+                        ) {
+                            best_t = hit.t;
+                            best = Some((i, hit.u, hit.v));
+                        }
+                    }
+                } else if next.is_none() {
+                    next = Some(node.first[k] as usize);
+                } else {
+                    stack[depth] = (node.first[k], t_entry);
+                    depth += 1;
+                }
+            }
+            if let Some(n) = next {
+                current = n;
+                continue;
             }
             loop {
                 if depth == 0 {
-                    return best.map(|(t, u, v)| RayHit {
+                    return best.map(|(i, u, v)| RayHit {
                         t: best_t,
                         point: ray.origin + ray.direction * best_t,
-                        face: self.faces[t],
+                        face: self.faces[i],
                         u,
                         v,
                     });
@@ -374,7 +376,7 @@ impl TriangleBvh {
                 depth -= 1;
                 let (n, t_entry) = stack[depth];
                 if t_entry <= best_t {
-                    node_index = n as usize;
+                    current = n as usize;
                     break;
                 }
             }
@@ -535,24 +537,46 @@ fn sah_partition(prims: &mut [BuildPrim], axis: usize, lo: f64, extent: f64) -> 
     (i > 0 && i < prims.len()).then_some(i)
 }
 
-/// Writes `node` and its subtree in depth-first order (left child right after its parent).
-fn flatten(node: &BuildNode, nodes: &mut Vec<Node>) {
-    let index = nodes.len();
-    nodes.push(Node {
-        bounds: StoredAabb::from_exact(node.bounds()),
-        first: 0,
-        count: 0,
-    });
-    match node {
-        BuildNode::Leaf { start, count, .. } => {
-            nodes[index].first = *start as u32;
-            nodes[index].count = *count as u32;
+/// Writes the inner nodes of the tree under `root` depth first (root at index 0).
+fn flatten(root: &BuildNode, nodes: &mut Vec<Node>) {
+    match root {
+        BuildNode::Leaf { .. } => {
+            let (bounds, first, count) = child_slot(root, nodes);
+            nodes.push(Node {
+                bounds: [bounds, StoredAabb::from_exact(&Aabb::EMPTY)],
+                first: [first, EMPTY_CHILD],
+                count: [count, 0],
+            });
         }
         BuildNode::Inner { left, right, .. } => {
-            flatten(left, nodes);
-            nodes[index].first = nodes.len() as u32;
-            flatten(right, nodes);
+            flatten_inner(left, right, nodes);
         }
+    }
+}
+
+/// Pushes the node for children `left` and `right`, then their subtrees; returns its index.
+fn flatten_inner(left: &BuildNode, right: &BuildNode, nodes: &mut Vec<Node>) -> u32 {
+    let index = nodes.len();
+    nodes.push(Node {
+        bounds: [StoredAabb::from_exact(&Aabb::EMPTY); 2],
+        first: [EMPTY_CHILD; 2],
+        count: [0; 2],
+    });
+    for (k, child) in [left, right].into_iter().enumerate() {
+        let (bounds, first, count) = child_slot(child, nodes);
+        nodes[index].bounds[k] = bounds;
+        nodes[index].first[k] = first;
+        nodes[index].count[k] = count;
+    }
+    index as u32
+}
+
+/// How a parent refers to `child`: its box, and its triangles or its node.
+fn child_slot(child: &BuildNode, nodes: &mut Vec<Node>) -> (StoredAabb, u32, u32) {
+    let bounds = StoredAabb::from_exact(child.bounds());
+    match child {
+        BuildNode::Leaf { start, count, .. } => (bounds, *start as u32, *count as u32),
+        BuildNode::Inner { left, right, .. } => (bounds, flatten_inner(left, right, nodes), 0),
     }
 }
 
@@ -687,6 +711,26 @@ mod tests {
             t_max: 1.0,
         };
         assert!(bvh.first_hit(&ray).is_none());
+    }
+
+    #[test]
+    fn a_tree_of_one_leaf_answers_queries() {
+        let cloud = PointCloud::from_positions(vec![
+            Point::origin(),
+            Point::new(1.0, 0.0, 0.0),
+            Point::new(0.0, 1.0, 0.0),
+            Point::new(1.0, 1.0, 0.0),
+        ]);
+        let bvh = TriangleBvh::build(&TriangleMesh::new(cloud, vec![[0, 1, 2], [1, 3, 2]]));
+        let c = bvh.closest_point(&Point::new(0.9, 0.9, 2.0), 10.0).unwrap();
+        assert_eq!(c.face, 1);
+        assert!((c.distance - 2.0).abs() < 1e-12);
+        let ray = Ray {
+            origin: Point::new(0.2, 0.2, 1.0),
+            direction: -Vector::z(),
+            t_max: 5.0,
+        };
+        assert_eq!(bvh.first_hit(&ray).unwrap().face, 0);
     }
 
     #[test]
