@@ -35,9 +35,9 @@ MAJOR, MINOR = 400.0, 140.0
 N_POINTS = 1_000_000
 
 
-def torus_points(rng, n, lugs=False):
-    """Points on the analytic torus (optionally lugged), moved up to +-5 mm along its normal."""
-    t = rng.uniform(0, 2 * np.pi, n)
+def torus_points(rng, n, lugs=False, theta_range=(0, 2 * np.pi)):
+    """Points on the analytic torus (optionally lugged) and its normals there."""
+    t = rng.uniform(*theta_range, n)
     p = rng.uniform(-0.44 * np.pi, 0.44 * np.pi, n)
     normal = np.stack([np.cos(p) * np.cos(t), np.cos(p) * np.sin(t), np.sin(p)], -1)
     centre = np.stack([MAJOR * np.cos(t), MAJOR * np.sin(t), np.zeros(n)], -1)
@@ -172,15 +172,25 @@ def icp(tmp, repeats, binary, o3d):
     mesh_path, est_path = tmp / "lugged.ply", tmp / "estimate.ply"
     write_binary_ply(mesh_path, xyz, tris)
     n = 200_000
-    surface, _ = torus_points(rng, n, lugs=True)
-    # Keep the patch at the bottom of the tyre, as an estimate would be.
-    bottom = surface[surface[:, 1] < -350.0][:n]
+    # The bottom of the tyre, where an estimate would be.
+    bottom, _ = torus_points(rng, n, lugs=True, theta_range=(1.5 * np.pi - 0.5, 1.5 * np.pi + 0.5))
     angle = np.radians(1.5)
     axis = np.array([0.3, 0.5, 0.8]) / np.linalg.norm([0.3, 0.5, 0.8])
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     rotation = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
     centre = bottom.mean(0)
-    moved = (bottom - centre) @ rotation.T + centre + np.array([3.0, -4.0, 3.0])
+    shift = np.array([3.0, -4.0, 3.0])
+    moved = (bottom - centre) @ rotation.T + centre + shift
+    estimate_from_measured = np.eye(4)
+    estimate_from_measured[:3, :3] = rotation
+    estimate_from_measured[:3, 3] = centre + shift - rotation @ centre
+
+    def pose_error(measured_from_estimate):
+        error = np.asarray(measured_from_estimate) @ estimate_from_measured
+        angle = np.degrees(np.arccos(np.clip((np.trace(error[:3, :3]) - 1) / 2, -1, 1)))
+        worst = np.max(np.linalg.norm(bottom @ error[:3, :3].T + error[:3, 3] - bottom, axis=1))
+        return f"pose error {angle:.2e} deg, worst point {worst:.2e} mm"
+
     write_cloud(est_path, moved)
     print(f"\nicp: {len(moved):,} estimate points, lugged mesh {len(tris):,} triangles, 1.5 deg / 5.8 mm off")
 
@@ -189,7 +199,7 @@ def icp(tmp, repeats, binary, o3d):
     run(base)
     report = json.loads((tmp / "i.json").read_text())["icp"]
     print(f"treadmap icp: {report['iterations']} iterations, rms {report['rms_mm']:.4f} mm, "
-          f"fitness {report['fitness']:.3f}, converged {report['converged']}")
+          f"fitness {report['fitness']:.3f}, converged {report['converged']}, {pose_error(report['transform'])}")
     t_icp, _ = median_time(lambda: run(base), repeats)
     t_none, _ = median_time(lambda: run(base + ["--align", "none"]), repeats)
 
@@ -208,7 +218,8 @@ def icp(tmp, repeats, binary, o3d):
 
     t_o3d, _ = median_time(open3d_icp, repeats)
     r = result["r"]
-    print(f"open3d icp: fitness {r.fitness:.3f}, inlier rmse {r.inlier_rmse:.4f} mm")
+    print(f"open3d icp: fitness {r.fitness:.3f}, inlier rmse {r.inlier_rmse:.4f} mm (to mesh vertices), "
+          f"{pose_error(r.transformation)}")
     print_rows([
         ("treadmap ICP (compare --align icp minus --align none)", t_icp - t_none),
         ("Open3D registration_icp point-to-plane (KD-tree build included)", t_o3d),

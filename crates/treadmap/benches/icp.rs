@@ -62,11 +62,12 @@ fn bench(c: &mut Criterion) {
     let mesh = lugged_grid();
     let surface = MeshSurface::new(&mesh, Orientation::AsWound).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(2);
-    // The bottom of the tyre, where an estimate would be.
+    // The bottom of the tyre, where an estimate would be (θ within the grid's [0, 2π), so
+    // that its lugs are the grid's).
     let truth: Vec<Point> = (0..ESTIMATE_POINTS)
         .map(|_| {
             tyre_point(
-                -0.5 * PI + rng.random_range(-0.5..0.5),
+                1.5 * PI + rng.random_range(-0.5..0.5),
                 rng.random_range(-0.44 * PI..0.44 * PI),
             )
         })

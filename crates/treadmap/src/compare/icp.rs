@@ -31,6 +31,10 @@ const RELATIVE_RMS_TOLERANCE: f64 = 1e-6;
 /// … provided the update is also below these (rad, mm): far below any accuracy that matters.
 const SETTLED_ROTATION_RAD: f64 = 1e-5;
 const SETTLED_TRANSLATION_MM: f64 = 1e-3;
+/// The coarse stage aligns every this-many-th point…
+const COARSE_SUBSET_DIVISOR: usize = 8;
+/// … when that is at least this many points (else there is one stage).
+const MIN_COARSE_POINTS: usize = 5_000;
 /// Fewer correspondences than this cannot constrain six degrees of freedom robustly.
 const MIN_CORRESPONDENCES: usize = 12;
 /// A final fitness below this fraction of the initial one means the alignment slid off.
@@ -110,8 +114,8 @@ impl Default for IcpParams {
             overlap: 0.95,
             kernel: RobustKernel::Tukey,
             max_iterations: 50,
-            rotation_tolerance_rad: 1e-9,
-            translation_tolerance_mm: 1e-7,
+            rotation_tolerance_rad: 1e-7,
+            translation_tolerance_mm: 1e-5,
             max_points: 200_000,
         }
     }
@@ -262,91 +266,124 @@ pub fn register_point_to_plane(
     }
     let source = spread_subset(points, params.max_points);
     let mut transform = *initial_measured_from_estimate;
-    let mut current: Vec<Point> = source.par_iter().map(|p| transform * p).collect();
     let mut initial = None;
     let mut iterations = 0;
     let mut converged = false;
     let mut trimmed_rms_mm = 0.0;
     let mut weakly_constrained = false;
-    let mut previous_rms = None;
 
-    while iterations < params.max_iterations {
-        let mut pairs: Vec<Pair> = surface
-            .project_all(&current, params.max_correspondence_mm)
-            .into_par_iter()
-            .zip(current.par_iter())
-            .filter_map(|(proj, &p)| {
-                let proj = proj.filter(|q| !q.on_boundary)?;
-                Some(Pair {
-                    source: p,
-                    target: proj.point,
-                    normal: proj.normal,
-                    distance: proj.signed_distance.abs(),
+    // Coarse to fine: most iterations are spent getting close, which a spread subset does as
+    // well as all points at a fraction of the queries; all points then refine from there.
+    let coarse = source.len() / COARSE_SUBSET_DIVISOR;
+    let stages: Vec<Vec<Point>> = if coarse >= MIN_COARSE_POINTS {
+        vec![spread_subset(&source, coarse), source.clone()]
+    } else {
+        vec![source.clone()]
+    };
+    for (stage, stage_points) in stages.iter().enumerate() {
+        let last_stage = stage + 1 == stages.len();
+        let mut current: Vec<Point> = stage_points.par_iter().map(|p| transform * p).collect();
+        let mut previous_rms = None;
+        // Per point, an upper bound on its distance to the surface: the last distance plus how
+        // far the point moved since. Late iterations move points by microns, so each query then
+        // only visits the few nodes around its last answer.
+        let mut hints = vec![f64::INFINITY; stage_points.len()];
+
+        while iterations < params.max_iterations {
+            let projections = surface.project_all_with_hints(
+                &current,
+                Some(&hints),
+                params.max_correspondence_mm,
+            );
+            hints
+                .par_iter_mut()
+                .zip(&projections)
+                .for_each(|(h, p)| *h = p.map_or(f64::INFINITY, |p| p.signed_distance.abs()));
+            let mut pairs: Vec<Pair> = projections
+                .into_par_iter()
+                .zip(current.par_iter())
+                .filter_map(|(proj, &p)| {
+                    let proj = proj.filter(|q| !q.on_boundary)?;
+                    Some(Pair {
+                        source: p,
+                        target: proj.point,
+                        normal: proj.normal,
+                        distance: proj.signed_distance.abs(),
+                    })
                 })
-            })
-            .collect();
-        if initial.is_none() {
-            let sum_sq = pairs.iter().map(|p| p.distance * p.distance).sum();
-            initial = Some(evaluation(pairs.len(), sum_sq, source.len()));
-        }
-        if pairs.len() < MIN_CORRESPONDENCES {
-            return Err(IcpError::NoOverlap {
-                found: pairs.len(),
-                cutoff_mm: params.max_correspondence_mm,
-            });
-        }
-        trim(&mut pairs, params.overlap);
-        trimmed_rms_mm = (pairs.iter().map(|p| p.distance * p.distance).sum::<f64>()
-            / pairs.len() as f64)
-            .sqrt();
+                .collect();
+            if initial.is_none() {
+                let sum_sq = pairs.iter().map(|p| p.distance * p.distance).sum();
+                initial = Some(evaluation(pairs.len(), sum_sq, stage_points.len()));
+            }
+            if pairs.len() < MIN_CORRESPONDENCES {
+                return Err(IcpError::NoOverlap {
+                    found: pairs.len(),
+                    cutoff_mm: params.max_correspondence_mm,
+                });
+            }
+            trim(&mut pairs, params.overlap);
+            trimmed_rms_mm = (pairs.iter().map(|p| p.distance * p.distance).sum::<f64>()
+                / pairs.len() as f64)
+                .sqrt();
 
-        // Graduated scale: the kernel starts about as wide as the cut-off and narrows each
-        // iteration towards the residuals' own spread. A narrow kernel from the start drops
-        // exactly the residuals that pin down sliding (lug walls) while the alignment is
-        // still off, and ICP then crawls or stalls.
-        let annealed = params.max_correspondence_mm
-            * INITIAL_SCALE_OF_CUTOFF
-            * SCALE_DECAY.powi(iterations as i32);
-        let scale = robust_scale(&pairs).max(annealed);
-        let k = params.kernel.tuning() * scale;
-        let centroid = pairs
-            .iter()
-            .fold(Vector::zeros(), |acc, p| acc + p.source.coords)
-            / pairs.len() as f64;
-        let (a, b) = normal_equations(&pairs, &centroid, params.kernel, k);
-        weakly_constrained = is_weakly_constrained(&a);
-        let Some(cholesky) = damped(&a).cholesky() else {
-            return Err(IcpError::Singular);
-        };
-        let x = cholesky.solve(&b);
-        if !x.iter().all(|v| v.is_finite()) {
-            return Err(IcpError::Singular);
-        }
-        let omega = Vector::new(x[0], x[1], x[2]);
-        let shift = Vector::new(x[3], x[4], x[5]);
-        // p ↦ R (p − c) + c + t
-        let rotation = UnitQuaternion::from_scaled_axis(omega);
-        let update =
-            Translation3::from(centroid + shift) * rotation * Translation3::from(-centroid);
-        transform = update * transform;
-        current
-            .par_iter_mut()
-            .zip(source.par_iter())
-            .for_each(|(c, p)| *c = transform * p);
-        iterations += 1;
-        let small = omega.norm() < params.rotation_tolerance_rad
-            && shift.norm() < params.translation_tolerance_mm;
-        // Noisy data can settle into a two-step cycle (a few correspondences swap in and out
-        // of the trimmed set): Open3D's criterion, no relative change of the RMS, ends it
-        // once the updates are also tiny.
-        let settled = previous_rms.is_some_and(|(rms, n): (f64, usize)| {
-            (trimmed_rms_mm - rms).abs() <= RELATIVE_RMS_TOLERANCE * rms && n == pairs.len()
-        }) && omega.norm() < SETTLED_ROTATION_RAD
-            && shift.norm() < SETTLED_TRANSLATION_MM;
-        previous_rms = Some((trimmed_rms_mm, pairs.len()));
-        if small || settled {
-            converged = true;
-            break;
+            // Graduated scale: the kernel starts about as wide as the cut-off and narrows each
+            // iteration towards the residuals' own spread. A narrow kernel from the start drops
+            // exactly the residuals that pin down sliding (lug walls) while the alignment is
+            // still off, and ICP then crawls or stalls.
+            let annealed = params.max_correspondence_mm
+                * INITIAL_SCALE_OF_CUTOFF
+                * SCALE_DECAY.powi(iterations as i32);
+            let scale = robust_scale(&pairs).max(annealed);
+            let k = params.kernel.tuning() * scale;
+            let centroid = pairs
+                .iter()
+                .fold(Vector::zeros(), |acc, p| acc + p.source.coords)
+                / pairs.len() as f64;
+            let (a, b) = normal_equations(&pairs, &centroid, params.kernel, k);
+            weakly_constrained = is_weakly_constrained(&a);
+            let Some(cholesky) = damped(&a).cholesky() else {
+                return Err(IcpError::Singular);
+            };
+            let x = cholesky.solve(&b);
+            if !x.iter().all(|v| v.is_finite()) {
+                return Err(IcpError::Singular);
+            }
+            let omega = Vector::new(x[0], x[1], x[2]);
+            let shift = Vector::new(x[3], x[4], x[5]);
+            // p ↦ R (p − c) + c + t
+            let rotation = UnitQuaternion::from_scaled_axis(omega);
+            let update =
+                Translation3::from(centroid + shift) * rotation * Translation3::from(-centroid);
+            transform = update * transform;
+            current
+                .par_iter_mut()
+                .zip(hints.par_iter_mut())
+                .zip(stage_points.par_iter())
+                .for_each(|((c, h), p)| {
+                    let moved = transform * p;
+                    *h += (moved - *c).norm();
+                    *c = moved;
+                });
+            iterations += 1;
+            let small = omega.norm() < params.rotation_tolerance_rad
+                && shift.norm() < params.translation_tolerance_mm;
+            // Noisy data can settle into a two-step cycle (a few correspondences swap in and out
+            // of the trimmed set): Open3D's criterion, no relative change of the RMS, ends it
+            // once the updates are also tiny.
+            let settled = previous_rms.is_some_and(|(rms, n): (f64, usize)| {
+                (trimmed_rms_mm - rms).abs() <= RELATIVE_RMS_TOLERANCE * rms && n == pairs.len()
+            }) && omega.norm() < SETTLED_ROTATION_RAD
+                && shift.norm() < SETTLED_TRANSLATION_MM;
+            previous_rms = Some((trimmed_rms_mm, pairs.len()));
+            if !last_stage {
+                if omega.norm() < SETTLED_ROTATION_RAD && shift.norm() < SETTLED_TRANSLATION_MM {
+                    break;
+                }
+            } else if small || settled {
+                converged = true;
+                break;
+            }
         }
     }
 

@@ -119,7 +119,20 @@ impl MeshSurface {
         points: &[Point],
         max_distance: f64,
     ) -> Vec<Option<SurfaceProjection>> {
-        let closest = self.bvh.closest_points(points, max_distance);
+        self.project_all_with_hints(points, None, max_distance)
+    }
+
+    /// As [`project_all`](Self::project_all) with upper bounds on the distances (see
+    /// [`TriangleBvh::closest_points_with_hints`]).
+    pub fn project_all_with_hints(
+        &self,
+        points: &[Point],
+        hints: Option<&[f64]>,
+        max_distance: f64,
+    ) -> Vec<Option<SurfaceProjection>> {
+        let closest = self
+            .bvh
+            .closest_points_with_hints(points, hints, max_distance);
         points
             .par_iter()
             .zip(closest)

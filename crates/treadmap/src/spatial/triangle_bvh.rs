@@ -210,6 +210,19 @@ impl TriangleBvh {
 
     /// Closest points for many queries, in parallel, in the order of `points`.
     pub fn closest_points(&self, points: &[Point], max_distance: f64) -> Vec<Option<ClosestPoint>> {
+        self.closest_points_with_hints(points, None, max_distance)
+    }
+
+    /// As [`closest_points`](Self::closest_points), with a known upper bound on each point's
+    /// distance (`hints[i]`, `f64::INFINITY` for none): ICP passes the last distance plus how
+    /// far the point moved since, which confines each query to a few nodes. A hint that is
+    /// too small costs a second query, never a wrong answer.
+    pub fn closest_points_with_hints(
+        &self,
+        points: &[Point],
+        hints: Option<&[f64]>,
+        max_distance: f64,
+    ) -> Vec<Option<ClosestPoint>> {
         let order = morton_order(points);
         let max_d2 = max_distance * max_distance;
         let sorted: Vec<Option<ClosestPoint>> = order
@@ -218,12 +231,14 @@ impl TriangleBvh {
                 let mut previous: Option<(Point, f64)> = None;
                 chunk.iter().map(move |&i| {
                     let p = points[i as usize];
-                    let mut found = None;
+                    let mut bound = hints.map_or(f64::INFINITY, |h| h[i as usize]);
                     if let Some((q, d)) = previous {
-                        let bound = (d + (p - q).norm()) * (1.0 + WARM_START_SLACK);
-                        if bound * bound < max_d2 {
-                            found = self.closest_within(&p, bound * bound);
-                        }
+                        bound = bound.min(d + (p - q).norm());
+                    }
+                    let bound = bound * (1.0 + WARM_START_SLACK);
+                    let mut found = None;
+                    if bound * bound < max_d2 {
+                        found = self.closest_within(&p, bound * bound);
                     }
                     if found.is_none() {
                         found = self.closest_within(&p, max_d2);
@@ -694,6 +709,30 @@ mod tests {
                     None => assert!(want > max_distance * (1.0 - 1e-12), "missed {want}"),
                 }
             }
+        }
+    }
+
+    #[test]
+    fn hints_never_change_the_answer() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        let mesh = test_mesh(&mut rng, 16);
+        let bvh = TriangleBvh::build(&mesh);
+        let points: Vec<Point> = (0..3000).map(|_| random_query(&mut rng, 16)).collect();
+        let exact = bvh.closest_points(&points, 5.0);
+        // Tight, loose, too small (wrong) and absent hints.
+        let hints: Vec<f64> = exact
+            .iter()
+            .enumerate()
+            .map(|(i, c)| match (c, i % 4) {
+                (Some(c), 0) => c.distance,
+                (Some(c), 1) => c.distance + 1.0,
+                (Some(c), 2) => c.distance * 0.5,
+                _ => f64::INFINITY,
+            })
+            .collect();
+        let hinted = bvh.closest_points_with_hints(&points, Some(&hints), 5.0);
+        for (a, b) in exact.iter().zip(&hinted) {
+            assert_eq!(a.map(|c| c.distance), b.map(|c| c.distance));
         }
     }
 
