@@ -171,15 +171,9 @@ fn known_offsets_come_back_signed_and_holes_are_excluded() {
     );
     write(dir.path(), "measured.ply", &measured);
     write(dir.path(), "estimate.ply", &estimate);
-    let out = treadmap(
+    let out = compare(
+        dir.path(),
         &[
-            "compare",
-            "--estimate",
-            "estimate.ply",
-            "--measured",
-            "measured.ply",
-            "--json",
-            "r.json",
             "--align",
             "none",
             "--out",
@@ -189,7 +183,6 @@ fn known_offsets_come_back_signed_and_holes_are_excluded() {
             "--histogram",
             "hist.png",
         ],
-        dir.path(),
     );
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(out.stdout.contains("compared"), "{}", out.stdout);
@@ -313,20 +306,7 @@ fn icp_recovers_a_random_misalignment() {
     estimate.vertices.transform(&estimate_from_measured);
     write(dir.path(), "measured.ply", &measured);
     write(dir.path(), "estimate.ply", &estimate);
-    let out = treadmap(
-        &[
-            "compare",
-            "--estimate",
-            "estimate.ply",
-            "--measured",
-            "measured.ply",
-            "--json",
-            "r.json",
-            "--out",
-            "d.ply",
-        ],
-        dir.path(),
-    );
+    let out = compare(dir.path(), &["--out", "d.ply"]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(out.stdout.contains("icp:"), "{}", out.stdout);
     let report = read_json(&dir.path().join("r.json"));
@@ -383,6 +363,13 @@ fn small_case(dir: &Path) {
 
 fn compare_fails(dir: &Path, extra: &[&str], file: &str, needle: &str) {
     let before = files_in(dir);
+    let out = compare(dir, extra);
+    assert_clean_failure(&out, file, needle);
+    assert_eq!(files_in(dir), before, "no output is left behind");
+}
+
+/// Runs `compare` on `estimate.ply` and `measured.ply` in `dir`, reporting to `r.json`.
+fn compare(dir: &Path, extra: &[&str]) -> common::Output {
     let mut args = vec![
         "compare",
         "--estimate",
@@ -393,9 +380,7 @@ fn compare_fails(dir: &Path, extra: &[&str], file: &str, needle: &str) {
         "r.json",
     ];
     args.extend_from_slice(extra);
-    let out = treadmap(&args, dir);
-    assert_clean_failure(&out, file, needle);
-    assert_eq!(files_in(dir), before, "no output is left behind");
+    treadmap(&args, dir)
 }
 
 #[test]
@@ -472,20 +457,7 @@ fn output_problems_are_found_before_any_work() {
         "r.json",
         "writes a .png file",
     );
-    let out = treadmap(
-        &[
-            "compare",
-            "--estimate",
-            "estimate.ply",
-            "--measured",
-            "measured.ply",
-            "--json",
-            "r.json",
-            "--max-dist",
-            "-1",
-        ],
-        dir.path(),
-    );
+    let out = compare(dir.path(), &["--max-dist", "-1"]);
     assert_eq!(out.code, 2, "{}", out.stderr);
 }
 
@@ -539,23 +511,9 @@ fn distances_agree_with_cloudcompare() {
         "estimate.ply",
         &TriangleMesh::from_cloud(PointCloud::from_positions(positions)),
     );
-    let out = treadmap(
-        &[
-            "compare",
-            "--estimate",
-            "estimate.ply",
-            "--measured",
-            "measured.ply",
-            "--json",
-            "r.json",
-            "--align",
-            "none",
-            "--max-dist",
-            "50",
-            "--out",
-            "ours.ply",
-        ],
+    let out = compare(
         dir.path(),
+        &["--align", "none", "--max-dist", "50", "--out", "ours.ply"],
     );
     assert_eq!(out.code, 0, "{}", out.stderr);
     let (ours_mesh, ours) = distances_of(&dir.path().join("ours.ply"));

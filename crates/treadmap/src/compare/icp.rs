@@ -538,6 +538,48 @@ mod tests {
             * Translation3::from(-centre.coords)
     }
 
+    /// One trial: `estimate` (points of `clean` plus any noise) moved by a random ≤ 2° / ≤ 10 mm
+    /// misalignment about its centroid, aligned back; the rotation error (°) and the worst
+    /// error (mm) over the clean points.
+    fn recover(
+        surface: &MeshSurface,
+        estimate: &[Point],
+        clean: &[Point],
+        rng: &mut ChaCha8Rng,
+    ) -> (IcpResult, f64, f64) {
+        let centre = Point::from(
+            estimate.iter().fold(Vector::zeros(), |a, p| a + p.coords) / estimate.len() as f64,
+        );
+        let truth_estimate_from_measured = random_misalignment(rng, &centre, 2.0, 10.0);
+        let moved: Vec<Point> = estimate
+            .iter()
+            .map(|p| truth_estimate_from_measured * p)
+            .collect();
+        let result = register_point_to_plane(
+            surface,
+            &moved,
+            &Isometry3::identity(),
+            &IcpParams::default(),
+        )
+        .unwrap();
+        let error = result.measured_from_estimate * truth_estimate_from_measured;
+        let worst_mm = clean
+            .iter()
+            .map(|p| (error * p - p).norm())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{} iterations, rotation error {:.2e}°, worst point {worst_mm:.2e} mm, fitness {:.3} → {:.3}, \
+inlier RMS {:.3} mm",
+            result.iterations,
+            error.rotation.angle().to_degrees(),
+            result.initial.fitness,
+            result.evaluation.fitness,
+            result.evaluation.inlier_rms_mm
+        );
+        let angle_deg = error.rotation.angle().to_degrees();
+        (result, angle_deg, worst_mm)
+    }
+
     /// The issue's acceptance case: a lugged tyre patch, 30 % of the measured surface cut out
     /// (where the obstacle hid it), a random ≤ 2° / ≤ 10 mm misalignment: recovered to
     /// ≤ 0.05 mm and ≤ 0.01°.
@@ -548,34 +590,8 @@ mod tests {
         let estimate = sample_surface(&full, 20_000, &mut rng);
         let measured = crate::compare::test_surfaces::cut_hole(&full, 0.3);
         let surface = MeshSurface::new(&measured, Orientation::AsWound).unwrap();
-        let centre = Point::from(
-            estimate.iter().fold(Vector::zeros(), |a, p| a + p.coords) / estimate.len() as f64,
-        );
-        const TRIALS: usize = 3;
-        for trial in 0..TRIALS {
-            let truth_estimate_from_measured = random_misalignment(&mut rng, &centre, 2.0, 10.0);
-            let moved: Vec<Point> = estimate
-                .iter()
-                .map(|p| truth_estimate_from_measured * p)
-                .collect();
-            let result = register_point_to_plane(
-                &surface,
-                &moved,
-                &Isometry3::identity(),
-                &IcpParams::default(),
-            )
-            .unwrap();
-            let error = result.measured_from_estimate * truth_estimate_from_measured;
-            let angle_deg = error.rotation.angle().to_degrees();
-            let worst_mm = estimate
-                .iter()
-                .map(|p| (error * p - p).norm())
-                .fold(0.0, f64::max);
-            eprintln!(
-                "trial {trial}: {} iterations, rotation error {angle_deg:.2e}°, worst point {worst_mm:.2e} mm, \
-fitness {:.3} → {:.3}",
-                result.iterations, result.initial.fitness, result.evaluation.fitness
-            );
+        for trial in 0..3 {
+            let (result, angle_deg, worst_mm) = recover(&surface, &estimate, &estimate, &mut rng);
             assert!(result.converged, "trial {trial}: {result:?}");
             assert!(
                 angle_deg <= 0.01,
@@ -591,8 +607,9 @@ fitness {:.3} → {:.3}",
         }
     }
 
-    /// The same with a measurement-like estimate: Gaussian noise (σ = 0.3 mm along the
-    /// normal-ish direction, here isotropic) and 2 % outliers up to 8 mm off.
+    /// The same with a measurement-like estimate: Gaussian noise (σ = 0.3 mm, isotropic) and
+    /// 2 % outliers up to 8 mm off. Noisy points at the lug creases project asymmetrically,
+    /// which leaves a small bias (~0.006°, ~0.02 mm here), still inside the target.
     #[test]
     fn recovers_a_misalignment_of_a_noisy_estimate_with_outliers() {
         use rand_distr::{Distribution, Normal};
@@ -603,11 +620,7 @@ fitness {:.3} → {:.3}",
         let estimate: Vec<Point> = clean
             .iter()
             .map(|p| {
-                let jitter = Vector::new(
-                    noise.sample(&mut rng),
-                    noise.sample(&mut rng),
-                    noise.sample(&mut rng),
-                );
+                let jitter = Vector::from_fn(|_, _| noise.sample(&mut rng));
                 let outlier = if rng.random_range(0.0..1.0) < 0.02 {
                     Vector::new(0.0, 0.0, rng.random_range(-8.0..8.0))
                 } else {
@@ -618,37 +631,9 @@ fitness {:.3} → {:.3}",
             .collect();
         let measured = crate::compare::test_surfaces::cut_hole(&full, 0.3);
         let surface = MeshSurface::new(&measured, Orientation::AsWound).unwrap();
-        let centre = Point::from(
-            estimate.iter().fold(Vector::zeros(), |a, p| a + p.coords) / estimate.len() as f64,
-        );
         for trial in 0..2 {
-            let truth_estimate_from_measured = random_misalignment(&mut rng, &centre, 2.0, 10.0);
-            let moved: Vec<Point> = estimate
-                .iter()
-                .map(|p| truth_estimate_from_measured * p)
-                .collect();
-            let result = register_point_to_plane(
-                &surface,
-                &moved,
-                &Isometry3::identity(),
-                &IcpParams {
-                    max_iterations: 40,
-                    ..IcpParams::default()
-                },
-            )
-            .unwrap();
-            let error = result.measured_from_estimate * truth_estimate_from_measured;
-            let angle_deg = error.rotation.angle().to_degrees();
-            let worst_mm = clean
-                .iter()
-                .map(|p| (error * p - p).norm())
-                .fold(0.0, f64::max);
-            eprintln!(
-                "noisy trial {trial}: {} iterations, rotation error {angle_deg:.2e}°, worst point {worst_mm:.2e} mm, \
-inlier RMS {:.3} mm",
-                result.iterations, result.evaluation.inlier_rms_mm
-            );
-            assert!(result.converged);
+            let (result, angle_deg, worst_mm) = recover(&surface, &estimate, &clean, &mut rng);
+            assert!(result.converged, "trial {trial}");
             assert!(
                 angle_deg <= 0.01,
                 "trial {trial}: rotation error {angle_deg}°"
