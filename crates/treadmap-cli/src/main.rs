@@ -22,6 +22,8 @@ enum Command {
     Convert(commands::convert::ConvertArgs),
     /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
     Compare(Box<commands::compare::CompareArgs>),
+    /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
+    Contact(commands::contact::ContactArgs),
 }
 
 fn main() -> ExitCode {
@@ -30,6 +32,7 @@ fn main() -> ExitCode {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
         Command::Compare(args) => commands::compare::run(*args),
+        Command::Contact(args) => commands::contact::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

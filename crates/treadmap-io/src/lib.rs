@@ -1,5 +1,6 @@
 //! File formats for treadmap: scans (PLY, OBJ, STL, XYZ/CSV/TXT), tag lists and
-//! cross-section curves. Every reader names the file in its error; every writer is atomic.
+//! cross-section curves, scanned ink prints. Every reader names the file in its error; every
+//! writer is atomic.
 
 mod atomic;
 mod chunks;
@@ -10,6 +11,7 @@ pub mod image;
 pub mod obj;
 pub mod plot;
 pub mod ply;
+pub mod print;
 pub mod stl;
 pub mod tags;
 pub mod xyz;
