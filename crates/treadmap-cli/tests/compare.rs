@@ -306,7 +306,18 @@ fn icp_recovers_a_random_misalignment() {
     estimate.vertices.transform(&estimate_from_measured);
     write(dir.path(), "measured.ply", &measured);
     write(dir.path(), "estimate.ply", &estimate);
-    let out = compare(dir.path(), &["--out", "d.ply"]);
+    let out = compare(
+        dir.path(),
+        &[
+            "--out",
+            "d.ply",
+            "--image",
+            "lugs.png",
+            "--histogram",
+            "lugs_hist.png",
+        ],
+    );
+    keep(dir.path(), &["lugs.png", "lugs_hist.png"]);
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(out.stdout.contains("icp:"), "{}", out.stdout);
     let report = read_json(&dir.path().join("r.json"));
