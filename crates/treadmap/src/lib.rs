@@ -1,23 +1,25 @@
 //! treadmap: estimate the deformed outer tread of a loaded tyre from a measurement of its
 //! inner surface.
 //!
-//! The modules follow the pipeline:
+//! The modules follow the pipeline (scan → frame fit → bake → apply → compare → contact):
 //!
-//! 1. [`geometry`] — the data: point clouds, triangle meshes, tags, cross-section curves (mm).
-//! 2. [`units`] — millimetres everywhere; recognising scans that were saved in metres.
-//! 3. [`spline`] — parametric C² cubic splines (2D and 3D) with arc length and its inverse.
-//! 4. [`section`] — the 2D cross-section method: bake a thickness profile, apply it to a
-//!    deformed section, compare; curves from scanned section pictures.
-//! 5. [`contact`] — the contact patch of an estimate on a flat obstacle: plane, net and gross
-//!    area in a tolerance band and in the real-contact band, clearance, print comparison.
+//! - [`geometry`], [`units`] — the data: point clouds, triangle meshes, tags, cross-section
+//!   curves, in millimetres; recognising scans saved in metres.
+//! - [`spatial`] — BVH over mesh triangles: exact signed closest points, first-hit rays.
+//! - [`spline`] — parametric C² cubic splines (2D and 3D) with arc length and its inverse.
+//! - [`compare`] — an estimate against a measured outside: ICP, signed distances, statistics.
+//! - [`contact`] — the contact patch of an estimate on a flat obstacle: plane, net and gross
+//!   area in a tolerance band and in the real-contact band, clearance, print comparison.
+//! - [`section`] — the 2D method on cross-section curves: bake a thickness profile, apply it
+//!   to a deformed section, compare; curves from scanned section pictures.
 //!
-//! Later stages (frame fit, chart, bake, apply, compare, contact) are added as modules in that
-//! order. This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap`
-//! binary.
+//! This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap` binary.
 
+pub mod compare;
 pub mod contact;
 pub mod geometry;
 pub mod section;
+pub mod spatial;
 pub mod spline;
 pub mod units;
 
