@@ -24,6 +24,12 @@ enum Command {
     Bake(commands::bake::BakeArgs),
     /// Split a full-tyre mesh into its inner and outer surfaces, using the tags' frame.
     Split(commands::split::SplitArgs),
+    /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
+    Compare(Box<commands::compare::CompareArgs>),
+    /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
+    Contact(commands::contact::ContactArgs),
+    /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
+    Section(commands::section::SectionArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +39,9 @@ fn main() -> ExitCode {
         Command::Convert(args) => commands::convert::run(args),
         Command::Bake(args) => commands::bake::run(args),
         Command::Split(args) => commands::split::run(args),
+        Command::Compare(args) => commands::compare::run(*args),
+        Command::Contact(args) => commands::contact::run(args),
+        Command::Section(args) => commands::section::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
