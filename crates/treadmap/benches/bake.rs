@@ -12,6 +12,7 @@ use std::f64::consts::{PI, TAU};
 use treadmap::bake::{BakeInput, BakeParams, RayMesh, bake};
 use treadmap::chart::{ChartFitter, ChartParams, ChartSurface};
 use treadmap::frame::{FrameParams, fit_wheel_frame};
+use treadmap::spatial::{Ray, TriangleBvh};
 use treadmap::{Point, PointCloud, Tag, TagSet, TriangleMesh, Vector};
 
 /// `common.torus_grid`: `around` × `across` vertices over ψ ∈ ±`psi_max`, radius
@@ -83,6 +84,27 @@ fn bench_raycast(c: &mut Criterion) {
     );
     group.bench_function("first_hits_1M_rays", |b| {
         b.iter(|| ray_mesh.first_hits(&rays, 100.0))
+    });
+    // The crate's own BVH (spatial/, f64 triangles, parallel build), same mesh and rays.
+    group.bench_function("spatial_build_bvh", |b| {
+        b.iter(|| TriangleBvh::build(&mesh))
+    });
+    let bvh = TriangleBvh::build(&mesh);
+    let spatial_rays: Vec<Ray> = rays
+        .iter()
+        .map(|(o, d)| Ray {
+            origin: *o,
+            direction: *d,
+            t_max: 100.0,
+        })
+        .collect();
+    assert!(
+        bvh.first_hits(&spatial_rays)
+            .iter()
+            .all(|h| h.is_some_and(|h| (h.t - 30.0).abs() < 0.1))
+    );
+    group.bench_function("spatial_first_hits_1M_rays", |b| {
+        b.iter(|| bvh.first_hits(&spatial_rays))
     });
     group.finish();
 }

@@ -273,7 +273,30 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         .iter()
         .map(|&k| (nodes.positions[k], nodes.normals[k]))
         .collect();
-    let hits = ray_mesh.first_hits(&rays, max_thickness);
+    let mut hits = ray_mesh.first_hits(&rays, max_thickness);
+    // A miss between two hits along u may be a ray that slipped along a mesh edge in single
+    // precision: cast it again, nudged.
+    let mut node_hit = vec![false; grid.len()];
+    for (&k, h) in with_surface.iter().zip(&hits) {
+        node_hit[k] = h.is_some();
+    }
+    let retried: Vec<(usize, Option<RayHit>)> = (0..with_surface.len())
+        .into_par_iter()
+        .filter(|&r| {
+            let k = with_surface[r];
+            let (i, j) = (k % grid.n_u, k / grid.n_u);
+            hits[r].is_none()
+                && node_hit[grid.index((i + 1) % grid.n_u, j)]
+                && node_hit[grid.index((i + grid.n_u - 1) % grid.n_u, j)]
+        })
+        .map(|r| {
+            let (o, d) = &rays[r];
+            (r, ray_mesh.first_hit_across_edges(o, d, max_thickness))
+        })
+        .collect();
+    for (r, h) in retried {
+        hits[r] = h;
+    }
     let hit_count = hits.iter().flatten().count();
     let forward = hit_count as f64 / rays.len().max(1) as f64;
     if forward < MIN_HIT_FRACTION {

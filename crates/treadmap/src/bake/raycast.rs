@@ -72,6 +72,17 @@ impl RayMesh {
         self.faces.len()
     }
 
+    /// The f32 traversal: the triangle the ray from `o` first meets, if any.
+    fn cast(&self, o: &Point, direction: &Vector, max_distance: f64) -> Option<u32> {
+        let ray = Ray::new(
+            PVector::new(o.x as f32, o.y as f32, o.z as f32),
+            PVector::new(direction.x as f32, direction.y as f32, direction.z as f32),
+        );
+        CompositeShapeRef(&self.bvh)
+            .cast_local_ray(&ray, (max_distance + TRAVERSAL_SLACK_MM) as f32, true)
+            .map(|(t, _)| t)
+    }
+
     /// First hit of the ray from `origin` along unit `direction` within `max_distance`.
     pub fn first_hit(
         &self,
@@ -79,25 +90,45 @@ impl RayMesh {
         direction: &Vector,
         max_distance: f64,
     ) -> Option<RayHit> {
-        let cast = |o: Point| {
-            let ray = Ray::new(
-                PVector::new(o.x as f32, o.y as f32, o.z as f32),
-                PVector::new(direction.x as f32, direction.y as f32, direction.z as f32),
-            );
-            CompositeShapeRef(&self.bvh)
-                .cast_local_ray(&ray, (max_distance + TRAVERSAL_SLACK_MM) as f32, true)
-                .map(|(t, _)| t)
-        };
-        let triangle = cast(*origin).or_else(|| {
+        let triangle = self.cast(origin, direction, max_distance)?;
+        self.refine(triangle, origin, direction, max_distance)
+    }
+
+    /// As [`first_hit`](Self::first_hit), but a miss is tried again from origins moved a
+    /// hair sideways: for rays that should hit (their neighbours do) and may have slipped
+    /// along an edge between two triangles.
+    pub fn first_hit_across_edges(
+        &self,
+        origin: &Point,
+        direction: &Vector,
+        max_distance: f64,
+    ) -> Option<RayHit> {
+        let triangle = self.cast(origin, direction, max_distance).or_else(|| {
             let side = direction
                 .cross(&Vector::x())
                 .try_normalize(1e-6)
                 .unwrap_or_else(|| direction.cross(&Vector::y()).normalize());
             let other = direction.cross(&side);
-            [side, -side, other, -other]
-                .into_iter()
-                .find_map(|d| cast(origin + d * EDGE_RETRY_OFFSET_MM))
+            // Two directions across the ray: an edge cannot lie along both.
+            [side, other].into_iter().find_map(|d| {
+                self.cast(
+                    &(origin + d * EDGE_RETRY_OFFSET_MM),
+                    direction,
+                    max_distance,
+                )
+            })
         })?;
+        self.refine(triangle, origin, direction, max_distance)
+    }
+
+    /// The hit on `triangle` of the original ray, in f64.
+    fn refine(
+        &self,
+        triangle: u32,
+        origin: &Point,
+        direction: &Vector,
+        max_distance: f64,
+    ) -> Option<RayHit> {
         let [a, b, c] = self.faces[triangle as usize].map(|i| self.vertices[i as usize]);
         let (e1, e2) = (b - a, c - a);
         let normal = e1.cross(&e2);

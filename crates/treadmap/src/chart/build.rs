@@ -335,11 +335,9 @@ impl ChartFitter {
                     .is_valid()
                     .then(|| curve.phi_at_z(heights.eval(theta)))
                     .flatten();
+                let s_centre = centre.map(|phi_c| curve.arc_at(phi_c));
                 (0..grid.n_v)
-                    .map(|j| {
-                        let phi_c = centre?;
-                        Self::node(curve, theta, curve.arc_at(phi_c), grid.v(j))
-                    })
+                    .map(|j| Self::node(curve, theta, s_centre?, grid.v(j)))
                     .collect()
             })
             .collect();
