@@ -10,7 +10,7 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use std::f64::consts::{PI, TAU};
 use treadmap::bake::{BakeInput, BakeParams, RayMesh, bake};
-use treadmap::chart::{ChartFitter, ChartParams, ChartSurface};
+use treadmap::chart::{ChartFitter, ChartNodes, ChartParams, ChartSurface, TagAnchor};
 use treadmap::frame::{FrameParams, fit_wheel_frame};
 use treadmap::spatial::{Ray, TriangleBvh};
 use treadmap::{Point, PointCloud, Tag, TagSet, TriangleMesh, Vector};
@@ -147,6 +147,37 @@ fn reference() -> Reference {
     Reference { inner, outer, tags }
 }
 
+/// Points on the liner (wheel frame) over θ ∈ ±0.25 rad, ψ ∈ ±0.45π, σ 0.3 mm normal noise
+/// and 1 % outliers up to ±20 mm, from a fixed-seed generator.
+fn noisy_patch(n: usize) -> Vec<Point> {
+    let mut state = 0x2545_f491_4f6c_dd1du64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|_| {
+            let theta = -0.25 + 0.5 * uniform();
+            let psi = (-0.45 + 0.9 * uniform()) * PI;
+            // Box–Muller for the noise.
+            let g = (-2.0 * uniform().max(1e-300).ln()).sqrt() * (TAU * uniform()).cos();
+            let h = if uniform() < 0.01 {
+                40.0 * uniform() - 20.0
+            } else {
+                0.3 * g
+            };
+            let rho = 300.0 + (120.0 + h) * psi.cos();
+            Point::new(
+                rho * theta.cos(),
+                rho * theta.sin(),
+                (120.0 + h) * psi.sin(),
+            )
+        })
+        .collect()
+}
+
 fn bench_chart_and_bake(c: &mut Criterion) {
     let r = reference();
     let mut group = c.benchmark_group("bake_analytic_1M_inner_2M_outer_triangles");
@@ -159,6 +190,42 @@ fn bench_chart_and_bake(c: &mut Criterion) {
         b.iter(|| {
             fitter
                 .fit_reference(ChartSurface::Mesh(&wheel), &frame)
+                .unwrap()
+        })
+    });
+    // What `apply` will call per frame: the same nodes found on a noisy 300k-point patch
+    // (±0.25 rad of the crown, σ 0.3 mm, 1 % outliers), anchored at the visible tags.
+    let chart = fitter
+        .fit_reference(ChartSurface::Mesh(&wheel), &frame)
+        .unwrap();
+    let patch = noisy_patch(300_000);
+    let anchors: Vec<TagAnchor> = chart
+        .tags
+        .iter()
+        .zip(&frame.tags)
+        .filter(|(_, f)| {
+            let a = (f.angle + PI).rem_euclid(TAU) - PI;
+            a.abs() < 0.2
+        })
+        .map(|(t, f)| TagAnchor {
+            id: t.id,
+            u: t.u,
+            v: t.v,
+            position: Point::from(f.position_wheel),
+        })
+        .collect();
+    let cloud_fitter = ChartFitter::new(ChartParams::for_noisy_cloud());
+    let mut nodes = ChartNodes::default();
+    group.bench_function("chart_fit_nodes_300k_patch", |b| {
+        b.iter(|| {
+            cloud_fitter
+                .fit_nodes(
+                    ChartSurface::Cloud(&patch),
+                    &chart.grid,
+                    chart.pole,
+                    &anchors,
+                    &mut nodes,
+                )
                 .unwrap()
         })
     });

@@ -27,6 +27,9 @@ const ORIENTATION_SAMPLES: usize = 20_000;
 /// Half width of the band about the centre plane whose farthest points give a surface's
 /// crown radius (mm).
 const CROWN_BAND_MM: f64 = 10.0;
+/// Half thickness of the section slabs when the inner surface is a cloud (mm): a dense
+/// photogrammetry cloud has a point or two per mm², so a 2 mm slab holds hundreds per section.
+const CLOUD_SLAB_HALF_WIDTH_MM: f64 = 1.0;
 /// Percentile of the distance from the axle taken as the crown radius (robust to strays).
 const CROWN_PERCENTILE: f64 = 0.99;
 
@@ -253,9 +256,16 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             crown_outer_mm: r_out,
         });
     }
+    // A cloud is cut in slabs: make them thick enough to hold points of a dense scan.
+    let mut chart_params = params.chart;
+    if inner.faces.is_empty() {
+        chart_params.slab_half_width_mm = chart_params
+            .slab_half_width_mm
+            .max(CLOUD_SLAB_HALF_WIDTH_MM);
+    }
     // parry builds its BVH on one thread: build it while the (parallel) chart is fitted.
     let (chart, ray_mesh) = rayon::join(
-        || ChartFitter::new(params.chart).fit_reference(surface, &frame),
+        || ChartFitter::new(chart_params).fit_reference(surface, &frame),
         || RayMesh::new(&outer),
     );
     let chart = chart?;

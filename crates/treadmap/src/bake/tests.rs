@@ -283,3 +283,41 @@ fn swapped_and_flipped_surfaces_are_refused() {
     assert!(matches!(err, BakeError::InnerFlipped { .. }), "{err}");
     assert_eq!(err.role(), BakeInputRole::Inner);
 }
+
+#[test]
+fn an_inner_cloud_bakes_like_a_mesh() {
+    use crate::geometry::{Point, PointCloud};
+    use rand::{Rng, SeedableRng};
+    let mut reference = torus_reference(360, 240);
+    // A dense cloud on the true liner instead of its mesh: 1.5 points per mm².
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let points: Vec<Point> = (0..700_000)
+        .map(|_| {
+            let theta = rng.random_range(0.0..TAU);
+            let psi = rng.random_range(-LINER_PSI..LINER_PSI);
+            let rho = CENTRE_RHO + LINER_RADIUS * psi.cos();
+            Point::new(
+                rho * theta.cos(),
+                rho * theta.sin(),
+                LINER_RADIUS * psi.sin(),
+            )
+        })
+        .collect();
+    reference.inner = TriangleMesh::from_cloud(PointCloud::from_positions(points));
+    let map = reference.moved(&scanner_pose()).bake().unwrap().map;
+    let g = map.info.grid;
+    let mut worst = 0.0f64;
+    for j in 0..g.n_v {
+        if g.v(j).abs() > LINER_RADIUS * RING_PSI - 5.0 {
+            continue;
+        }
+        for i in 0..g.n_u {
+            let k = g.index(i, j);
+            worst = worst.max((map.thickness[k] as f64 - RING_THICKNESS).abs());
+        }
+    }
+    // The outer mesh's chord sag (360 columns at 430 mm) is 0.016 mm; the cloud is on the
+    // true circle.
+    eprintln!("inner cloud: worst error {worst} mm");
+    assert!(worst < 0.03, "{worst}");
+}

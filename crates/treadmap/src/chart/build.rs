@@ -554,8 +554,13 @@ impl ChartFitter {
     /// Finds the nodes of `grid` again on a (measured, partial) surface in the wheel frame:
     /// the centreline through the visible tags, u anchored at each of them (their map u, v),
     /// sections at the map's u_i, nodes at its v_j. Columns the surface does not reach stay
-    /// [`NodeStatus::NoSurface`]. `nodes` is overwritten (and reused: no reallocation when
-    /// the grid is the same).
+    /// [`NodeStatus::NoSurface`]; nodes in data gaps up to `section.max_gap_mm` are
+    /// [`NodeStatus::Bridged`], larger holes stay holes. `nodes` is overwritten (and reused:
+    /// no reallocation when the grid is the same).
+    ///
+    /// Use the map's settings: `pole` is the map's section pole, and the fitter's
+    /// `normal_mode` and `neutral_offset_mm` must be the map's (`ChartParams::du`/`dv` are
+    /// not used: the grid is given).
     pub fn fit_nodes(
         &self,
         surface: ChartSurface,

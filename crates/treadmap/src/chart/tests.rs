@@ -207,6 +207,9 @@ fn the_same_nodes_are_found_on_a_noisy_partial_cloud() {
         }
     }
     let rms = (sum / count as f64).sqrt();
+    eprintln!(
+        "noisy patch: {count} nodes, position RMS {rms:.4} mm, worst {worst:.4} mm vs the reference nodes; {summary:?}"
+    );
     assert!(count > 30_000, "{count} nodes");
     assert!(rms < 0.15 && worst < 1.0, "rms {rms}, worst {worst}");
     assert_eq!(hole_nodes, 0, "the 20 mm hole must stay a hole");
