@@ -126,30 +126,27 @@ fn outer_inside_inner() {
     assert_no_map(dir.path());
 }
 
-#[test]
-fn flipped_outer_normals() {
+/// Bakes with the faces of one surface reversed and expects the flipped-normals error.
+fn check_flipped(name: &str, mesh: treadmap::TriangleMesh) {
     let dir = tempfile::tempdir().unwrap();
     write_reference(dir.path());
-    let mut outer = to_scanner(tread());
-    for f in &mut outer.faces {
+    let mut mesh = to_scanner(mesh);
+    for f in &mut mesh.faces {
         f.swap(1, 2);
     }
-    write_mesh(&dir.path().join("outer.ply"), &outer);
-    assert_clean_failure(&run_bake(dir.path(), &[]), "outer.ply", "flipped normals");
+    write_mesh(&dir.path().join(name), &mesh);
+    assert_clean_failure(&run_bake(dir.path(), &[]), name, "flipped normals");
     assert_no_map(dir.path());
 }
 
 #[test]
+fn flipped_outer_normals() {
+    check_flipped("outer.ply", tread());
+}
+
+#[test]
 fn flipped_inner_normals() {
-    let dir = tempfile::tempdir().unwrap();
-    write_reference(dir.path());
-    let mut inner = to_scanner(liner());
-    for f in &mut inner.faces {
-        f.swap(1, 2);
-    }
-    write_mesh(&dir.path().join("inner.ply"), &inner);
-    assert_clean_failure(&run_bake(dir.path(), &[]), "inner.ply", "flipped normals");
-    assert_no_map(dir.path());
+    check_flipped("inner.ply", liner());
 }
 
 #[test]

@@ -18,6 +18,27 @@ pub const LINER_PSI: f64 = 0.6 * PI;
 pub const RING_PSI: f64 = 0.5 * PI;
 pub const N_TAGS: u32 = 40;
 
+/// `treadmap bake` on the files [`write_reference`] writes, into `map.tif`.
+pub const BAKE: [&str; 9] = [
+    "bake",
+    "--inner",
+    "inner.ply",
+    "--outer",
+    "outer.ply",
+    "--tags",
+    "tags.csv",
+    "--out",
+    "map.tif",
+];
+
+/// [`BAKE`] with `out` as the map and `extra` options.
+pub fn bake_args<'a>(out: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args: Vec<&str> = BAKE[..8].to_vec();
+    args.push(out);
+    args.extend_from_slice(extra);
+    args
+}
+
 pub fn scanner_from_wheel() -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(-350.0, 1200.0, 95.0),

@@ -5,21 +5,9 @@
 //! points (Catmull–Rom tangents in θ, Gauss–Legendre quadrature), on the measuring surface
 //! (the points pushed out by the neutral offset along the surface normal).
 
+use super::pspline::{GAUSS_W, GAUSS_X};
 use crate::geometry::{Point, Vector};
 use std::f64::consts::TAU;
-
-const GAUSS_X: [f64; 4] = [
-    0.069_431_844_202_973_71,
-    0.330_009_478_207_571_9,
-    0.669_990_521_792_428_1,
-    0.930_568_155_797_026_3,
-];
-const GAUSS_W: [f64; 4] = [
-    0.173_927_422_568_726_9,
-    0.326_072_577_431_273_1,
-    0.326_072_577_431_273_1,
-    0.173_927_422_568_726_9,
-];
 
 /// Smooth interpolation of scalar samples `(x, y)` (x increasing): cubic Hermite with
 /// three-point slopes; periodic with `period` when given, held constant beyond the ends

@@ -15,6 +15,21 @@ const MAD_TO_SIGMA: f64 = 1.4826;
 /// without data and without curvature stay determined.
 const RIDGE: f64 = 1e-12;
 
+/// Gauss–Legendre nodes and weights on [0, 1] (4 points: exact for degree 7), for the arc
+/// lengths of the section curves and the centreline.
+pub(crate) const GAUSS_X: [f64; 4] = [
+    0.069_431_844_202_973_71,
+    0.330_009_478_207_571_9,
+    0.669_990_521_792_428_1,
+    0.930_568_155_797_026_3,
+];
+pub(crate) const GAUSS_W: [f64; 4] = [
+    0.173_927_422_568_726_9,
+    0.326_072_577_431_273_1,
+    0.326_072_577_431_273_1,
+    0.173_927_422_568_726_9,
+];
+
 /// A fitted cubic spline `f(x)` on uniform knots over `[start, start + n_segments·step]`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct UniformCubic {

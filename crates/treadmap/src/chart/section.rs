@@ -9,23 +9,10 @@
 //! points in any order. An inner liner section (a C open towards the rim) is star-shaped
 //! about a point in the cavity, loaded or not.
 
-use super::pspline::{self, PsplineParams, PsplineWorkspace, UniformCubic};
+use super::pspline::{self, GAUSS_W, GAUSS_X, PsplineParams, PsplineWorkspace, UniformCubic};
 use nalgebra::Vector2;
 use serde::{Deserialize, Serialize};
 
-/// Gauss–Legendre nodes and weights on [0, 1] (4 points: exact for degree 7).
-const GAUSS_X: [f64; 4] = [
-    0.069_431_844_202_973_71,
-    0.330_009_478_207_571_9,
-    0.669_990_521_792_428_1,
-    0.930_568_155_797_026_3,
-];
-const GAUSS_W: [f64; 4] = [
-    0.173_927_422_568_726_9,
-    0.326_072_577_431_273_1,
-    0.326_072_577_431_273_1,
-    0.173_927_422_568_726_9,
-];
 /// Newton steps for inverting arc length and for foot points.
 const NEWTON_STEPS: usize = 8;
 
