@@ -34,7 +34,10 @@ fn bench_read(c: &mut Criterion) {
     let mesh = torus(1000, 1000);
     let mut group = c.benchmark_group("ply_read_1M_vertices_2M_faces");
     group.sample_size(10);
-    for (name, encoding) in [("binary", PlyEncoding::BinaryLittleEndian), ("ascii", PlyEncoding::Ascii)] {
+    for (name, encoding) in [
+        ("binary", PlyEncoding::BinaryLittleEndian),
+        ("ascii", PlyEncoding::Ascii),
+    ] {
         let path = dir.path().join(format!("{name}.ply"));
         let options = WriteOptions {
             ply_encoding: encoding,

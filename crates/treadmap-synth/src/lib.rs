@@ -1,4 +1,12 @@
 //! Synthetic tyres, loads and measurements with exact ground truth.
-//!
-//! Empty until the synthetic-data issue lands: the crate exists so that the workspace already
-//! shows where generated data comes from.
+
+pub mod error;
+pub mod model;
+pub mod pattern;
+pub mod profile;
+pub mod spec;
+
+pub use error::{ScenarioError, SpecError, SynthError};
+pub use model::{SurfacePoint, TagChart, TyreModel};
+pub use pattern::SurfaceClass;
+pub use spec::TyreSpec;
