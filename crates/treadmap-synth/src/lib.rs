@@ -1,6 +1,7 @@
 //! Synthetic tyres, loads and measurements with exact ground truth.
 
 pub mod error;
+pub mod mesh;
 pub mod model;
 pub mod pattern;
 pub mod profile;

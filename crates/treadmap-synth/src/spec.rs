@@ -322,10 +322,10 @@ impl TyreSpec {
                     root_radius_mm: 3.0,
                 },
                 sipe: SipeSpec {
-                    width_mm: 1.2,
-                    depth_mm: 7.0,
+                    width_mm: 1.0,
+                    depth_mm: 6.0,
                     end_margin_mm: 3.0,
-                    draft_deg: 2.0,
+                    draft_deg: 8.0,
                 },
                 phase_deg: 0.0,
             }),

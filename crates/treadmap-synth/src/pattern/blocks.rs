@@ -313,7 +313,7 @@ mod tests {
         let p = pattern();
         let deep = (0..5000)
             .map(|i| p.sample(i as f64 * 0.0004, 0.0))
-            .filter(|s| (s.height - (12.0 - 7.0)).abs() < 1e-9)
+            .filter(|s| (s.height - (12.0 - 6.0)).abs() < 1e-9)
             .count();
         assert!(deep > 0);
     }
