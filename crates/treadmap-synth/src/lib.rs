@@ -1,10 +1,13 @@
 //! Synthetic tyres, loads and measurements with exact ground truth.
 
 pub mod error;
+pub mod mechanics;
 pub mod mesh;
 pub mod model;
+pub mod obstacle;
 pub mod pattern;
 pub mod profile;
+pub mod scenario;
 pub mod spec;
 
 pub use error::{ScenarioError, SpecError, SynthError};

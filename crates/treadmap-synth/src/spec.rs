@@ -157,18 +157,26 @@ pub struct TagSpec {
     pub first_tag_angle_deg: f64,
 }
 
-/// Stiffness of the carcass shell and the tread rubber for the mechanical model.
+/// Stiffness of the carcass shell and the tread rubber for the mechanical model (a radial
+/// carcass: meridians inextensible, hoop stiffness from the belt under the tread only).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct CarcassSpec {
     /// Effective bending modulus: bending stiffness is `E·h³/12` with `h` the local rubber
     /// thickness without tread (MPa).
     pub bending_modulus_mpa: f64,
-    /// Extra factor on the circumferential bending stiffness of the crown (belts, plies).
+    /// Extra factors on the bending stiffness under the belt, round the tyre and across it
+    /// (belt and tread stiffen the crown).
     pub crown_circumferential_factor: f64,
-    /// Membrane stiffness along the circumference (N/mm).
-    pub membrane_stiffness_n_per_mm: f64,
-    /// In-plane shear stiffness (N/mm).
-    pub shear_stiffness_n_per_mm: f64,
+    pub crown_meridian_factor: f64,
+    /// Factor on the bending stiffness at the bead (wire, apex, rim flange support), reached
+    /// at the toe from the start of the bead thickness ramp.
+    pub bead_stiffening: f64,
+    /// Hoop (circumferential) membrane stiffness under the belt and in the sidewalls (N/mm).
+    pub crown_membrane_n_per_mm: f64,
+    pub sidewall_membrane_n_per_mm: f64,
+    /// In-plane shear stiffness under the belt and in the sidewalls (N/mm).
+    pub crown_shear_n_per_mm: f64,
+    pub sidewall_shear_n_per_mm: f64,
     /// Compression modulus of the tread rubber bonded to the carcass (MPa): the contact
     /// pressure on a lug is this times its compression over its height.
     pub rubber_compression_modulus_mpa: f64,
@@ -220,9 +228,13 @@ impl TyreSpec {
             },
             carcass: CarcassSpec {
                 bending_modulus_mpa: 60.0,
-                crown_circumferential_factor: 1.0,
-                membrane_stiffness_n_per_mm: 1500.0,
-                shear_stiffness_n_per_mm: 150.0,
+                crown_circumferential_factor: 4.0,
+                crown_meridian_factor: 5.0,
+                bead_stiffening: 20.0,
+                crown_membrane_n_per_mm: 3000.0,
+                sidewall_membrane_n_per_mm: 60.0,
+                crown_shear_n_per_mm: 150.0,
+                sidewall_shear_n_per_mm: 20.0,
                 rubber_compression_modulus_mpa: 15.0,
             },
             camera_half_width_mm: 150.0,
@@ -336,8 +348,12 @@ impl TyreSpec {
             carcass: CarcassSpec {
                 bending_modulus_mpa: 40.0,
                 crown_circumferential_factor: 3.0,
-                membrane_stiffness_n_per_mm: 3000.0,
-                shear_stiffness_n_per_mm: 200.0,
+                crown_meridian_factor: 3.0,
+                bead_stiffening: 20.0,
+                crown_membrane_n_per_mm: 8000.0,
+                sidewall_membrane_n_per_mm: 50.0,
+                crown_shear_n_per_mm: 300.0,
+                sidewall_shear_n_per_mm: 15.0,
                 rubber_compression_modulus_mpa: 20.0,
             },
             camera_half_width_mm: 140.0,
