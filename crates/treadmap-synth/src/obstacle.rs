@@ -309,13 +309,13 @@ pub struct ObstacleOptions {
 impl Default for ObstacleOptions {
     fn default() -> Self {
         ObstacleOptions {
-            indenter_radius_mm: 20.0,
+            indenter_radius_mm: 40.0,
             indenter_length_mm: 150.0,
             cleat_width_mm: 40.0,
             cleat_height_mm: 50.0,
             long_cleat_length_mm: 600.0,
             lat_cleat_length_mm: 500.0,
-            cleat_edge_radius_mm: 3.0,
+            cleat_edge_radius_mm: 5.0,
             cleat_base_plate: true,
         }
     }

@@ -116,6 +116,8 @@ pub struct LoadedTyre<'a> {
     pub contact_force: Vector,
     /// The obstacle's position (its top at `y = first_contact + deflection`) at first contact.
     pub first_contact_y: f64,
+    /// Chart box `(u_start, u_length, v_min, v_max)` round every pressed column.
+    pub pressed_region: Option<(f64, f64, f64, f64)>,
 }
 
 /// The obstacle of `scenario` with its top (the part that meets the tyre) at `y = 0`.
@@ -213,6 +215,7 @@ pub fn load<'a>(
             solver: None,
             contact_force: Vector::zeros(),
             first_contact_y: 0.0,
+            pressed_region: None,
         });
     };
     let touch = first_contact(model, &shape);
@@ -262,6 +265,7 @@ pub fn load<'a>(
         solver: Some(solution.report.clone()),
         contact_force: solution.contact_force,
         first_contact_y: touch,
+        pressed_region: region,
     };
     if let Some(r) = region {
         let worst = loaded.worst_compression_share(r);
@@ -466,6 +470,65 @@ mod experiment {
                 )
                 .unwrap();
                 writeln!(f, "{kind}0,{},{},{},0,0", r.x, r.y, r.z).unwrap();
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod strain_map {
+    use super::*;
+    use crate::spec::TyreSpec;
+    use std::io::Write;
+
+    #[test]
+    #[ignore]
+    fn dump_strain() {
+        let name = std::env::var("TYRE").unwrap_or("agri".into());
+        let sc = std::env::var("SCEN").unwrap_or("plate:40".into());
+        let model = TyreModel::new(&TyreSpec::by_name(&name).unwrap()).unwrap();
+        let scenario = Scenario::parse(&sc).unwrap();
+        let loaded = load(
+            &model,
+            &scenario,
+            &ObstacleOptions::default(),
+            &MechanicsOptions::default(),
+            (CONTACT_CENTRE - 0.61, CONTACT_CENTRE + 0.61),
+        )
+        .unwrap();
+        let mut f = std::fs::File::create("/tmp/strain.csv").unwrap();
+        writeln!(f, "u,v,eu,ev,shear").unwrap();
+        let uc = model.u_of_theta(CONTACT_CENTRE);
+        let h = 0.5;
+        for i in 0..400 {
+            let u = uc - 220.0 + i as f64 * 1.1;
+            for j in 0..300 {
+                let v = -150.0 + j as f64;
+                let neutral = std::env::var("NEUTRAL").is_ok();
+                let l = |du: f64, dv: f64| {
+                    let p = loaded.inner_point(u + du, v + dv);
+                    if neutral {
+                        p.position + p.normal * 4.0
+                    } else {
+                        p.position
+                    }
+                };
+                let r = |du: f64, dv: f64| {
+                    let p = model.inner_point(u + du, v + dv);
+                    if neutral {
+                        p.position + p.normal * 4.0
+                    } else {
+                        p.position
+                    }
+                };
+                let a = (l(h, 0.0) - l(-h, 0.0)) / (2.0 * h);
+                let b = (l(0.0, h) - l(0.0, -h)) / (2.0 * h);
+                let a0 = (r(h, 0.0) - r(-h, 0.0)) / (2.0 * h);
+                let b0 = (r(0.0, h) - r(0.0, -h)) / (2.0 * h);
+                let eu = a.norm() / a0.norm() - 1.0;
+                let ev = b.norm() / b0.norm() - 1.0;
+                let sh = a.dot(&b) / (a.norm() * b.norm()) - a0.dot(&b0) / (a0.norm() * b0.norm());
+                writeln!(f, "{},{},{},{},{}", u - uc, v, eu, ev, sh).unwrap();
             }
         }
     }

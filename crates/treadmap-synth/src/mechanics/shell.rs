@@ -36,6 +36,8 @@ const GAUSS_WEIGHTS: [f64; 4] = [
 /// Penalty stiffness keeping the far bead on its seat (N/mm): large against every other
 /// stiffness, so the bead moves by well under a micrometre.
 const BEAD_CLAMP_STIFFNESS: f64 = 1e4;
+/// Width over which the tread's bending stiffening fades out at the pattern's edge (mm).
+const TREAD_STIFFENING_RAMP: f64 = 25.0;
 /// Twist stiffness as a fraction of the meridian bending stiffness.
 const TWIST_FRACTION: f64 = 0.5;
 /// Sub-samples per side when averaging the tread over a contact cell.
@@ -192,6 +194,7 @@ impl NeutralGeometry {
         );
         let carcass = &model.spec().carcass;
         let th = &model.spec().thickness;
+        let tread_half_width = model.pattern().half_width();
         let mut breakpoints: Vec<f64> = profile
             .breakpoints()
             .iter()
@@ -215,13 +218,19 @@ impl NeutralGeometry {
                     .clamp(0.0, 1.0);
                 let bending = carcass.bending_modulus_mpa * h * h * h / 12.0
                     * (1.0 + (carcass.bead_stiffening - 1.0) * bead_weight);
-                let crown_weight = 1.0
+                // The belt (hoop membrane, shear) spans the crown; the tread rubber, which
+                // stiffens the crown in bending, runs as far as the pattern does.
+                let belt_weight = 1.0
                     - ((v.abs() - th.crown_to_sidewall_mm[0])
                         / (th.crown_to_sidewall_mm[1] - th.crown_to_sidewall_mm[0]).max(1e-9))
                     .clamp(0.0, 1.0);
-                let circ_factor = 1.0 + (carcass.crown_circumferential_factor - 1.0) * crown_weight;
-                let blend = |crown: f64, side: f64| side + (crown - side) * crown_weight;
-                let meridian_factor = blend(carcass.crown_meridian_factor, 1.0);
+                let tread_weight = 1.0
+                    - ((v.abs() - (tread_half_width - TREAD_STIFFENING_RAMP))
+                        / TREAD_STIFFENING_RAMP)
+                        .clamp(0.0, 1.0);
+                let circ_factor = 1.0 + (carcass.crown_circumferential_factor - 1.0) * tread_weight;
+                let blend = |crown: f64, side: f64| side + (crown - side) * belt_weight;
+                let meridian_factor = 1.0 + (carcass.crown_meridian_factor - 1.0) * tread_weight;
                 Sample {
                     s,
                     v,
@@ -231,7 +240,7 @@ impl NeutralGeometry {
                     beta0: profile.turning_angle(v),
                     meridian_bending: bending * meridian_factor,
                     circumferential_bending: bending * circ_factor,
-                    twist: TWIST_FRACTION * bending,
+                    twist: TWIST_FRACTION * bending * (meridian_factor * circ_factor).sqrt(),
                     membrane: blend(
                         carcass.crown_membrane_n_per_mm,
                         carcass.sidewall_membrane_n_per_mm,
@@ -447,9 +456,8 @@ struct StationState {
     tangent: Vec<Vector>,
     /// `∂X/∂p`, `samples × 3 × P`, row-major by sample then coordinate.
     dx: Vec<f64>,
-    /// Unit normal `e_Θ × ∂X/∂s` (normalised) and its derivative `∂N/∂p` (same layout).
-    normal: Vec<Vector>,
-    dn: Vec<f64>,
+    /// `∂t/∂p` of the meridian tangent (same layout as `dx`).
+    dt: Vec<f64>,
     /// Tangent-angle change at the samples.
     angle_change: Vec<f64>,
     /// Far bead's displacement (closure) and its derivative `2 × K`.
@@ -476,8 +484,7 @@ fn station_state(
         Vec::new()
     };
     let mut angle_change = Vec::with_capacity(n);
-    let mut normal = Vec::with_capacity(n);
-    let mut dn = if with_derivatives {
+    let mut dt_rows = if with_derivatives {
         vec![0.0; n * 3 * pn]
     } else {
         Vec::new()
@@ -486,7 +493,6 @@ fn station_state(
     let mut delta = Vector2::zeros();
     let mut d_delta = vec![Vector2::zeros(); k];
     let mut dt = vec![Vector::zeros(); pn];
-    let mut de_t = vec![Vector::zeros(); pn];
     for (j, sample) in geometry.samples.iter().enumerate() {
         for node in &geometry.bins[j] {
             let beta = node.beta0 + geometry.angle_change(&node.angle, a);
@@ -518,10 +524,6 @@ fn station_state(
         let e_t = Vector::new(-st, ct, 0.0);
         let t = e_r * dr + e_t * (r_now * turn_slope) + Vector::z() * dz;
         tangent.push(t);
-        let w = e_t.cross(&t);
-        let w_norm = w.norm();
-        let nrm = w / w_norm;
-        normal.push(nrm);
         if with_derivatives {
             let row = &mut dx[j * 3 * pn..(j + 1) * 3 * pn];
             for (q, d) in d_delta.iter().enumerate() {
@@ -537,16 +539,7 @@ fn station_state(
                     row[pn + k + f - 1] = c * ct;
                 }
             }
-            // ∂N/∂p = (I − N Nᵀ) ∂w/∂p / |w|, w = e_Θ × t.
-            let nrow = &mut dn[j * 3 * pn..(j + 1) * 3 * pn];
-            let mut put = |q: usize, dw: Vector| {
-                let d = (dw - nrm * nrm.dot(&dw)) / w_norm;
-                nrow[q] = d.x;
-                nrow[pn + q] = d.y;
-                nrow[2 * pn + q] = d.z;
-            };
             dt.fill(Vector::zeros());
-            de_t.fill(Vector::zeros());
             for (q, d) in d_delta.iter().enumerate() {
                 // dR/daₖ enters through R·Θ'.
                 dt[q] += e_t * (d.x * turn_slope);
@@ -565,11 +558,13 @@ fn station_state(
                     let c_slope = sample.turning.derivatives[r];
                     let q = k + f - 1;
                     dt[q] += e_t * (dr * c + r_now * c_slope) - e_r * (r_now * turn_slope * c);
-                    de_t[q] = -e_r * c;
                 }
             }
-            for q in 0..pn {
-                put(q, de_t[q].cross(&t) + e_t.cross(&dt[q]));
+            let trow = &mut dt_rows[j * 3 * pn..(j + 1) * 3 * pn];
+            for (q, d) in dt.iter().enumerate() {
+                trow[q] = d.x;
+                trow[pn + q] = d.y;
+                trow[2 * pn + q] = d.z;
             }
         }
     }
@@ -587,8 +582,7 @@ fn station_state(
         x,
         tangent,
         dx,
-        normal,
-        dn,
+        dt: dt_rows,
         angle_change,
         closure: delta,
         closure_d,
@@ -814,13 +808,41 @@ impl Accumulator {
         }
     }
 
-    /// `row[slot] += cᵀ·∂N/∂p` at sample `j`.
-    fn add_normal_derivative(&mut self, slot: usize, state: &StationState, j: usize, c: Vector) {
+    /// `row[slot] += cᵀ·∂t/∂p` (meridian tangent) at sample `j`.
+    fn add_tangent_derivative(&mut self, slot: usize, state: &StationState, j: usize, c: Vector) {
         let pn = self.pn;
-        let dn = &state.dn[j * 3 * pn..(j + 1) * 3 * pn];
+        let dt = &state.dt[j * 3 * pn..(j + 1) * 3 * pn];
         let row = &mut self.row[slot * pn..(slot + 1) * pn];
         for q in 0..pn {
-            row[q] += c.x * dn[q] + c.y * dn[pn + q] + c.z * dn[2 * pn + q];
+            row[q] += c.x * dt[q] + c.y * dt[pn + q] + c.z * dt[2 * pn + q];
+        }
+    }
+
+    /// `row += cᵀ·∂N/∂p` at sample `j` of the anchor (slot 1), where the normal is
+    /// `N = w/|w|`, `w = (X_next − X_prev) × t`: it depends on both neighbours' positions and
+    /// on the anchor's tangent.
+    fn add_normal_derivative(
+        &mut self,
+        states: [&StationState; 3],
+        active: [bool; 3],
+        j: usize,
+        c: Vector,
+    ) {
+        let chord = states[2].x[j] - states[0].x[j];
+        let t = states[1].tangent[j];
+        let w = chord.cross(&t);
+        let len = w.norm();
+        let n = w / len;
+        let q = (c - n * n.dot(&c)) / len;
+        let tq = t.cross(&q);
+        if active[2] {
+            self.add_position_derivative(2, states[2], j, tq);
+        }
+        if active[0] {
+            self.add_position_derivative(0, states[0], j, -tq);
+        }
+        if active[1] {
+            self.add_tangent_derivative(1, states[1], j, q.cross(&chord));
         }
     }
 }
@@ -1002,11 +1024,16 @@ impl<'a> ShellProblem<'a> {
             let grad = obstacle.gradient(&envelope);
             force -= grad * (cell.stiffness * gap);
             if assemble {
-                acc.clear_row(1, 1);
+                acc.clear_row(0, 2);
                 acc.add_position_derivative(1, state, j, grad * w);
-                acc.add_normal_derivative(1, state, j, grad * (w * cell.height));
+                acc.add_normal_derivative(
+                    [&states[i - 1], state, &states[i + 1]],
+                    [is_active(i - 1), true, is_active(i + 1)],
+                    j,
+                    grad * (w * cell.height),
+                );
             }
-            acc.commit(w * gap, 1, 1);
+            acc.commit(w * gap, 0, 2);
         }
 
         // Circumferential bending at i.
@@ -1028,7 +1055,12 @@ impl<'a> ShellProblem<'a> {
                     acc.add_position_derivative(0, &states[i - 1], j, n * (w * scale / hm));
                 }
                 acc.add_position_derivative(1, state, j, n * (-w * scale * (1.0 / hp + 1.0 / hm)));
-                acc.add_normal_derivative(1, state, j, curvature_vector * w);
+                acc.add_normal_derivative(
+                    [&states[i - 1], state, &states[i + 1]],
+                    [is_active(i - 1), true, is_active(i + 1)],
+                    j,
+                    curvature_vector * w,
+                );
                 if is_active(i + 1) {
                     acc.add_position_derivative(2, &states[i + 1], j, n * (w * scale / hp));
                 }
@@ -1243,9 +1275,27 @@ struct Minimised {
     force: Vector,
 }
 
-/// The solver's surface normals: each station's `e_Θ × ∂X/∂s`, normalised.
+/// Unit surface normals `∂X/∂θ × ∂X/∂s` at every station and sample, with `∂X/∂θ` from the
+/// neighbouring stations (one-sided at the held ends): the material lines' direction.
 fn normals(states: &[StationState]) -> Vec<Vec<Vector>> {
-    states.iter().map(|s| s.normal.clone()).collect()
+    let n = states.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = if i == 0 {
+                (0, 1)
+            } else if i + 1 == n {
+                (n - 2, n - 1)
+            } else {
+                (i - 1, i + 1)
+            };
+            states[i]
+                .tangent
+                .iter()
+                .enumerate()
+                .map(|(j, t)| (states[b].x[j] - states[a].x[j]).cross(t).normalize())
+                .collect()
+        })
+        .collect()
 }
 
 fn circumferential_reference(
