@@ -20,6 +20,10 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
+    Contact(commands::contact::ContactArgs),
+    /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
+    Section(commands::section::SectionArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +31,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Contact(args) => commands::contact::run(args),
+        Command::Section(args) => commands::section::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
