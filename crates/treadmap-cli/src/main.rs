@@ -24,6 +24,8 @@ enum Command {
     Contact(commands::contact::ContactArgs),
     /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
     Section(commands::section::SectionArgs),
+    /// Synthetic tyre, reference scan and loaded cases with exact ground truth.
+    Synth(commands::synth::SynthArgs),
 }
 
 fn main() -> ExitCode {
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
         Command::Convert(args) => commands::convert::run(args),
         Command::Contact(args) => commands::contact::run(args),
         Command::Section(args) => commands::section::run(args),
+        Command::Synth(args) => commands::synth::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -123,6 +123,10 @@ pub struct Case {
     /// `h`, `compression`, `contact`, `surface_class`.
     pub outer_truth: TriangleMesh,
     pub wheel_from_camera: Isometry3<f64>,
+    /// The obstacle where the load left it (wheel frame); `None` unloaded.
+    pub obstacle: Option<crate::obstacle::Obstacle>,
+    /// Strain and displacement maps of the inner surface over the view (for pictures).
+    pub maps: truth::CaseMaps,
     pub truth: Truth,
 }
 
@@ -346,7 +350,7 @@ pub fn generate_case(
 
     // Truth figures.
     let tag_us: Vec<f64> = visible.iter().map(|t| t.u).collect();
-    let strain = truth::inner_strain(&loaded, &fov);
+    let (strain, maps) = truth::inner_strain(&loaded, &fov);
     let arcs = truth::inner_arc_length(&loaded, &fov, &tag_us);
     let figures = truth::contact_figures(
         &loaded,
@@ -413,59 +417,8 @@ pub fn generate_case(
         outer_measured,
         outer_truth,
         wheel_from_camera,
+        obstacle: loaded.obstacle.clone(),
+        maps,
         truth,
     })
-}
-
-#[cfg(test)]
-mod experiment {
-    use super::*;
-    use crate::spec::TyreSpec;
-
-    #[test]
-    #[ignore]
-    fn suite_figures() {
-        let name = std::env::var("TYRE").unwrap_or("agri".into());
-        let model = TyreModel::new(&TyreSpec::by_name(&name).unwrap()).unwrap();
-        let options = if std::env::var("COARSE").is_ok() {
-            SynthOptions::coarse()
-        } else {
-            SynthOptions::default()
-        };
-        let list = std::env::var("SCENARIOS").unwrap_or("none,plate:10,plate:20,plate:30,plate:40,point:20,long-cleat:30,long-cleat:30:60,lat-cleat:30".into());
-        for sc in Scenario::parse_list(&list).unwrap() {
-            let t0 = std::time::Instant::now();
-            let case = generate_case(&model, &sc, &options, 1).unwrap();
-            let t = &case.truth;
-            println!(
-                "{:18} {:6.2}s D {:5.2} reach {:6.3} carcass {:6.2} F {:7.0} N | strain max {:.4}% (t {:.4} c {:.4}) circ {:.4}% mer {:.4}% | arc centre {:+.4}% mer {:+.4}% tag {:+.4}% | comp max {:.3} mean {:.3} | area {:7.0} L {:5.1} W {:5.1} | at u {:.1} v {:.1} | it {:?} pts {} tris {} meas {} hidden {}",
-                sc.to_string(),
-                t0.elapsed().as_secs_f64(),
-                t.deflection_mm,
-                t.deflection_reached_mm,
-                t.carcass_deflection_mm,
-                t.contact_force_n,
-                100.0 * t.inner_strain.max_abs,
-                100.0 * t.inner_strain.max_tension,
-                100.0 * t.inner_strain.max_compression,
-                100.0 * t.inner_strain.circumferential_max_abs,
-                100.0 * t.inner_strain.meridional_max_abs,
-                100.0 * t.inner_arc_length.centreline_change,
-                100.0 * t.inner_arc_length.meridian_change,
-                100.0 * t.inner_arc_length.worst_tag_interval_change,
-                t.lug_compression.max_mm,
-                t.lug_compression.mean_contact_mm,
-                t.contact.net_area_mm2,
-                t.contact.length_mm,
-                t.contact.width_mm,
-                t.inner_strain.at_u - model.u_of_theta(CONTACT_CENTRE),
-                t.inner_strain.at_v,
-                t.solver.as_ref().map(|s| s.iterations),
-                t.inner_cloud.points,
-                t.outer_truth.faces,
-                t.outer_measured.faces,
-                t.outer_measured.hidden_vertices
-            );
-        }
-    }
 }

@@ -10,6 +10,7 @@ pub mod obstacle;
 pub mod pattern;
 pub mod profile;
 pub mod random;
+pub mod render;
 pub mod scenario;
 pub mod spec;
 pub mod truth;

@@ -162,19 +162,36 @@ rim, Kirchhoff material lines about a neutral surface below the inner surface; t
 compressible columns with volume-preserving wall bulge; Levenberg-Marquardt under displacement \
 control";
 
-/// The inner surface's strain over the view.
-pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> StrainTruth {
+/// Maps over the camera's view on a chart grid: the largest principal strain of the inner
+/// surface and its displacement along the reference normal. Row-major, rows along `v`.
+#[derive(Clone, Debug, Default)]
+pub struct CaseMaps {
+    pub cols: usize,
+    pub rows: usize,
+    /// `u − u(contact centre)` and `v` extents (mm).
+    pub x_range: (f64, f64),
+    pub y_range: (f64, f64),
+    pub strain: Vec<f32>,
+    pub displacement: Vec<f32>,
+}
+
+/// The inner surface's strain over the view, and the maps behind it.
+pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> (StrainTruth, CaseMaps) {
     let model = loaded.model;
     let nu = ((fov.u_length / STRAIN_STEP).floor() as usize).max(1);
     let nv = ((2.0 * fov.half_width_mm / STRAIN_STEP).floor() as usize).max(1);
     let h = STRAIN_DIFFERENCE;
-    let cells: Vec<StrainTruth> = (0..=nu)
+    let du = fov.u_length / nu as f64;
+    let dv = 2.0 * fov.half_width_mm / nv as f64;
+    let columns: Vec<(StrainTruth, Vec<f32>, Vec<f32>)> = (0..=nu)
         .into_par_iter()
         .map(|i| {
-            let u = fov.u_start + i as f64 * fov.u_length / nu as f64;
+            let u = fov.u_start + i as f64 * du;
             let mut best = StrainTruth::default();
+            let mut strains = Vec::with_capacity(nv + 1);
+            let mut moves = Vec::with_capacity(nv + 1);
             for j in 0..=nv {
-                let v = (-fov.half_width_mm + j as f64 * 2.0 * fov.half_width_mm / nv as f64)
+                let v = (-fov.half_width_mm + j as f64 * dv)
                     .clamp(-model.half_length() + h, model.half_length() - h);
                 let loaded_at = |du: f64, dv: f64| loaded.inner_point(u + du, v + dv).position;
                 let reference_at = |du: f64, dv: f64| model.inner_point(u + du, v + dv).position;
@@ -183,12 +200,18 @@ pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> StrainTruth {
                     let b = (f(0.0, h) - f(0.0, -h)) / (2.0 * h);
                     Matrix2::new(a.dot(&a), a.dot(&b), a.dot(&b), b.dot(&b))
                 };
+                let reference = model.inner_point(u, v);
+                moves.push(
+                    (loaded.inner_point(u, v).position - reference.position).dot(&reference.normal)
+                        as f32,
+                );
                 let g = metric(&loaded_at);
                 let g0 = metric(&reference_at);
                 let e_u = (g[(0, 0)] / g0[(0, 0)]).sqrt() - 1.0;
                 let e_v = (g[(1, 1)] / g0[(1, 1)]).sqrt() - 1.0;
                 // Principal stretches: eigenvalues of G0⁻¹G.
                 let Some(inv) = g0.try_inverse() else {
+                    strains.push(f32::NAN);
                     continue;
                 };
                 let c = inv * g;
@@ -198,6 +221,7 @@ pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> StrainTruth {
                 let (l1, l2) = (0.5 * tr + disc, 0.5 * tr - disc);
                 let (s1, s2) = (l1.max(0.0).sqrt() - 1.0, l2.max(0.0).sqrt() - 1.0);
                 let big = s1.abs().max(s2.abs());
+                strains.push(big as f32);
                 best.max_tension = best.max_tension.max(s1);
                 best.max_compression = best.max_compression.min(s2);
                 best.circumferential_max_abs = best.circumferential_max_abs.max(e_u.abs());
@@ -208,11 +232,18 @@ pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> StrainTruth {
                     best.at_v = v;
                 }
             }
-            best
+            (best, strains, moves)
         })
         .collect();
     let mut out = StrainTruth::default();
-    for c in cells {
+    let (cols, rows) = (nu + 1, nv + 1);
+    let mut strain = vec![f32::NAN; cols * rows];
+    let mut displacement = vec![f32::NAN; cols * rows];
+    for (i, (c, strains, moves)) in columns.into_iter().enumerate() {
+        for j in 0..rows {
+            strain[j * cols + i] = strains[j];
+            displacement[j * cols + i] = moves[j];
+        }
         out.max_tension = out.max_tension.max(c.max_tension);
         out.max_compression = out.max_compression.min(c.max_compression);
         out.circumferential_max_abs = out.circumferential_max_abs.max(c.circumferential_max_abs);
@@ -223,7 +254,16 @@ pub fn inner_strain(loaded: &LoadedTyre, fov: &FieldOfView) -> StrainTruth {
             out.at_v = c.at_v;
         }
     }
-    out
+    let half_u = 0.5 * fov.u_length;
+    let maps = CaseMaps {
+        cols,
+        rows,
+        x_range: (-half_u - 0.5 * du, half_u + 0.5 * du),
+        y_range: (-fov.half_width_mm - 0.5 * dv, fov.half_width_mm + 0.5 * dv),
+        strain,
+        displacement,
+    };
+    (out, maps)
 }
 
 fn polyline_length(points: impl Iterator<Item = Point>) -> f64 {

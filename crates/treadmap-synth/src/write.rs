@@ -116,6 +116,7 @@ pub fn write_suite(
     options: &SynthOptions,
     seed: u64,
     out: &Path,
+    pictures: bool,
     on_done: impl Fn(&FolderSummary) + Sync,
 ) -> Result<Vec<FolderSummary>, SynthError> {
     options.validate()?;
@@ -132,10 +133,16 @@ pub fn write_suite(
         .map(|job| match job {
             Job::Reference => {
                 let reference = generate_reference(model, &options.reference, seed)?;
-                write_reference(&stage.path(REFERENCE_FOLDER), &reference)?;
+                let dir = stage.path(REFERENCE_FOLDER);
+                write_reference(&dir, &reference)?;
+                let mut files = vec!["inner.ply", "outer.ply", "tags.csv", "truth.json"];
+                if pictures {
+                    crate::render::reference_pictures(model, &reference, &dir)?;
+                    files.extend(["tread_map.png", "tread_below.png"]);
+                }
                 let summary = FolderSummary {
                     folder: REFERENCE_FOLDER.into(),
-                    files: vec!["inner.ply", "outer.ply", "tags.csv", "truth.json"],
+                    files,
                     description: format!(
                         "inner {} triangles, outer {} triangles, {} tags",
                         reference.inner.faces.len(),
@@ -149,17 +156,27 @@ pub fn write_suite(
             Job::Case(scenario) => {
                 let case = generate_case(model, scenario, options, seed)?;
                 let folder = scenario.folder_name();
-                write_case(&stage.path(&folder), &case)?;
+                let dir = stage.path(&folder);
+                write_case(&dir, &case)?;
+                let mut files = vec![
+                    "inner.ply",
+                    "tags.csv",
+                    "outer_measured.ply",
+                    "outer_truth.ply",
+                    "truth.json",
+                ];
+                if pictures {
+                    crate::render::case_pictures(model, &case, &dir)?;
+                    files.extend([
+                        "outer_below.png",
+                        "inner_displacement.png",
+                        "inner_strain.png",
+                    ]);
+                }
                 let t = &case.truth;
                 let summary = FolderSummary {
                     folder,
-                    files: vec![
-                        "inner.ply",
-                        "tags.csv",
-                        "outer_measured.ply",
-                        "outer_truth.ply",
-                        "truth.json",
-                    ],
+                    files,
                     description: format!(
                         "{} inner points, {} tags; deflection {:.1} mm, contact {:.0} mm², \
 lug compression ≤ {:.2} mm, inner strain ≤ {:.3} %",

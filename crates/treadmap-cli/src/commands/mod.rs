@@ -2,3 +2,4 @@ pub mod contact;
 pub mod convert;
 pub mod info;
 pub mod section;
+pub mod synth;

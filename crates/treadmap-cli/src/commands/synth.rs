@@ -167,16 +167,12 @@ pub fn run(args: SynthArgs) -> Result<()> {
         &options,
         args.seed,
         &args.out,
+        args.render,
         |summary| eprintln!("  {}: {}", summary.folder, summary.description),
     )?;
-    if args.render {
-        let pictures = treadmap_synth::render::render_suite(&model, &args.out, &summaries)?;
-        for p in &pictures {
-            eprintln!("  picture {}", p.display());
-        }
-    }
+    let files: usize = summaries.iter().map(|s| s.files.len()).sum();
     println!(
-        "wrote {}: {} ({}), reference and {} case{} in {:.1} s",
+        "wrote {}: {} ({}), reference and {} case{}, {files} files in {:.1} s",
         args.out.display(),
         spec.name,
         spec.designation,

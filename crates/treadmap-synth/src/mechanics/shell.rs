@@ -104,7 +104,6 @@ impl Default for ShellOptions {
 /// A sample across the meridian.
 #[derive(Clone, Debug)]
 struct Sample {
-    s: f64,
     v: f64,
     /// Quadrature width of the sample along `s`.
     width: f64,
@@ -232,7 +231,6 @@ impl NeutralGeometry {
                 let blend = |crown: f64, side: f64| side + (crown - side) * belt_weight;
                 let meridian_factor = 1.0 + (carcass.crown_meridian_factor - 1.0) * tread_weight;
                 Sample {
-                    s,
                     v,
                     width,
                     r0: p.x,
@@ -636,12 +634,10 @@ struct CircumferentialReference {
 }
 
 /// A shell with its stations, reference state and tread cells, ready to be loaded.
-pub struct ShellProblem<'a> {
-    model: &'a TyreModel,
+pub struct ShellProblem {
     geometry: NeutralGeometry,
     stations: Vec<f64>,
     reference: Vec<StationState>,
-    reference_normals: Vec<Vec<Vector>>,
     circumferential: Vec<Vec<CircumferentialReference>>,
     cells: Vec<Vec<Cell>>,
     options: ShellOptions,
@@ -847,8 +843,8 @@ impl Accumulator {
     }
 }
 
-impl<'a> ShellProblem<'a> {
-    pub fn new(model: &'a TyreModel, centre: f64, options: &ShellOptions) -> ShellProblem<'a> {
+impl ShellProblem {
+    pub fn new(model: &TyreModel, centre: f64, options: &ShellOptions) -> ShellProblem {
         let geometry = NeutralGeometry::new(model, options);
         let stations = station_angles(centre, options);
         let zero = vec![0.0; geometry.parameters()];
@@ -865,11 +861,9 @@ impl<'a> ShellProblem<'a> {
             .map(|i| tread_cells(model, &geometry, &stations, i))
             .collect();
         ShellProblem {
-            model,
             geometry,
             stations,
             reference,
-            reference_normals,
             circumferential,
             cells,
             options: *options,
@@ -973,7 +967,6 @@ impl<'a> ShellProblem<'a> {
         let g = &self.geometry;
         let pn = g.parameters();
         let k = g.angle_count;
-        let carcass = &self.model.spec().carcass;
         let mut acc = Accumulator::new(pn, assemble);
         let is_active = |station: usize| station >= 1 && station <= self.active();
         let dtheta = 0.5 * (self.stations[i + 1] - self.stations[i - 1]);
@@ -1394,48 +1387,3 @@ fn tread_cells(
 
 /// The contact centre of every load: the tyre is pressed at `−y`.
 pub const CONTACT_CENTRE: f64 = -FRAC_PI_2;
-
-#[cfg(test)]
-mod experiment {
-    use super::*;
-    use crate::obstacle::Plane;
-    use crate::spec::TyreSpec;
-
-    #[test]
-    #[ignore]
-    fn plate_experiment() {
-        for name in ["agri", "suv"] {
-            let model = TyreModel::new(&TyreSpec::by_name(name).unwrap()).unwrap();
-            let mut lowest = f64::INFINITY;
-            for a in 0..400 {
-                let theta = CONTACT_CENTRE - 0.2 + 0.4 * a as f64 / 400.0;
-                for b in 0..400 {
-                    let v = -150.0 + 300.0 * b as f64 / 400.0;
-                    let u = model.u_of_theta(theta);
-                    let p = model.outer_point(u, v).unwrap();
-                    lowest = lowest.min(p.y);
-                }
-            }
-            let t0 = std::time::Instant::now();
-            let mut options = ShellOptions::default();
-            if let Ok(step) = std::env::var("LOAD_STEP") {
-                options.load_step_mm = step.parse().unwrap();
-            }
-            let problem = ShellProblem::new(&model, CONTACT_CENTRE, &options);
-            let t1 = t0.elapsed();
-            for d in [10.0, 40.0] {
-                let t = std::time::Instant::now();
-                let sol = problem.solve(d, |x| Obstacle::Plate {
-                    plane: Plane::through(Point::new(0.0, lowest + x, 0.0), Vector::y_axis()),
-                });
-                println!(
-                    "{name} D {d}: setup {:?} solve {:?} force {:?} report {:?}",
-                    t1,
-                    t.elapsed(),
-                    sol.contact_force,
-                    sol.report
-                );
-            }
-        }
-    }
-}
