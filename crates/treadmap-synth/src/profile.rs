@@ -161,7 +161,7 @@ lower the bead toe or reduce the bead radius",
         let mut v = 0.0;
         for (i, (sense, radius, centre, from, to)) in specs.into_iter().enumerate() {
             let length = radius * (to - from) * sense;
-            if !(length > 0.0) {
+            if length.is_nan() || length <= 0.0 {
                 return bad(format!("the {} arc has no length", ARC_NAMES[i]));
             }
             arcs.push(Arc {

@@ -159,9 +159,10 @@ impl fmt::Display for Scenario {
             Scenario::Plate { deflection } => write!(f, "plate:{deflection}"),
             Scenario::Point { deflection } => write!(f, "point:{deflection}"),
             Scenario::LatCleat { deflection } => write!(f, "lat-cleat:{deflection}"),
-            Scenario::LongCleat { deflection, offset } if offset == 0.0 => {
-                write!(f, "long-cleat:{deflection}")
-            }
+            Scenario::LongCleat {
+                deflection,
+                offset: 0.0,
+            } => write!(f, "long-cleat:{deflection}"),
             Scenario::LongCleat { deflection, offset } => {
                 write!(f, "long-cleat:{deflection}:{offset}")
             }

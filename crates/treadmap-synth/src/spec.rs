@@ -350,7 +350,7 @@ impl TyreSpec {
                 crown_circumferential_factor: 8.0,
                 crown_meridian_factor: 8.0,
                 bead_stiffening: 20.0,
-                crown_membrane_n_per_mm: 20000.0,
+                crown_membrane_n_per_mm: 12000.0,
                 sidewall_membrane_n_per_mm: 100.0,
                 crown_shear_n_per_mm: 250.0,
                 sidewall_shear_n_per_mm: 60.0,

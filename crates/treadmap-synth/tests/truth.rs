@@ -214,6 +214,26 @@ fn contact_area_grows_with_deflection() {
         assert!(w[1] > w[0], "areas {areas:?}");
     }
     assert!(areas[0] > 500.0, "{areas:?}");
+    // The SUV's flat, belted crown lifts off in the centre at large deflections; its
+    // shoulders keep the area growing.
+    let suv = TyreModel::new(&TyreSpec::suv()).expect("built-in tyre");
+    let areas: Vec<f64> = {
+        use rayon::prelude::*;
+        ["plate:10", "plate:20", "plate:30", "plate:40"]
+            .par_iter()
+            .map(|s| {
+                let scenario = Scenario::parse(s).expect("scenario");
+                generate_case(&suv, &scenario, &options(), 3)
+                    .expect("case")
+                    .truth
+                    .contact
+                    .net_area_mm2
+            })
+            .collect()
+    };
+    for w in areas.windows(2) {
+        assert!(w[1] > w[0], "suv areas {areas:?}");
+    }
 }
 
 #[test]

@@ -127,7 +127,8 @@ impl BandedMatrix {
                 let idx = i * w + (j + b - i);
                 let sum = self.data[idx] - dot;
                 if i == j {
-                    if !(sum > 0.0) {
+                    // NaN and non-positive pivots both fail.
+                    if sum.is_nan() || sum <= 0.0 {
                         return Err(NotPositiveDefinite { row: i });
                     }
                     self.data[idx] = sum.sqrt();
@@ -152,17 +153,19 @@ impl BandCholesky {
         let mut x = rhs.to_vec();
         for i in 0..f.n {
             let lo = i.saturating_sub(f.bandwidth);
-            let mut s = x[i];
-            for k in lo..i {
-                s -= f.data[f.at(i, k)] * x[k];
-            }
-            x[i] = s / f.data[f.at(i, i)];
+            let row = f.at(i, lo);
+            let dot: f64 = f.data[row..row + (i - lo)]
+                .iter()
+                .zip(&x[lo..i])
+                .map(|(a, b)| a * b)
+                .sum();
+            x[i] = (x[i] - dot) / f.data[f.at(i, i)];
         }
         for i in (0..f.n).rev() {
             let hi = (i + f.bandwidth).min(f.n - 1);
             let mut s = x[i];
-            for k in i + 1..=hi {
-                s -= f.data[f.at(k, i)] * x[k];
+            for (k, xk) in x.iter().enumerate().take(hi + 1).skip(i + 1) {
+                s -= f.data[f.at(k, i)] * xk;
             }
             x[i] = s / f.data[f.at(i, i)];
         }

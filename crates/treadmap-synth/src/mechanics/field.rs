@@ -277,3 +277,61 @@ pub fn reference_neutral(model: &TyreModel, depth: f64, theta: f64, s: f64) -> N
         normal: p.normal,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mechanics::shell::{CONTACT_CENTRE, ShellOptions, ShellProblem};
+    use crate::obstacle::{Obstacle, Plane};
+    use crate::spec::TyreSpec;
+
+    #[test]
+    fn a_zero_solution_tabulates_the_reference_exactly() {
+        let model = TyreModel::new(&TyreSpec::agri()).unwrap();
+        let options = ShellOptions {
+            fine_step_deg: 5.0,
+            window_half_angle_deg: 40.0,
+            ..ShellOptions::default()
+        };
+        let problem = ShellProblem::new(&model, CONTACT_CENTRE, &options);
+        let far = Obstacle::Plate {
+            plane: Plane::through(Point::new(0.0, -1000.0, 0.0), Vector::y_axis()),
+        };
+        let solution = problem.solve(1.0, |_| far.clone());
+        let field = DeformationField::new(
+            &model,
+            problem.geometry(),
+            &solution,
+            CONTACT_CENTRE,
+            (CONTACT_CENTRE - 0.3, CONTACT_CENTRE + 0.3),
+            2.0,
+            2.0,
+        );
+        let depth = model.neutral_depth();
+        for k in 0..50 {
+            let theta = CONTACT_CENTRE - 0.25 + 0.01 * k as f64;
+            let s = -200.0 + 8.0 * k as f64;
+            let a = field.neutral(&model, theta, s);
+            let b = reference_neutral(&model, depth, theta, s);
+            assert!((a.position - b.position).norm() < 1e-9);
+            assert!((a.normal - b.normal).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn natural_spline_interpolates_and_is_smooth() {
+        let x = [0.0, 0.7, 1.5, 3.0, 3.2, 5.0];
+        let y: Vec<f64> = x.iter().map(|t: &f64| t.sin()).collect();
+        let m = natural_spline(&x, &y);
+        for i in 0..x.len() - 1 {
+            let (v, _) = spline_at(&x, &y, &m, i, x[i]);
+            assert!((v - y[i]).abs() < 1e-12);
+            // Slopes agree across knots.
+            if i + 1 < x.len() - 1 {
+                let (_, left) = spline_at(&x, &y, &m, i, x[i + 1]);
+                let (_, right) = spline_at(&x, &y, &m, i + 1, x[i + 1]);
+                assert!((left - right).abs() < 1e-9);
+            }
+        }
+    }
+}

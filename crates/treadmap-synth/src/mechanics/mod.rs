@@ -49,10 +49,15 @@
 //!
 //! # Magnitudes (uninflated, rigid obstacles, as in the paper's test)
 //!
-//! The built-in stiffnesses give a few kN at 40 mm on a plate, lug compression of tenths of a
-//! millimetre to about a millimetre, and inner-liner strains of order `c/R` (the flattened crown)
-//! that largely cancel along the centreline, so the arc length over the camera's view changes
-//! by far less than 1 %. `truth.json` records every one of them per case.
+//! With the built-in stiffnesses (`CarcassSpec`) the agri tyre carries 0.8 kN at 10 mm and
+//! 4.1 kN at 40 mm on a plate. Mean lug compression over the contact is 0.6–0.9 mm (peaks of
+//! 1–3 mm at the ends of the contact; several mm under cleat edges and the indenter, where
+//! independent columns are more local than real rubber). The inner liner stretches by about
+//! `c·Δκ` (0.5–1 %) across the flattened crown and by several per cent (about 10 % at 40 mm) at
+//! the shoulders at the ends of the contact, where the sidewalls shear and fold; over the
+//! camera's view the centreline and the central meridian change length by well under 1 %.
+//! From about 30 mm the crown lifts off in the centre, more for the flat belted SUV crown, as
+//! uninflated tyres do (the paper reports it at 42 mm). `truth.json` records every figure.
 
 pub mod banded;
 pub mod bspline;

@@ -790,14 +790,13 @@ impl Accumulator {
                     continue;
                 }
                 let db = &state_b.dx[j * 3 * pn..(j + 1) * 3 * pn];
-                for qa in 0..pn {
+                let [g0, g1, g2] = &gda;
+                for (qa, ((a0, a1), a2)) in g0.iter().zip(g1).zip(g2).enumerate() {
                     let row = (slot_a * pn + qa) * n + slot_b * pn;
                     let q_end = if slot_a == slot_b { qa + 1 } else { pn };
                     for qb in 0..q_end {
-                        self.h[row + qb] += sign_b
-                            * (db[qb] * gda[0][qa]
-                                + db[pn + qb] * gda[1][qa]
-                                + db[2 * pn + qb] * gda[2][qa]);
+                        self.h[row + qb] +=
+                            sign_b * (db[qb] * a0 + db[pn + qb] * a1 + db[2 * pn + qb] * a2);
                     }
                 }
             }
@@ -1136,13 +1135,16 @@ impl ShellProblem {
                     let r = w * (cosine - reference.shear);
                     if assemble {
                         acc.clear_row(slot, slot + 1);
+                        // d cos = (b·da + a·db)/(|a||b|) − cos (a·da/|a|² + b·db/|b|²).
                         let inv = w / (length * la);
+                        let on_chord = along * inv - chord * (w * cosine / (length * length));
+                        let on_along = chord * inv - along * (w * cosine / (la * la));
                         if second_active {
-                            acc.add_position_derivative(slot + 1, sb, j, along * inv);
+                            acc.add_position_derivative(slot + 1, sb, j, on_chord);
                         }
                         if first_active {
-                            acc.add_position_derivative(slot, sa, j, -(along + chord) * inv);
-                            acc.add_position_derivative(slot, sa, j2, chord * inv);
+                            acc.add_position_derivative(slot, sa, j, -(on_chord + on_along));
+                            acc.add_position_derivative(slot, sa, j2, on_along);
                         }
                     }
                     acc.commit(r, slot, slot + 1);
@@ -1387,3 +1389,116 @@ fn tread_cells(
 
 /// The contact centre of every load: the tyre is pressed at `−y`.
 pub const CONTACT_CENTRE: f64 = -FRAC_PI_2;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::obstacle::Plane;
+    use crate::spec::TyreSpec;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn coarse() -> ShellOptions {
+        ShellOptions {
+            fine_step_deg: 4.0,
+            fine_half_angle_deg: 20.0,
+            coarse_step_deg: 10.0,
+            window_half_angle_deg: 50.0,
+            crown_knot_spacing_mm: 40.0,
+            side_knot_spacing_mm: 60.0,
+            crown_sample_spacing_mm: 10.0,
+            side_sample_spacing_mm: 20.0,
+            ..ShellOptions::default()
+        }
+    }
+
+    fn random_params(problem: &ShellProblem, seed: u64, scale: f64) -> Vec<Vec<f64>> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let pn = problem.geometry.parameters();
+        (0..problem.stations.len())
+            .map(|i| {
+                if i == 0 || i + 1 == problem.stations.len() {
+                    vec![0.0; pn]
+                } else {
+                    (0..pn).map(|_| rng.random_range(-scale..scale)).collect()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn gradient_matches_finite_differences_of_the_energy() {
+        let model = TyreModel::new(&TyreSpec::agri()).unwrap();
+        let problem = ShellProblem::new(&model, CONTACT_CENTRE, &coarse());
+        let params = random_params(&problem, 1, 2e-3);
+        // A plate well into the tread, so contact, bending, membrane and shear all act.
+        let obstacle = Obstacle::Plate {
+            plane: Plane::through(Point::new(0.0, -385.0, 0.0), Vector::y_axis()),
+        };
+        let evaluation = problem.evaluate(&params, &obstacle, true);
+        let (_, gradient, _) = evaluation.system.unwrap();
+        let pn = problem.geometry.parameters();
+        let mut rng = ChaCha8Rng::seed_from_u64(2);
+        let h = 1e-6;
+        for _ in 0..25 {
+            let station = rng.random_range(1..=problem.active());
+            let q = rng.random_range(0..pn);
+            let mut plus = params.clone();
+            plus[station][q] += h;
+            let mut minus = params.clone();
+            minus[station][q] -= h;
+            let numeric = (problem.evaluate(&plus, &obstacle, false).energy
+                - problem.evaluate(&minus, &obstacle, false).energy)
+                / (2.0 * h);
+            let analytic = gradient[(station - 1) * pn + q];
+            assert!(
+                (numeric - analytic).abs() < 1e-6 * (1.0 + numeric.abs()),
+                "station {station} parameter {q}: analytic {analytic} numeric {numeric}"
+            );
+        }
+    }
+
+    #[test]
+    fn columns_match_the_solver_stations() {
+        let model = TyreModel::new(&TyreSpec::suv()).unwrap();
+        let problem = ShellProblem::new(&model, CONTACT_CENTRE, &coarse());
+        let params = random_params(&problem, 3, 5e-3);
+        let g = &problem.geometry;
+        let s_values: Vec<f64> = g.samples.iter().map(|_| 0.0).collect();
+        let _ = s_values;
+        for i in [1, problem.stations.len() / 2] {
+            let state = station_state(g, problem.stations[i], &params[i], false);
+            // Sample positions from the arbitrary-s integrator.
+            let s: Vec<f64> = (0..g.samples.len())
+                .map(|j| {
+                    let v = g.samples[j].v;
+                    g.s_of_v(&model, v)
+                })
+                .collect();
+            let zero = vec![0.0; g.parameters()];
+            let frames = g.column(&model, problem.stations[i], &params[i], &zero, &s);
+            for (j, f) in frames.iter().enumerate() {
+                let d = (f.position.coords - state.x[j]).norm();
+                assert!(d < 1e-6, "station {i} sample {j}: {d}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_unloaded_shell_stays_the_reference() {
+        let model = TyreModel::new(&TyreSpec::agri()).unwrap();
+        let problem = ShellProblem::new(&model, CONTACT_CENTRE, &coarse());
+        let far = Obstacle::Plate {
+            plane: Plane::through(Point::new(0.0, -1000.0, 0.0), Vector::y_axis()),
+        };
+        let solution = problem.solve(1.0, |_| far.clone());
+        assert!(
+            solution
+                .parameters
+                .iter()
+                .flatten()
+                .all(|p| p.abs() < 1e-12)
+        );
+        assert_eq!(solution.contact_force.norm(), 0.0);
+    }
+}
