@@ -49,6 +49,21 @@ fn case(item: &str) -> &'static Case {
         .1
 }
 
+/// The loaded coarse agri tyre of `item`, for checks against the deformed surfaces.
+fn loaded(item: &str) -> mechanics::LoadedTyre<'static> {
+    let o = options();
+    let scenario = Scenario::parse(item).expect("scenario");
+    let fov = FieldOfView::new(agri(), &o.case.measurement, CONTACT_CENTRE);
+    mechanics::load(
+        agri(),
+        &scenario,
+        &o.case.obstacle,
+        &o.case.mechanics,
+        fov.theta_range,
+    )
+    .expect("loads")
+}
+
 /// Möller–Trumbore: distance along `dir` from `origin` to the triangle, if hit ahead.
 fn ray_triangle(origin: &Point, dir: &Vector, tri: [Point; 3]) -> Option<f64> {
     let e1 = tri[1] - tri[0];
@@ -254,21 +269,11 @@ fn inner_surface_strains_a_little_and_keeps_its_arc_length() {
     }
     // Kirchhoff offset: along the centreline the inner liner's strain is the neutral surface's
     // plus the neutral depth times the change of the (signed) circumferential curvature.
-    let o = options();
-    let fov = FieldOfView::new(model, &o.case.measurement, CONTACT_CENTRE);
     let c = model.neutral_depth();
     let r_inner = model.centreline_radius();
     let kappa0 = 1.0 / (r_inner + c);
     for item in ["plate:20", "long-cleat:30:60"] {
-        let scenario = Scenario::parse(item).expect("scenario");
-        let loaded = mechanics::load(
-            model,
-            &scenario,
-            &o.case.obstacle,
-            &o.case.mechanics,
-            fov.theta_range,
-        )
-        .expect("loads");
+        let loaded = loaded(item);
         for offset in [-120.0, -60.0, 0.0, 45.0, 110.0] {
             let u0 = model.u_of_theta(CONTACT_CENTRE) + offset;
             let h = 2.0;
@@ -298,17 +303,7 @@ fn inner_surface_strains_a_little_and_keeps_its_arc_length() {
 #[test]
 fn beads_stay_on_the_rim_and_the_unloaded_case_is_the_reference() {
     let model = agri();
-    let o = options();
-    let scenario = Scenario::parse("plate:40").expect("scenario");
-    let fov = FieldOfView::new(model, &o.case.measurement, CONTACT_CENTRE);
-    let loaded = mechanics::load(
-        model,
-        &scenario,
-        &o.case.obstacle,
-        &o.case.mechanics,
-        fov.theta_range,
-    )
-    .expect("loads");
+    let loaded = loaded("plate:40");
     let half = model.half_length();
     for k in -10..=10 {
         let u = model.u_of_theta(CONTACT_CENTRE) + 15.0 * k as f64;
@@ -352,16 +347,8 @@ fn inner_cloud_noise_outliers_and_tags_match_the_settings() {
     let o = options();
     let c = case("plate:30");
     let m = &o.case.measurement;
-    let scenario = Scenario::parse("plate:30").expect("scenario");
     let fov = FieldOfView::new(model, m, CONTACT_CENTRE);
-    let loaded = mechanics::load(
-        model,
-        &scenario,
-        &o.case.obstacle,
-        &o.case.mechanics,
-        fov.theta_range,
-    )
-    .expect("loads");
+    let loaded = loaded("plate:30");
     let n = c.inner_cloud.len();
     assert!(
         n > m.inner_points * 8 / 10 && n <= m.inner_points * 11 / 10,
