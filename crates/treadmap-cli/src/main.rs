@@ -20,6 +20,8 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
+    Compare(Box<commands::compare::CompareArgs>),
     /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
     Contact(commands::contact::ContactArgs),
     /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
@@ -33,6 +35,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Compare(args) => commands::compare::run(*args),
         Command::Contact(args) => commands::contact::run(args),
         Command::Section(args) => commands::section::run(args),
         Command::Synth(args) => commands::synth::run(args),

@@ -1,3 +1,4 @@
+pub mod compare;
 pub mod contact;
 pub mod convert;
 pub mod info;

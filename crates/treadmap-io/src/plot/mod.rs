@@ -1,4 +1,5 @@
-//! Figures made of lines and points (the section figure), as SVG or PNG, with the bundled font.
+//! Charts made of lines, points and bars (as opposed to rasters, see [`crate::image`]): the
+//! section figure (SVG or PNG) and the histogram of signed distances, with the bundled font.
 
 mod section;
 
@@ -17,3 +18,6 @@ pub enum PlotError {
     #[error(transparent)]
     Write(#[from] WriteError),
 }
+mod histogram;
+
+pub use histogram::{HistogramPlot, Marker, render_histogram};
