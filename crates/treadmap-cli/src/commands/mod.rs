@@ -3,3 +3,4 @@ pub mod contact;
 pub mod convert;
 pub mod info;
 pub mod section;
+pub mod synth;
