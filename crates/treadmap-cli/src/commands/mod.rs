@@ -5,3 +5,4 @@ pub mod convert;
 pub mod info;
 pub mod section;
 pub mod split;
+pub mod synth;
