@@ -154,7 +154,7 @@ impl ChartParams {
                 max_gap_mm: 5.0,
                 min_points: 8,
             },
-            centreline_spacing_mm: 1.0,
+            centreline_spacing_mm: 5.0,
             slab_half_width_mm: 0.5,
         }
     }
