@@ -6,6 +6,24 @@ use crate::image::{ColourScale, Heatmap, RenderError, RgbImage, render_heatmap, 
 use std::path::Path;
 use treadmap::bake::ThicknessMap;
 
+/// Share of cells at each end of the value range left out of the colour scale, so that a
+/// few stray cells (a near-zero hit at a bead seat) do not wash out the tread.
+const COLOUR_CLIP_FRACTION: f64 = 0.001;
+
+/// The value range between the `COLOUR_CLIP_FRACTION` quantiles of the finite values.
+fn colour_range(values: &[f32]) -> Option<(f64, f64)> {
+    let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
+    if finite.is_empty() {
+        return None;
+    }
+    let last = finite.len() - 1;
+    let lo_k = (last as f64 * COLOUR_CLIP_FRACTION) as usize;
+    let hi_k = (last as f64 * (1.0 - COLOUR_CLIP_FRACTION)) as usize;
+    let lo = *finite.select_nth_unstable_by(lo_k, f32::total_cmp).1 as f64;
+    let hi = *finite.select_nth_unstable_by(hi_k, f32::total_cmp).1 as f64;
+    (hi > lo).then_some((lo, hi))
+}
+
 /// Renders the preview; `name` (the map's file name) goes into the title.
 pub fn render_map_preview(map: &ThicknessMap, name: &str) -> Result<RgbImage, RenderError> {
     let grid = map.info.grid;
@@ -26,7 +44,7 @@ pub fn render_map_preview(map: &ThicknessMap, name: &str) -> Result<RgbImage, Re
         x_label: "u along the centreline (mm)".into(),
         y_label: "v (mm)".into(),
         value_label: "thickness (mm)".into(),
-        value_range: None,
+        value_range: colour_range(&map.thickness),
         colours: ColourScale::Viridis,
         scale_bar: true,
     })
