@@ -5,6 +5,8 @@
 //!
 //! - [`geometry`], [`units`] — the data: point clouds, triangle meshes, tags, cross-section
 //!   curves, in millimetres; recognising scans saved in metres.
+//! - [`frame`], [`chart`], [`bake`], [`scan`] — the wheel frame from the tags, the (u, v)
+//!   chart on the inner surface, the baked tread thickness map, inner/outer split of a scan.
 //! - [`spatial`] — BVH over mesh triangles: exact signed closest points, first-hit rays.
 //! - [`spline`] — parametric C² cubic splines (2D and 3D) with arc length and its inverse.
 //! - [`compare`] — an estimate against a measured outside: ICP, signed distances, statistics.
@@ -15,9 +17,13 @@
 //!
 //! This crate does no file I/O and no printing: see `treadmap-io` and the `treadmap` binary.
 
+pub mod bake;
+pub mod chart;
 pub mod compare;
 pub mod contact;
+pub mod frame;
 pub mod geometry;
+pub mod scan;
 pub mod section;
 pub mod spatial;
 pub mod spline;
