@@ -20,6 +20,18 @@ enum Command {
     Info(commands::info::InfoArgs),
     /// Convert a scan between PLY, OBJ, STL and XYZ/CSV (or rescale a tag list).
     Convert(commands::convert::ConvertArgs),
+    /// Bake a tread thickness map (.tif + .png preview) from a reference scan and its tags.
+    Bake(commands::bake::BakeArgs),
+    /// Split a full-tyre mesh into its inner and outer surfaces, using the tags' frame.
+    Split(commands::split::SplitArgs),
+    /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
+    Compare(Box<commands::compare::CompareArgs>),
+    /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
+    Contact(commands::contact::ContactArgs),
+    /// The 2D cross-section method: bake a thickness profile, apply it, extract curves.
+    Section(commands::section::SectionArgs),
+    /// Synthetic tyre, reference scan and loaded cases with exact ground truth.
+    Synth(commands::synth::SynthArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +39,12 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),
         Command::Convert(args) => commands::convert::run(args),
+        Command::Bake(args) => commands::bake::run(args),
+        Command::Split(args) => commands::split::run(args),
+        Command::Compare(args) => commands::compare::run(*args),
+        Command::Contact(args) => commands::contact::run(args),
+        Command::Section(args) => commands::section::run(args),
+        Command::Synth(args) => commands::synth::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

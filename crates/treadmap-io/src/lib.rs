@@ -1,5 +1,6 @@
 //! File formats for treadmap: scans (PLY, OBJ, STL, XYZ/CSV/TXT), tag lists and
-//! cross-section curves. Every reader names the file in its error; every writer is atomic.
+//! cross-section curves, scanned ink prints. Every reader names the file in its error; every
+//! writer is atomic.
 
 mod atomic;
 mod chunks;
@@ -7,8 +8,13 @@ mod columns;
 pub mod curve;
 mod error;
 pub mod image;
+pub mod map;
 pub mod obj;
+pub mod plot;
 pub mod ply;
+pub mod print;
+pub mod profile;
+pub mod scan_image;
 pub mod stl;
 pub mod tags;
 pub mod xyz;
@@ -16,6 +22,8 @@ pub mod xyz;
 pub use atomic::{write_atomically, write_atomically_with, write_bytes_atomically};
 pub use error::{ReadError, ReadErrorKind, WriteError, WriteErrorKind};
 pub use ply::PlyEncoding;
+pub use profile::{read_profile, write_prediction, write_profile};
+pub use scan_image::{ScanImage, read_scan_image, write_grey_png};
 
 use std::fs::File;
 use std::io::{BufReader, Read};
@@ -87,7 +95,7 @@ pub struct Scan {
 }
 
 /// Opens a file for reading, with the checks every reader needs.
-fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
+pub(crate) fn open_input(path: &Path) -> Result<(File, u64), ReadErrorKind> {
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
         return Err(ReadErrorKind::IsDirectory);
@@ -181,12 +189,17 @@ pub enum FileKind {
     Tags,
     /// A cross-section curve (`x,y`).
     Curve,
+    /// A tread thickness map (`.tif`).
+    Map,
 }
 
 impl FileKind {
     /// Decides from the extension and, for text tables, the first row: a header with `id` is
-    /// a tag list, two columns are a curve, anything else is a cloud.
+    /// a tag list, two columns are a curve, anything else is a cloud; `.tif` is a map.
     pub fn detect(path: &Path) -> Result<FileKind, ReadError> {
+        if map::is_map_path(path) {
+            return Ok(FileKind::Map);
+        }
         let is_table = matches!(
             ScanFormat::from_path(path),
             Some(ScanFormat::Columns { .. })
