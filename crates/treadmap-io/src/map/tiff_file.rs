@@ -1,6 +1,7 @@
 //! The map as TIFF: page 1 is the thickness (32-bit float, mm, NaN where cut), page 2 the
-//! cell status (8-bit: 0 measured, 1 filled, 2 cut); the chart and provenance are JSON in
-//! page 1's ImageDescription. Rows run from the highest v at the top of the image to the
+//! cell status (8-bit: 0 measured, 1 filled, 2 cut), pages 3–5 the x, y and z of the reference
+//! inner surface at each node (32-bit float, mm, wheel frame, NaN where there is none); the
+//! chart and provenance are JSON in page 1's ImageDescription. Rows run from the highest v at the top of the image to the
 //! lowest at the bottom, so that any image viewer shows the map the way the preview does;
 //! columns are u from 0. Both pages are Deflate-compressed; values are stored bit-exact.
 
@@ -17,6 +18,12 @@ use treadmap::bake::{CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, T
 /// What the status page's description says, for anyone opening the file elsewhere.
 const STATUS_DESCRIPTION: &str =
     "treadmap cell status: 0 measured, 1 filled (interpolated hole), 2 cut (beyond the bead ends)";
+/// Descriptions of the reference-surface pages.
+const INNER_DESCRIPTIONS: [&str; 3] = [
+    "treadmap reference inner surface x (mm, wheel frame)",
+    "treadmap reference inner surface y (mm, wheel frame)",
+    "treadmap reference inner surface z (mm, wheel frame)",
+];
 
 /// Whether a path names a map file (by extension).
 pub fn is_map_path(path: &Path) -> bool {
@@ -46,6 +53,14 @@ fn encode<W: Write + Seek>(writer: W, map: &ThicknessMap, metadata: &str) -> tif
         .write_tag(Tag::ImageDescription, STATUS_DESCRIPTION)?;
     page.encoder().write_tag(Tag::Software, software.as_str())?;
     page.write_data(&flip_rows(&codes, grid.n_u))?;
+    for (axis, description) in INNER_DESCRIPTIONS.iter().enumerate() {
+        let values: Vec<f32> = map.inner.iter().map(|p| p[axis]).collect();
+        let mut page = encoder.new_image::<Gray32Float>(w, h)?;
+        page.encoder()
+            .write_tag(Tag::ImageDescription, *description)?;
+        page.encoder().write_tag(Tag::Software, software.as_str())?;
+        page.write_data(&flip_rows(&values, grid.n_u))?;
+    }
     Ok(())
 }
 
@@ -62,6 +77,7 @@ pub fn write_map(path: &Path, map: &ThicknessMap) -> Result<(), WriteError> {
         || grid.n_v == 0
         || map.thickness.len() != grid.len()
         || map.status.len() != grid.len()
+        || map.inner.len() != grid.len()
     {
         return Err(WriteErrorKind::CannotHold(format!(
             "map of {} values and {} states does not fit its {} × {} grid",
@@ -103,6 +119,12 @@ fn read_inner(path: &Path) -> Result<ThicknessMap, ReadErrorKind> {
         return Err(malformed(format!(
             "TIFF is not a treadmap map (format `{}`)",
             info.format
+        )));
+    }
+    if info.format_version < MAP_FORMAT_VERSION {
+        return Err(malformed(format!(
+            "map format version {} is older than this treadmap reads ({MAP_FORMAT_VERSION}): bake it again",
+            info.format_version
         )));
     }
     if info.format_version > MAP_FORMAT_VERSION {
@@ -147,10 +169,36 @@ fn read_inner(path: &Path) -> Result<ThicknessMap, ReadErrorKind> {
             CellStatus::from_code(c).ok_or_else(|| malformed(format!("unknown cell status {c}")))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    let mut axes: Vec<Vec<f32>> = Vec::with_capacity(3);
+    for name in ["x", "y", "z"] {
+        if !decoder.more_images() {
+            return Err(malformed(format!(
+                "the reference inner surface page ({name}) is missing"
+            )));
+        }
+        decoder
+            .next_image()
+            .map_err(|e| malformed(format!("inner surface {name} page: {e}")))?;
+        match decoder
+            .read_image()
+            .map_err(|e| malformed(format!("inner surface {name} page: {e}")))?
+        {
+            DecodingResult::F32(v) if v.len() == grid.len() => axes.push(flip_rows(&v, grid.n_u)),
+            _ => {
+                return Err(malformed(format!(
+                    "inner surface {name} page is not 32-bit float"
+                )));
+            }
+        }
+    }
+    let inner = (0..grid.len())
+        .map(|k| [axes[0][k], axes[1][k], axes[2][k]])
+        .collect();
     Ok(ThicknessMap {
         info,
         thickness,
         status,
+        inner,
     })
 }
 
@@ -219,6 +267,7 @@ mod tests {
                         v: 0.0,
                         normal_offset_mm: -0.2,
                         used: true,
+                        position: [330.25, 0.0, 0.1],
                     },
                     TagChartPosition {
                         id: 1,
@@ -226,6 +275,7 @@ mod tests {
                         v: f64::NAN,
                         normal_offset_mm: f64::NAN,
                         used: false,
+                        position: [329.0, 20.5, -0.3],
                     },
                 ],
                 sources: vec![SourceFile {
@@ -236,6 +286,15 @@ mod tests {
                 }],
                 stats,
             },
+            inner: (0..grid.len())
+                .map(|k| {
+                    if k % 11 == 3 {
+                        [f32::NAN; 3]
+                    } else {
+                        [300.0 + k as f32 * 0.01, -(k as f32) * 0.5, 0.25 * k as f32]
+                    }
+                })
+                .collect(),
             thickness,
             status,
         }
@@ -249,6 +308,9 @@ mod tests {
         write_map(&path, &map).unwrap();
         let back = read_map(&path).unwrap();
         assert_eq!(back.status, map.status);
+        for (a, b) in back.inner.iter().flatten().zip(map.inner.iter().flatten()) {
+            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
+        }
         for (a, b) in back.thickness.iter().zip(&map.thickness) {
             assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()));
         }

@@ -383,6 +383,16 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         })
         .collect();
     let stats = map_stats(&thickness, &status);
+    let inner_nodes: Vec<[f32; 3]> = (0..grid.len())
+        .map(|k| {
+            if nodes.status[k].has_surface() {
+                let p = nodes.positions[k];
+                [p.x as f32, p.y as f32, p.z as f32]
+            } else {
+                [f32::NAN; 3]
+            }
+        })
+        .collect();
     let info = MapInfo {
         format: MAP_FORMAT_NAME.into(),
         format_version: MAP_FORMAT_VERSION,
@@ -407,6 +417,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             info,
             thickness,
             status,
+            inner: inner_nodes,
         },
         frame,
         chart,

@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 /// Name written in every map's metadata; readers check it.
 pub const MAP_FORMAT_NAME: &str = "treadmap thickness map";
 /// Bumped when the metadata changes incompatibly.
-pub const MAP_FORMAT_VERSION: u32 = 1;
+pub const MAP_FORMAT_VERSION: u32 = 2;
 
 /// What a map cell holds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -89,6 +89,10 @@ pub struct ThicknessMap {
     /// Row-major, `grid.n_v` rows of `grid.n_u`; row 0 is the lowest v.
     pub thickness: Vec<f32>,
     pub status: Vec<CellStatus>,
+    /// The reference inner surface at every node, in the wheel frame (mm; NaN where the chart
+    /// found no surface). `apply` needs it for the shell method (the reference outer mesh is
+    /// expressed over it) and to register a measurement on its undeformed part.
+    pub inner: Vec<[f32; 3]>,
 }
 
 impl ThicknessMap {
@@ -99,6 +103,13 @@ impl ThicknessMap {
     /// Thickness at column `i` (u = i·du) and row `j`.
     pub fn at(&self, i: usize, j: usize) -> f32 {
         self.thickness[self.info.grid.index(i, j)]
+    }
+
+    /// The reference inner surface at column `i`, row `j` (wheel frame), if the chart has it.
+    pub fn inner_at(&self, i: usize, j: usize) -> Option<crate::geometry::Point> {
+        let [x, y, z] = self.inner[self.info.grid.index(i, j)];
+        x.is_finite()
+            .then(|| crate::geometry::Point::new(x as f64, y as f64, z as f64))
     }
 
     pub fn count(&self, status: CellStatus) -> usize {

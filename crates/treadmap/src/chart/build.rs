@@ -531,6 +531,7 @@ impl ChartFitter {
                     v,
                     normal_offset_mm: offset,
                     used: t.used,
+                    position: t.position_wheel,
                 }
             })
             .collect();

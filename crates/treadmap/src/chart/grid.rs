@@ -208,6 +208,9 @@ pub struct TagChartPosition {
     pub normal_offset_mm: f64,
     /// Whether the tag defined the centreline (false: rejected by the frame fit).
     pub used: bool,
+    /// The tag centre in the wheel frame (mm): where `apply` expects the tag of an
+    /// undeformed tyre, and the centreline height the chart follows.
+    pub position: [f64; 3],
 }
 
 /// A tag seen on a surface whose chart coordinates are known (from the map): the anchors
