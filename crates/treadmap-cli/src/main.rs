@@ -2,6 +2,7 @@
 //! validated form before any work starts, and handed to the library crates.
 
 mod commands;
+mod inputs;
 mod paths;
 
 use clap::{Parser, Subcommand};
@@ -24,6 +25,8 @@ enum Command {
     Bake(commands::bake::BakeArgs),
     /// Split a full-tyre mesh into its inner and outer surfaces, using the tags' frame.
     Split(commands::split::SplitArgs),
+    /// Estimate the deformed outer tread from a measured inner cloud, its tags and the map.
+    Apply(commands::apply::ApplyArgs),
     /// Align an estimate to a measured outside (ICP) and report signed cloud-to-mesh distances.
     Compare(Box<commands::compare::CompareArgs>),
     /// Contact patch of an estimated tread on a flat obstacle: areas, shape, clearance, print.
@@ -41,6 +44,7 @@ fn main() -> ExitCode {
         Command::Convert(args) => commands::convert::run(args),
         Command::Bake(args) => commands::bake::run(args),
         Command::Split(args) => commands::split::run(args),
+        Command::Apply(args) => commands::apply::run(args),
         Command::Compare(args) => commands::compare::run(*args),
         Command::Contact(args) => commands::contact::run(args),
         Command::Section(args) => commands::section::run(args),

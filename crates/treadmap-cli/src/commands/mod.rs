@@ -1,3 +1,4 @@
+pub mod apply;
 pub mod bake;
 pub mod compare;
 pub mod contact;

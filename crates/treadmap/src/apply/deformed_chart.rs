@@ -63,6 +63,8 @@ pub struct DeformedChart {
     pub station_index: Vec<usize>,
     /// θ (view frame) of each station's meridian plane.
     pub station_theta: Vec<f64>,
+    /// Height (z) of each station's centreline point, where v = 0.
+    pub station_height: Vec<f64>,
     /// Node positions, `station_index.len() × columns`, row-major (view frame, mm).
     pub positions: Vec<Point>,
     /// Unit surface normals at the nodes (the u × v direction of the grid), inner → outer.
@@ -234,6 +236,32 @@ fn cumulative_length(points: &[[f64; 2]], offset: f64, out: &mut Vec<f64>) {
     }
 }
 
+/// Arc length along `curve` (cumulative `length`) where its z crosses `height`, searched
+/// outwards from sample `start`; `None` if it never does.
+fn crossing_length(curve: &[[f64; 2]], length: &[f64], start: usize, height: f64) -> Option<f64> {
+    let crosses = |k: usize| {
+        let (a, b) = (curve[k][1], curve[k + 1][1]);
+        ((a - height) * (b - height) <= 0.0 && a != b).then(|| {
+            let t = (height - a) / (b - a);
+            length[k] + t * (length[k + 1] - length[k])
+        })
+    };
+    let n = curve.len();
+    for d in 0..n {
+        if start + d + 1 < n
+            && let Some(v) = crosses(start + d)
+        {
+            return Some(v);
+        }
+        if d < start
+            && let Some(v) = crosses(start - d - 1)
+        {
+            return Some(v);
+        }
+    }
+    None
+}
+
 /// Linear interpolation of `ys` at `x` over increasing `xs` (clamped).
 fn interpolate(xs: &[f64], ys: &[f64], x: f64) -> f64 {
     let k = xs.partition_point(|&v| v < x).clamp(1, xs.len() - 1);
@@ -271,13 +299,15 @@ fn piecewise(anchors: &[(f64, f64)], x: f64, from: usize) -> f64 {
 }
 
 impl DeformedChart {
-    /// Finds the map's nodes on `grid`. `anchors` are the visible tags (any order).
+    /// Finds the map's nodes on `grid`. `anchors` are the visible tags (any order);
+    /// `centre_height(u)` is the height (view-frame z) of the centreline, v = 0, at station u.
     pub fn fit(
         &mut self,
         grid: &SurfaceGrid,
         profile: &PolarProfile,
         nodes: &NodeGrid,
         anchors: &[TagAnchor],
+        centre_height: &(dyn Fn(f64) -> f64 + Sync),
     ) -> Result<(), ChartError> {
         let shape = grid.shape.ok_or(ChartError::NoCentreline)?;
         self.station_index.clear();
@@ -358,12 +388,15 @@ impl DeformedChart {
         let s_last = *self.centre_s.last().expect("run");
         let u_lo = piecewise(&self.anchors, 0.0, 0);
         let u_hi = piecewise(&self.anchors, s_last, 0);
+        self.station_height.clear();
         for i in (u_lo / nodes.du).ceil() as i64..=(u_hi / nodes.du).floor() as i64 {
-            let s = piecewise(&self.anchors, i as f64 * nodes.du, 1);
+            let u = i as f64 * nodes.du;
+            let s = piecewise(&self.anchors, u, 1);
             self.station_theta
                 .push(interpolate(&self.centre_s, &self.centre_theta, s));
             self.station_index
                 .push(i.rem_euclid(nodes.stations as i64) as usize);
+            self.station_height.push(centre_height(u));
         }
 
         // Sections, in parallel over stations with per-worker scratch.
@@ -383,6 +416,7 @@ impl DeformedChart {
         self.scratch.resize_with(workers, SectionScratch::default);
         let per_worker = rows.div_ceil(workers).max(1);
         let thetas = &self.station_theta;
+        let heights = &self.station_height;
         let phi_samples = &self.phi_samples;
         self.normals.clear();
         self.normals.resize(rows * columns, Vector::zeros());
@@ -396,13 +430,20 @@ impl DeformedChart {
             .enumerate()
             .for_each(|(w, ((((positions, normals), valid), phis), scratch))| {
                 let first = w * per_worker;
-                for (k, &theta) in thetas.iter().skip(first).take(per_worker).enumerate() {
+                for (k, (&theta, &height)) in thetas
+                    .iter()
+                    .zip(heights)
+                    .skip(first)
+                    .take(per_worker)
+                    .enumerate()
+                {
                     let range = k * columns..(k + 1) * columns;
                     let section = Section {
                         grid,
                         profile,
                         phi_samples,
                         theta,
+                        height,
                     };
                     section.fit(
                         nodes,
@@ -426,6 +467,8 @@ struct Section<'a> {
     profile: &'a PolarProfile,
     phi_samples: &'a PhiSamples,
     theta: f64,
+    /// z of the centreline (v = 0) in this section.
+    height: f64,
 }
 
 impl Section<'_> {
@@ -485,12 +528,12 @@ impl Section<'_> {
         if hi == lo {
             return;
         }
-        cumulative_length(
-            &scratch.curve[lo - base..=hi - base],
-            nodes.neutral_offset,
-            &mut scratch.length,
-        );
-        let v_zero = scratch.length[zero - lo];
+        let run = &scratch.curve[lo - base..=hi - base];
+        cumulative_length(run, nodes.neutral_offset, &mut scratch.length);
+        // v = 0 where the section crosses the centreline height (near φ = 0).
+        let Some(v_zero) = crossing_length(run, &scratch.length, zero - lo, self.height) else {
+            return;
+        };
         let (ct, st) = (self.theta.cos(), self.theta.sin());
         // The run's distances padded by one linearly extrapolated sample before and two after,
         // so every Catmull–Rom stencil below is a plain slice.

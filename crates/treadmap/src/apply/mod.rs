@@ -1,10 +1,24 @@
-//! Apply: estimate the deformed outer tread from a measured inner surface.
+//! Apply: estimate the deformed outer tread from a measured inner surface (SPEC §2,
+//! "Apply").
+//!
+//! [`Estimator`] is built once per map; [`Estimator::estimate_into`] then runs frame after
+//! frame without reallocating: register the measurement ([`register`]), bin and smooth the
+//! cloud as a height field over the reference profile ([`surface_grid`], [`polar_profile`]),
+//! find the map's nodes again on it ([`deformed_chart`]) and offset them, or carry the
+//! reference outer mesh through the deformation ([`shell`]).
 
 pub mod deformed_chart;
+mod estimator;
 pub mod fast_math;
 pub mod polar_profile;
 pub mod register;
+pub mod shell;
 pub mod surface_grid;
+
+pub use estimator::{
+    ApplyError, ApplySettings, Estimate, EstimateSummary, Estimator, FrameEstimate, Method,
+    node_mesh,
+};
 
 #[cfg(test)]
 mod tests;

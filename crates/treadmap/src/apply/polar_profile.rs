@@ -60,13 +60,30 @@ impl PolarProfile {
                 .collect();
             let min_step = angles
                 .windows(2)
-                .map(|w| (w[1] - w[0]) / 1.0)
+                .map(|w| w[1] - w[0])
                 .fold(f64::INFINITY, f64::min);
             if min_step > 0.0 && best.is_none_or(|(_, s)| min_step > s) {
                 best = Some((centre, min_step));
             }
         }
         let (centre_rho, _) = best.ok_or(PolarProfileError::NotStarShaped)?;
+        Self::about(profile, centre_rho)
+    }
+
+    /// Polar form about a given centre `(centre_rho, 0)` — the map's section pole, so that
+    /// apply parametrises sections exactly as the bake did.
+    pub fn about(profile: &[[f64; 2]], centre_rho: f64) -> Result<PolarProfile, PolarProfileError> {
+        if profile.len() < 3 {
+            return Err(PolarProfileError::TooShort);
+        }
+        let rho_max = profile.iter().map(|p| p[0]).fold(f64::MIN, f64::max);
+        let angles: Vec<f64> = profile
+            .iter()
+            .map(|p| fast_atan2(p[1], p[0] - centre_rho))
+            .collect();
+        if angles.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(PolarProfileError::NotStarShaped);
+        }
         let polar: Vec<(f64, f64)> = profile
             .iter()
             .map(|p| {

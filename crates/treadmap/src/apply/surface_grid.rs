@@ -495,6 +495,21 @@ impl SurfaceGrid {
         }
     }
 
+    /// Points in the cell holding (θ, φ) and their RMS residual from the smooth surface (mm;
+    /// NaN without points).
+    pub fn cell_stats(&self, theta: f64, phi: f64) -> (f32, f32) {
+        let Some(shape) = self.shape else {
+            return (0.0, f32::NAN);
+        };
+        let r = (theta - shape.theta_start) / shape.theta_step;
+        let c = (phi - shape.phi_start) / shape.phi_step;
+        if !(r >= 0.0 && c >= 0.0) || r as usize >= shape.rows || c as usize >= shape.cols {
+            return (0.0, f32::NAN);
+        }
+        let k = r as usize * shape.cols + c as usize;
+        (self.count[k], self.residual_rms[k])
+    }
+
     /// Smoothed offset at (θ, φ) by bicubic (Catmull–Rom) interpolation; `None` in holes.
     pub fn offset_at(&self, theta: f64, phi: f64) -> Option<f64> {
         let shape = self.shape?;

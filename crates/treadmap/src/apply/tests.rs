@@ -86,7 +86,7 @@ fn undeformed_torus_nodes_are_found() {
     grid.fit(&points, &Isometry3::identity(), &profile, &settings);
     let mut chart = DeformedChart::default();
     let nodes = nodes();
-    chart.fit(&grid, &profile, &nodes, &anchors(35.0)).unwrap();
+    chart.fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0).unwrap();
     let mut worst: f64 = 0.0;
     let mut worst_normal: f64 = 0.0;
     let mut sum_sq = 0.0;
@@ -135,7 +135,7 @@ fn timing_probe() {
         .unwrap_or(20);
     for _ in 0..n.min(3) {
         grid.fit(&points, &Isometry3::identity(), &profile, &settings);
-        chart.fit(&grid, &profile, &nodes, &anchors).unwrap();
+        chart.fit(&grid, &profile, &nodes, &anchors, &|_| 0.0).unwrap();
     }
     let t0 = std::time::Instant::now();
     for _ in 0..n {
@@ -143,7 +143,7 @@ fn timing_probe() {
     }
     let t1 = std::time::Instant::now();
     for _ in 0..n {
-        chart.fit(&grid, &profile, &nodes, &anchors).unwrap();
+        chart.fit(&grid, &profile, &nodes, &anchors, &|_| 0.0).unwrap();
     }
     let t2 = std::time::Instant::now();
     eprintln!(

@@ -12,6 +12,7 @@ mod cloud;
 mod curve;
 mod fields;
 mod mesh;
+mod pose;
 mod tags;
 
 pub use bounds::Bounds;
@@ -19,6 +20,7 @@ pub use cloud::PointCloud;
 pub use curve::Curve2;
 pub use fields::{ScalarField, ScalarType};
 pub use mesh::TriangleMesh;
+pub use pose::{pose_from_rows, pose_to_rows};
 pub use tags::{Tag, TagSet, TagSetError};
 
 /// A position in millimetres.

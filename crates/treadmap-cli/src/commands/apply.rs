@@ -1,0 +1,225 @@
+//! `treadmap apply`: a measured inner cloud of a loaded tyre and the tags seen in it, plus the
+//! map → the estimated deformed outer tread, as a PLY mesh in the measurement's frame.
+
+use crate::inputs::{read_scan_mm, read_tags_mm};
+use crate::paths::ensure_not_input;
+use anyhow::{Context, Result, anyhow, bail};
+use clap::{Args, ValueEnum};
+use std::path::{Path, PathBuf};
+use treadmap::apply::{ApplyError, ApplySettings, Estimator, Method};
+use treadmap::geometry::{pose_from_rows, pose_to_rows};
+use treadmap::units::LengthUnit;
+use treadmap_io::WriteOptions;
+
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum MethodArg {
+    /// Offset each node along its normal by the map's thickness.
+    Map,
+    /// Carry the full-resolution reference outer mesh (needs --reference-outer).
+    Shell,
+    /// One uniform thickness (the baseline).
+    Constant,
+}
+
+#[derive(Args)]
+pub struct ApplyArgs {
+    /// Thickness map from `treadmap bake` (.tif).
+    #[arg(long)]
+    map: PathBuf,
+    /// Measured inner surface of the loaded tyre: a point cloud (PLY, XYZ/CSV, …), mm.
+    #[arg(long)]
+    inner: PathBuf,
+    /// Tags seen in the measurement (`id,x,y,z` CSV, same frame as the cloud), mm.
+    #[arg(long)]
+    tags: PathBuf,
+    /// Output estimate (.ply keeps every field; .obj/.stl/.xyz keep what they can).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, value_enum, default_value_t = MethodArg::Map)]
+    method: MethodArg,
+    /// The reference outer surface the map was baked with (shell method), as scanned.
+    #[arg(long)]
+    reference_outer: Option<PathBuf>,
+    /// Thickness of the constant method (mm); default: the map's mean over the tread.
+    #[arg(long)]
+    thickness: Option<f64>,
+    /// A known rig pose instead of the tag fit: `wheel_from_camera` as 16 numbers (4×4,
+    /// row-major; text or JSON), taking measurement points into the map's wheel frame.
+    #[arg(long)]
+    rig_pose: Option<PathBuf>,
+    /// Do not refine the tag pose on the undeformed part of the cloud.
+    #[arg(long)]
+    no_refine: bool,
+    /// Largest gap in the cloud (mm) the smooth surface may bridge.
+    #[arg(long)]
+    max_gap: Option<f64>,
+    /// Smoothing length of the cloud (mm; standard deviation of the Gaussian).
+    #[arg(long)]
+    smoothing: Option<f64>,
+    /// Also write the summary as JSON.
+    #[arg(long)]
+    json: Option<PathBuf>,
+    /// Units of the cloud, tags and reference outer (m, cm, mm, in); scaled to mm.
+    #[arg(long, value_parser = |s: &str| s.parse::<LengthUnit>())]
+    units: Option<LengthUnit>,
+}
+
+/// A rig pose file: the 16 numbers of a 4×4 row-major matrix, in any text layout.
+fn read_rig_pose(path: &Path) -> Result<nalgebra::Isometry3<f64>> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let numbers: Vec<f64> = text
+        .split(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | '-' | '+' | 'e' | 'E')))
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| anyhow!("{}: not a list of numbers", path.display()))?;
+    if numbers.len() != 16 {
+        bail!(
+            "{}: a rig pose is a 4×4 matrix (16 numbers), found {}",
+            path.display(),
+            numbers.len()
+        );
+    }
+    let rows: [[f64; 4]; 4] = std::array::from_fn(|r| std::array::from_fn(|c| numbers[4 * r + c]));
+    pose_from_rows(&rows).ok_or_else(|| {
+        anyhow!(
+            "{}: not a rigid transform (the rotation must be orthonormal, the last row 0 0 0 1)",
+            path.display()
+        )
+    })
+}
+
+fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
+    match value {
+        Some(v) if !(v.is_finite() && v > 0.0) => bail!("--{name} must be a positive number of mm, not {v}"),
+        other => Ok(other),
+    }
+}
+
+pub fn run(args: ApplyArgs) -> Result<()> {
+    // Everything that can be checked before reading a file.
+    let mut inputs = vec![args.map.as_path(), args.inner.as_path(), args.tags.as_path()];
+    if let Some(r) = &args.reference_outer {
+        inputs.push(r);
+    }
+    ensure_not_input(&args.out, &inputs)?;
+    if let Some(json) = &args.json {
+        ensure_not_input(json, &inputs)?;
+    }
+    if treadmap_io::ScanFormat::from_path(&args.out).is_none() {
+        bail!(
+            "{}: unknown output type (use .ply, .obj, .stl, .xyz, .csv or .txt)",
+            args.out.display()
+        );
+    }
+    if args.method == MethodArg::Shell && args.reference_outer.is_none() {
+        bail!("--method shell needs --reference-outer (the reference outer surface the map was baked with)");
+    }
+    let thickness = positive("thickness", args.thickness)?;
+    let max_gap = positive("max-gap", args.max_gap)?;
+    let smoothing = positive("smoothing", args.smoothing)?;
+    let mut settings = ApplySettings {
+        method: match args.method {
+            MethodArg::Map => Method::Map,
+            MethodArg::Shell => Method::Shell,
+            MethodArg::Constant => Method::Constant { thickness_mm: thickness },
+        },
+        ..ApplySettings::default()
+    };
+    if args.no_refine {
+        settings.refine = None;
+    }
+    if let Some(g) = max_gap {
+        settings.surface.max_gap_mm = g;
+    }
+    if let Some(s) = smoothing {
+        settings.surface.smoothing_mm = s;
+    }
+    if let Some(pose) = &args.rig_pose {
+        settings.rig_pose = Some(read_rig_pose(pose)?);
+    }
+
+    let map = treadmap_io::map::read_map(&args.map)?;
+    let cloud = read_scan_mm(&args.inner, args.units)?;
+    let tags = read_tags_mm(&args.tags, args.units)?;
+    let outer = match (&args.reference_outer, args.method) {
+        (Some(path), MethodArg::Shell) => Some(read_scan_mm(path, args.units)?),
+        _ => None,
+    };
+    let on_file = |e: ApplyError| -> anyhow::Error {
+        let file = match &e {
+            ApplyError::MapWithoutSurface
+            | ApplyError::Profile(_)
+            | ApplyError::MapFrame
+            | ApplyError::MapWithoutTags
+            | ApplyError::NoConstant => &args.map,
+            ApplyError::Shell(_) => args.reference_outer.as_ref().unwrap_or(&args.map),
+            ApplyError::Registration(_) => &args.tags,
+            _ => &args.inner,
+        };
+        anyhow!("{}: {e}", file.display())
+    };
+    let mut estimator = Estimator::new(&map, outer.as_ref(), settings).map_err(on_file)?;
+    let estimate = estimator
+        .estimate(cloud.positions(), &tags)
+        .map_err(on_file)?;
+    if estimate.mesh.vertices.is_empty() {
+        bail!(
+            "{}: no node of the map was found on the measured surface",
+            args.inner.display()
+        );
+    }
+    let options = WriteOptions {
+        comments: vec![format!(
+            "treadmap {} apply --method {}: estimated outer surface, measurement frame, mm",
+            env!("CARGO_PKG_VERSION"),
+            estimate.summary.method
+        )],
+        ..WriteOptions::default()
+    };
+    let s = &estimate.summary;
+    // Render the JSON before writing anything, so a failure leaves no output.
+    let json = match &args.json {
+        Some(_) => Some(serde_json::to_string_pretty(&serde_json::json!({
+            "summary": s,
+            "wheel_from_camera": pose_to_rows(&estimate.wheel_from_camera),
+        }))?),
+        None => None,
+    };
+    treadmap_io::write_scan(&args.out, &estimate.mesh, &options)?;
+    if let (Some(path), Some(json)) = (&args.json, json) {
+        treadmap_io::write_bytes_atomically(path, json.as_bytes())?;
+    }
+    println!(
+        "wrote {}: {} vertices, {} faces (method {})",
+        args.out.display(),
+        estimate.mesh.vertices.len(),
+        estimate.mesh.faces.len(),
+        s.method
+    );
+    println!(
+        "  nodes {} in view: {} on surface ({} bridged), {} holes; points {} used of {}",
+        s.nodes, s.nodes_valid, s.nodes_bridged, s.nodes_holes, s.points_used, s.points
+    );
+    if s.rig_pose_given {
+        println!("  pose: rig pose given; {} tags anchored u", s.anchors);
+    } else {
+        println!(
+            "  registration: {} tags used {:?}, rejected {:?}, RMS {:.3} mm{}; {} tags anchored u",
+            s.tags_used.len(),
+            s.tags_used,
+            s.tags_rejected,
+            s.registration_rms_mm,
+            if s.refined_on_cloud {
+                format!(", refined on the cloud (RMS {:.3} mm)", s.refinement_rms_mm)
+            } else {
+                String::new()
+            },
+            s.anchors
+        );
+    }
+    if let Some(t) = s.constant_thickness_mm {
+        println!("  constant thickness {t:.3} mm");
+    }
+    Ok(())
+}

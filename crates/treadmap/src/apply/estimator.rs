@@ -1,0 +1,598 @@
+//! The frame loop: build an [`Estimator`] once per map, then estimate frame after frame.
+//!
+//! Per frame: register the measurement (tags, then the undeformed part of the cloud, or a
+//! known rig pose), bin and smooth the cloud over the reference profile, find the map's nodes
+//! again on it, and offset them (map, constant) or carry the reference outer mesh (shell).
+//! Buffers live in the estimator and are reused; after the first frame a map or constant
+//! estimate allocates nothing but the small per-frame tag lists.
+
+use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, TagAnchor};
+use super::polar_profile::{PolarProfile, PolarProfileError};
+use super::register::{
+    RegistrationError, SurfaceFitSettings, TagFitSettings, refine_with_surface, register_tags,
+};
+use super::shell::{ShellCoordinates, ShellError};
+use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
+use crate::bake::{CellStatus, ThicknessMap};
+use crate::chart::Interp1;
+use crate::geometry::{
+    Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
+};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use serde::Serialize;
+
+/// A row of the map counts towards the mean meridian profile when at least this share of
+/// its columns has reference surface.
+const PROFILE_ROW_COVERAGE: f64 = 0.5;
+/// The constant method's default thickness is the mean of the map over the central share of
+/// its rows (the tread, not the sidewalls or beads).
+const CONSTANT_CENTRAL_ROWS: f64 = 0.5;
+
+/// How each node becomes a point of the outer surface.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Method {
+    /// Offset each node along its normal by the map's thickness (the paper's method).
+    Map,
+    /// Carry every vertex of the reference outer mesh through the deformation in shell
+    /// coordinates (u, v, h) over the inner surface: sharp lug walls and edges.
+    Shell,
+    /// One uniform thickness (the earlier approach in the literature): the baseline.
+    /// `None` takes the mean of the map over its central rows (the tread).
+    Constant { thickness_mm: Option<f64> },
+}
+
+impl Method {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Method::Map => "map",
+            Method::Shell => "shell",
+            Method::Constant { .. } => "constant",
+        }
+    }
+}
+
+/// Everything an estimate can be tuned by; the defaults suit a DIC cloud with σ 0.2–0.5 mm.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ApplySettings {
+    pub method: Method,
+    pub surface: SurfaceGridSettings,
+    pub tags: TagFitSettings,
+    /// Refinement of the tag pose on the undeformed part of the cloud; `None`: tags only.
+    pub refine: Option<SurfaceFitSettings>,
+    /// A known `wheel_from_camera` (rig calibration) instead of the tag fit.
+    pub rig_pose: Option<Isometry3<f64>>,
+}
+
+impl Default for ApplySettings {
+    fn default() -> Self {
+        ApplySettings {
+            method: Method::Map,
+            surface: SurfaceGridSettings::default(),
+            tags: TagFitSettings::default(),
+            refine: Some(SurfaceFitSettings::default()),
+            rig_pose: None,
+        }
+    }
+}
+
+/// Why an estimate could not be made. Each variant says what to check.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ApplyError {
+    #[error("the map has no reference inner surface (bake it again with this version)")]
+    MapWithoutSurface,
+    #[error("the map's reference profile: {0}")]
+    Profile(#[from] PolarProfileError),
+    #[error("the map's frame (wheel_from_scanner) is not a rigid transform")]
+    MapFrame,
+    #[error("the map knows no tag positions (bake it again with this version)")]
+    MapWithoutTags,
+    #[error("the shell method needs the reference outer mesh (--reference-outer)")]
+    ShellNeedsOuter,
+    #[error(transparent)]
+    Shell(#[from] ShellError),
+    #[error("the constant thickness must be a positive number of mm, not {0}")]
+    BadConstant(f64),
+    #[error("the map has no thickness over its central rows to take a constant from")]
+    NoConstant,
+    #[error(transparent)]
+    Registration(#[from] RegistrationError),
+    #[error("the cloud is empty")]
+    EmptyCloud,
+    #[error("no point of the cloud has finite coordinates")]
+    NoFinitePoints,
+    #[error(
+        "only {on_liner} of {points} points lie within {max_offset_mm} mm of the map's inner surface: \
+         is this the inner liner of this tyre, in mm, and are the tags right?"
+    )]
+    CloudOffSurface {
+        points: usize,
+        on_liner: usize,
+        max_offset_mm: f64,
+    },
+    #[error("{0}")]
+    Chart(#[from] ChartError),
+}
+
+/// What happened in one frame, for the summary line and the JSON.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct EstimateSummary {
+    pub method: String,
+    /// Nodes of the map grid inside the measured region.
+    pub nodes: usize,
+    /// Of those, nodes on measured surface (including bridged gaps).
+    pub nodes_valid: usize,
+    /// Nodes in small gaps of the cloud, bridged by the smooth fit.
+    pub nodes_bridged: usize,
+    /// Nodes in holes (no surface) or where the map has no thickness.
+    pub nodes_holes: usize,
+    pub points: usize,
+    pub points_used: usize,
+    pub points_rejected: usize,
+    pub tags_seen: usize,
+    pub tags_used: Vec<u32>,
+    pub tags_rejected: Vec<u32>,
+    /// RMS of the tags that placed the measurement (mm).
+    pub registration_rms_mm: f64,
+    /// Whether the undeformed part of the cloud refined the pose.
+    pub refined_on_cloud: bool,
+    /// RMS of the cloud's undeformed part against the reference surface (mm).
+    pub refinement_rms_mm: f64,
+    pub rig_pose_given: bool,
+    /// Tags that anchored u along the centreline.
+    pub anchors: usize,
+    /// Thickness used by the constant method (mm).
+    pub constant_thickness_mm: Option<f64>,
+    /// Output vertices.
+    pub vertices: usize,
+}
+
+/// One frame's estimate at the nodes of the map grid (reused frame after frame).
+#[derive(Clone, Debug, Default)]
+pub struct FrameEstimate {
+    /// `wheel_from_camera` of this frame.
+    pub wheel_from_camera: Isometry3<f64>,
+    /// Map column (u index) of each row of nodes.
+    pub stations: Vec<usize>,
+    /// Nodes per station (the map's rows, v).
+    pub columns: usize,
+    /// Inner surface nodes in the camera frame (mm).
+    pub inner: Vec<Point>,
+    /// Outer surface at each node in the camera frame (map or constant; mm).
+    pub outer: Vec<Point>,
+    /// Unit normals in the camera frame.
+    pub normals: Vec<Vector>,
+    /// Thickness applied at each node (mm; NaN where none).
+    pub thickness: Vec<f32>,
+    /// Whether the node is part of the estimate.
+    pub valid: Vec<bool>,
+    /// Bridged gap (no points in the node's cell).
+    pub bridged: Vec<bool>,
+    /// RMS residual of the cloud around the node (mm; NaN in bridged gaps).
+    pub quality: Vec<f32>,
+    pub summary: EstimateSummary,
+}
+
+/// A map made ready for estimating frame after frame.
+pub struct Estimator {
+    settings: ApplySettings,
+    map: ThicknessMap,
+    nodes: NodeGrid,
+    profile: PolarProfile,
+    reference_tags: TagSet,
+    tag_u: Vec<(u32, f64)>,
+    heights: Interp1,
+    constant: Option<f64>,
+    shell: Option<ShellCoordinates>,
+    grid: SurfaceGrid,
+    chart: DeformedChart,
+    anchors: Vec<TagAnchor>,
+}
+
+/// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
+fn mean_profile(map: &ThicknessMap) -> Vec<[f64; 2]> {
+    let grid = map.info.grid;
+    (0..grid.n_v)
+        .filter_map(|j| {
+            let (mut rho, mut z, mut n) = (0.0, 0.0, 0usize);
+            for i in 0..grid.n_u {
+                if let Some(p) = map.inner_at(i, j) {
+                    rho += p.x.hypot(p.y);
+                    z += p.z;
+                    n += 1;
+                }
+            }
+            (n as f64 >= PROFILE_ROW_COVERAGE * grid.n_u as f64 && n > 0)
+                .then(|| [rho / n as f64, z / n as f64])
+        })
+        .collect()
+}
+
+/// The constant method's default: mean thickness over the central rows of the map.
+fn central_mean_thickness(map: &ThicknessMap) -> Option<f64> {
+    let grid = map.info.grid;
+    let rows: Vec<usize> = (0..grid.n_v)
+        .filter(|&j| (0..grid.n_u).any(|i| map.status[grid.index(i, j)] == CellStatus::Measured))
+        .collect();
+    let (&first, &last) = (rows.first()?, rows.last()?);
+    let middle = 0.5 * (first + last) as f64;
+    let half = 0.5 * CONSTANT_CENTRAL_ROWS * (last - first) as f64;
+    let (mut sum, mut n) = (0.0, 0usize);
+    for j in first..=last {
+        if (j as f64 - middle).abs() > half {
+            continue;
+        }
+        for i in 0..grid.n_u {
+            let t = map.at(i, j);
+            if t.is_finite() {
+                sum += t as f64;
+                n += 1;
+            }
+        }
+    }
+    (n > 0).then(|| sum / n as f64)
+}
+
+impl Estimator {
+    /// Prepares `map` for estimating. `reference_outer` (scanner frame, as scanned) is needed
+    /// for [`Method::Shell`] and ignored otherwise.
+    pub fn new(
+        map: &ThicknessMap,
+        reference_outer: Option<&TriangleMesh>,
+        settings: ApplySettings,
+    ) -> Result<Estimator, ApplyError> {
+        let grid = map.info.grid;
+        if map.inner.len() != grid.len() || map.inner.iter().all(|p| !p[0].is_finite()) {
+            return Err(ApplyError::MapWithoutSurface);
+        }
+        let profile = PolarProfile::about(&mean_profile(map), map.info.section_pole.rho)?;
+        let tags: Vec<Tag> = map
+            .info
+            .tags
+            .iter()
+            .filter(|t| t.u.is_finite() && t.position.iter().all(|c| c.is_finite()))
+            .map(|t| Tag {
+                id: t.id,
+                centre: Point::from(t.position),
+                normal: None,
+            })
+            .collect();
+        if tags.len() < 3 {
+            return Err(ApplyError::MapWithoutTags);
+        }
+        let reference_tags = TagSet::new(tags).map_err(|_| ApplyError::MapWithoutTags)?;
+        let tag_u: Vec<(u32, f64)> = map
+            .info
+            .tags
+            .iter()
+            .filter(|t| t.u.is_finite())
+            .map(|t| (t.id, t.u))
+            .collect();
+        // The centreline height along u, through the reference tags (as the bake drew it).
+        let heights = Interp1::new(
+            map.info
+                .tags
+                .iter()
+                .filter(|t| t.used && t.u.is_finite())
+                .map(|t| (t.u, t.position[2]))
+                .collect(),
+            Some(grid.circumference),
+        );
+        let constant = match &settings.method {
+            Method::Constant {
+                thickness_mm: Some(t),
+            } => {
+                if !(t.is_finite() && *t > 0.0) {
+                    return Err(ApplyError::BadConstant(*t));
+                }
+                Some(*t)
+            }
+            Method::Constant { thickness_mm: None } => {
+                Some(central_mean_thickness(map).ok_or(ApplyError::NoConstant)?)
+            }
+            _ => None,
+        };
+        let shell = match settings.method {
+            Method::Shell => {
+                let outer = reference_outer.ok_or(ApplyError::ShellNeedsOuter)?;
+                let wheel_from_scanner =
+                    pose_from_rows(&map.info.wheel_from_scanner).ok_or(ApplyError::MapFrame)?;
+                Some(ShellCoordinates::compute(map, outer, &wheel_from_scanner)?)
+            }
+            _ => None,
+        };
+        let nodes = NodeGrid {
+            du: grid.du,
+            dv: grid.dv,
+            stations: grid.n_u,
+            v_start: grid.v_first,
+            columns: grid.n_v,
+            circumference: grid.circumference,
+            neutral_offset: map.info.neutral_offset_mm,
+        };
+        Ok(Estimator {
+            settings,
+            map: map.clone(),
+            nodes,
+            profile,
+            reference_tags,
+            tag_u,
+            heights,
+            constant,
+            shell,
+            grid: SurfaceGrid::default(),
+            chart: DeformedChart::default(),
+            anchors: Vec::new(),
+        })
+    }
+
+    pub fn settings(&self) -> &ApplySettings {
+        &self.settings
+    }
+
+    pub fn map(&self) -> &ThicknessMap {
+        &self.map
+    }
+
+    /// Estimates one frame into `out` (camera frame), reusing its buffers.
+    ///
+    /// `cloud` is the measured inner surface and `tags` the tags seen, both in the camera
+    /// frame (mm).
+    pub fn estimate_into(
+        &mut self,
+        cloud: &[Point],
+        tags: &TagSet,
+        out: &mut FrameEstimate,
+    ) -> Result<(), ApplyError> {
+        if cloud.is_empty() {
+            return Err(ApplyError::EmptyCloud);
+        }
+        if !cloud.iter().any(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+            return Err(ApplyError::NoFinitePoints);
+        }
+        let mut summary = EstimateSummary {
+            method: self.settings.method.name().into(),
+            points: cloud.len(),
+            tags_seen: tags.len(),
+            constant_thickness_mm: self.constant,
+            ..EstimateSummary::default()
+        };
+
+        // 1. Into the wheel frame.
+        let mut wheel_from_camera = match self.settings.rig_pose {
+            Some(pose) => {
+                summary.rig_pose_given = true;
+                let unknown: Vec<u32> = tags
+                    .iter()
+                    .filter(|t| self.reference_tags.get(t.id).is_none())
+                    .map(|t| t.id)
+                    .collect();
+                if !unknown.is_empty() {
+                    return Err(RegistrationError::UnknownTags { ids: unknown }.into());
+                }
+                pose
+            }
+            None => {
+                let fit = register_tags(&self.reference_tags, tags, &self.settings.tags)?;
+                summary.tags_used = fit.used;
+                summary.tags_rejected = fit.rejected;
+                summary.registration_rms_mm = fit.rms_mm;
+                fit.wheel_from_camera
+            }
+        };
+        if self.settings.rig_pose.is_none()
+            && let Some(refine) = &self.settings.refine
+        {
+            let refined = refine_with_surface(cloud, &wheel_from_camera, &self.profile, refine);
+            summary.refined_on_cloud = refined.applied;
+            summary.refinement_rms_mm = refined.rms_mm;
+            wheel_from_camera = refined.wheel_from_camera;
+        }
+
+        // 2. The view frame: the wheel frame turned so the tags seen are around θ = 0.
+        let (sx, sy) = tags.iter().fold((0.0, 0.0), |(sx, sy), t| {
+            let p = wheel_from_camera * t.centre;
+            let r = p.x.hypot(p.y).max(f64::MIN_POSITIVE);
+            (sx + p.x / r, sy + p.y / r)
+        });
+        let centre_angle = sy.atan2(sx);
+        let view_from_wheel = Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector::z_axis(), -centre_angle),
+        );
+        let view_from_camera = view_from_wheel * wheel_from_camera;
+
+        // 3. The cloud as a smooth surface over the reference profile.
+        self.grid
+            .fit(cloud, &view_from_camera, &self.profile, &self.settings.surface);
+        let on_liner = self.grid.points_used + self.grid.points_rejected;
+        summary.points_used = self.grid.points_used;
+        summary.points_rejected = cloud.len() - self.grid.points_used;
+        let binned = self.grid.count.iter().map(|&c| c as usize).sum::<usize>();
+        // A cloud of which barely any point is near the reference surface is not this liner.
+        const MIN_ON_LINER_FRACTION: f64 = 0.25;
+        if (binned as f64) < MIN_ON_LINER_FRACTION * cloud.len() as f64 {
+            return Err(ApplyError::CloudOffSurface {
+                points: cloud.len(),
+                on_liner: binned.min(on_liner),
+                max_offset_mm: self.settings.surface.max_offset_mm,
+            });
+        }
+
+        // 4. The chart again: anchors at every visible tag the map knows.
+        self.anchors.clear();
+        for t in tags.iter() {
+            if let Some(&(_, u)) = self.tag_u.iter().find(|(id, _)| *id == t.id) {
+                let p = view_from_camera * t.centre;
+                self.anchors.push(TagAnchor {
+                    id: t.id,
+                    u,
+                    theta: p.y.atan2(p.x),
+                });
+            }
+        }
+        // The centreline height follows the reference tags, shifted by how far the tags seen
+        // sit from them along the axle (median: a moved tag does not drag it).
+        let mut shifts: Vec<f64> = tags
+            .iter()
+            .filter_map(|t| {
+                let reference = self.reference_tags.get(t.id)?;
+                Some((wheel_from_camera * t.centre).z - reference.centre.z)
+            })
+            .collect();
+        let shift = if shifts.is_empty() {
+            0.0
+        } else {
+            let mid = shifts.len() / 2;
+            *shifts.select_nth_unstable_by(mid, f64::total_cmp).1
+        };
+        let heights = &self.heights;
+        self.chart.fit(
+            &self.grid,
+            &self.profile,
+            &self.nodes,
+            &self.anchors,
+            &|u| heights.eval(u) + shift,
+        )?;
+        summary.anchors = self.chart.anchors_used;
+
+        // 5. Nodes into the camera frame, offset by the thickness.
+        let camera_from_view = view_from_camera.inverse();
+        let chart = &self.chart;
+        let columns = self.nodes.columns;
+        let n = chart.positions.len();
+        out.wheel_from_camera = wheel_from_camera;
+        out.stations.clear();
+        out.stations.extend_from_slice(&chart.station_index);
+        out.columns = columns;
+        for v in [&mut out.inner, &mut out.outer] {
+            v.clear();
+            v.resize(n, Point::origin());
+        }
+        out.normals.clear();
+        out.normals.resize(n, Vector::zeros());
+        out.thickness.clear();
+        out.thickness.resize(n, f32::NAN);
+        out.valid.clear();
+        out.valid.resize(n, false);
+        out.bridged.clear();
+        out.bridged.resize(n, false);
+        out.quality.clear();
+        out.quality.resize(n, f32::NAN);
+        let grid = self.map.info.grid;
+        let (mut valid, mut bridged, mut holes) = (0, 0, 0);
+        for (r, &station) in chart.station_index.iter().enumerate() {
+            let theta = chart.station_theta[r];
+            for j in 0..columns {
+                let k = r * columns + j;
+                let t = match self.constant {
+                    Some(c) => c as f32,
+                    None => self.map.thickness[grid.index(station, j)],
+                };
+                if !chart.valid[k] || !t.is_finite() {
+                    holes += 1;
+                    continue;
+                }
+                let p = chart.positions[k];
+                let normal = chart.normals[k];
+                out.inner[k] = camera_from_view * p;
+                out.normals[k] = camera_from_view.rotation * normal;
+                out.outer[k] = camera_from_view * (p + normal * t as f64);
+                out.thickness[k] = t;
+                out.valid[k] = true;
+                valid += 1;
+                let (count, residual) = self.grid.cell_stats(theta, chart.phi[k]);
+                if count == 0.0 {
+                    out.bridged[k] = true;
+                    bridged += 1;
+                } else {
+                    out.quality[k] = residual;
+                }
+            }
+        }
+        summary.nodes = n;
+        summary.nodes_valid = valid;
+        summary.nodes_bridged = bridged;
+        summary.nodes_holes = holes;
+        summary.vertices = valid;
+        out.summary = summary;
+        Ok(())
+    }
+
+    /// Estimates one frame as a triangle mesh in the camera frame, with per-vertex `u`, `v`,
+    /// `thickness` (or `h` for the shell method), `quality`, `bridged` and normals.
+    pub fn estimate(&mut self, cloud: &[Point], tags: &TagSet) -> Result<Estimate, ApplyError> {
+        let mut frame = FrameEstimate::default();
+        self.estimate_into(cloud, tags, &mut frame)?;
+        let mesh = match &self.shell {
+            Some(shell) => shell.deform(&frame, &self.map.info.grid),
+            None => node_mesh(&frame, &self.map.info.grid),
+        };
+        let mut summary = frame.summary.clone();
+        summary.vertices = mesh.vertices.len();
+        Ok(Estimate {
+            mesh,
+            summary,
+            wheel_from_camera: frame.wheel_from_camera,
+        })
+    }
+}
+
+/// An estimate as a mesh, with what happened.
+#[derive(Clone, Debug)]
+pub struct Estimate {
+    /// The estimated outer surface in the camera frame.
+    pub mesh: TriangleMesh,
+    pub summary: EstimateSummary,
+    pub wheel_from_camera: Isometry3<f64>,
+}
+
+/// The node grid as a mesh: a vertex per valid node, two triangles per cell of four valid
+/// nodes, wound so that the face normals point out of the tyre.
+pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> TriangleMesh {
+    let columns = frame.columns;
+    let n = frame.valid.len();
+    let mut index = vec![u32::MAX; n];
+    let mut positions = Vec::with_capacity(n);
+    let mut normals = Vec::with_capacity(n);
+    let (mut u, mut v, mut thickness, mut quality, mut bridged) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    for k in 0..n {
+        if !frame.valid[k] {
+            continue;
+        }
+        index[k] = positions.len() as u32;
+        positions.push(frame.outer[k]);
+        normals.push(frame.normals[k]);
+        let (r, j) = (k / columns, k % columns);
+        u.push(grid.u(frame.stations[r]));
+        v.push(grid.v(j));
+        thickness.push(frame.thickness[k] as f64);
+        quality.push(frame.quality[k] as f64);
+        bridged.push(if frame.bridged[k] { 1.0 } else { 0.0 });
+    }
+    let mut faces = Vec::with_capacity(2 * positions.len());
+    let rows = frame.stations.len();
+    for r in 0..rows.saturating_sub(1) {
+        for j in 0..columns.saturating_sub(1) {
+            let a = index[r * columns + j];
+            let b = index[(r + 1) * columns + j];
+            let c = index[r * columns + j + 1];
+            let d = index[(r + 1) * columns + j + 1];
+            if a != u32::MAX && b != u32::MAX && c != u32::MAX && d != u32::MAX {
+                // u runs counter-clockwise about the axle and v towards +z, so
+                // (b − a) × (c − a) = t_u × t_v points out of the tyre.
+                faces.push([a, b, c]);
+                faces.push([b, d, c]);
+            }
+        }
+    }
+    let mut cloud = PointCloud::from_positions(positions);
+    cloud.normals = Some(normals);
+    cloud.set_field(ScalarField::new("u", ScalarType::F32, u));
+    cloud.set_field(ScalarField::new("v", ScalarType::F32, v));
+    cloud.set_field(ScalarField::new("thickness", ScalarType::F32, thickness));
+    cloud.set_field(ScalarField::new("quality", ScalarType::F32, quality));
+    cloud.set_field(ScalarField::new("bridged", ScalarType::U8, bridged));
+    TriangleMesh::new(cloud, faces)
+}

@@ -1,0 +1,307 @@
+//! Shell transfer: every vertex of the reference outer mesh expressed once in shell
+//! coordinates over the reference inner surface — the grid cell (i, j), the position (s, t)
+//! inside it and the height h along the interpolated normal — and carried through each
+//! frame's deformation: X' = P'(s, t) + h · N'(s, t) over the deformed nodes. Lug walls and
+//! edges stay as sharp as the reference mesh, which a per-node scalar map cannot do.
+
+use super::estimator::FrameEstimate;
+use crate::bake::ThicknessMap;
+use crate::chart::ChartGrid;
+use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::{Isometry3, Matrix3};
+use rayon::prelude::*;
+
+/// Newton steps per cell before moving to the neighbouring cell.
+const NEWTON_STEPS: usize = 8;
+/// Cells a solve may walk through from its start.
+const MAX_CELL_MOVES: usize = 12;
+/// Converged when the residual is below this (mm).
+const TOLERANCE_MM: f64 = 1e-7;
+/// A vertex below the inner surface by more than this is not on the outer surface (mm).
+const MAX_DEPTH_MM: f64 = 1.0;
+
+/// Why shell coordinates could not be found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ShellError {
+    #[error("the reference outer mesh has no faces")]
+    NoFaces,
+    #[error(
+        "only {found} of {total} vertices of the reference outer mesh lie over the map's inner surface: \
+         is it the outer surface of the reference this map was baked from, in its scanner frame?"
+    )]
+    NotOverMap { found: usize, total: usize },
+}
+
+/// The reference outer mesh in shell coordinates.
+#[derive(Clone, Debug)]
+pub struct ShellCoordinates {
+    /// Per kept vertex: cell column and row (lower-left node), position in the cell, height.
+    cell: Vec<[u32; 2]>,
+    st: Vec<[f32; 2]>,
+    h: Vec<f32>,
+    /// Faces of the outer mesh between kept vertices (indices into the kept vertices).
+    faces: Vec<[u32; 3]>,
+}
+
+/// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
+/// u, one-sided at the ends of v and at holes).
+fn grid_normals(map: &ThicknessMap) -> Vec<Option<Vector>> {
+    let grid = map.info.grid;
+    (0..grid.len())
+        .into_par_iter()
+        .map(|k| {
+            let (i, j) = (k % grid.n_u, k / grid.n_u);
+            let here = map.inner_at(i, j)?;
+            let prev_i = map.inner_at((i + grid.n_u - 1) % grid.n_u, j);
+            let next_i = map.inner_at((i + 1) % grid.n_u, j);
+            let prev_j = j.checked_sub(1).and_then(|j| map.inner_at(i, j));
+            let next_j = (j + 1 < grid.n_v).then(|| map.inner_at(i, j + 1)).flatten();
+            let diff = |a: Option<Point>, b: Option<Point>| match (a, b) {
+                (Some(a), Some(b)) => Some(b - a),
+                (Some(a), None) => Some(here - a),
+                (None, Some(b)) => Some(b - here),
+                (None, None) => None,
+            };
+            let n = diff(prev_i, next_i)?.cross(&diff(prev_j, next_j)?);
+            let len = n.norm();
+            (len > 0.0).then(|| n / len)
+        })
+        .collect()
+}
+
+/// Bilinear interpolation of four corner values (00, 10, 01, 11) at (s, t).
+#[inline]
+fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
+where
+    T: std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T> + Copy,
+{
+    c[0] * ((1.0 - s) * (1.0 - t)) + c[1] * (s * (1.0 - t)) + c[2] * ((1.0 - s) * t) + c[3] * (s * t)
+}
+
+struct Reference<'a> {
+    map: &'a ThicknessMap,
+    normals: &'a [Option<Vector>],
+    grid: ChartGrid,
+}
+
+impl Reference<'_> {
+    /// Corner positions and normals of cell (i, j), if all four nodes have surface.
+    fn cell(&self, i: usize, j: usize) -> Option<([Vector; 4], [Vector; 4])> {
+        if j + 1 >= self.grid.n_v {
+            return None;
+        }
+        let i1 = (i + 1) % self.grid.n_u;
+        let corners = [(i, j), (i1, j), (i, j + 1), (i1, j + 1)];
+        let mut p = [Vector::zeros(); 4];
+        let mut n = [Vector::zeros(); 4];
+        for (c, &(a, b)) in corners.iter().enumerate() {
+            p[c] = self.map.inner_at(a, b)?.coords;
+            n[c] = self.normals[self.grid.index(a, b)]?;
+        }
+        Some((p, n))
+    }
+
+    /// Solves X = P(s, t) + h N(s, t) from cell (i, j), walking to neighbouring cells when
+    /// (s, t) leaves [0, 1]². Returns the cell, (s, t) and h.
+    fn solve(&self, x: &Point, mut i: usize, mut j: usize) -> Option<([u32; 2], [f64; 2], f64)> {
+        let (mut s, mut t) = (0.5, 0.5);
+        for _ in 0..MAX_CELL_MOVES {
+            let (p, n) = self.cell(i, j)?;
+            let mut h = (x.coords - bilinear(p, s, t)).dot(&bilinear(n, s, t));
+            let mut converged = false;
+            for _ in 0..NEWTON_STEPS {
+                let pos = bilinear(p, s, t);
+                let nor = bilinear(n, s, t);
+                let f = pos + nor * h - x.coords;
+                if f.norm() < TOLERANCE_MM {
+                    converged = true;
+                    break;
+                }
+                let ds = (p[1] - p[0]) * (1.0 - t) + (p[3] - p[2]) * t;
+                let dt = (p[2] - p[0]) * (1.0 - s) + (p[3] - p[1]) * s;
+                let dns = (n[1] - n[0]) * (1.0 - t) + (n[3] - n[2]) * t;
+                let dnt = (n[2] - n[0]) * (1.0 - s) + (n[3] - n[1]) * s;
+                let jac = Matrix3::from_columns(&[ds + dns * h, dt + dnt * h, nor]);
+                let step = jac.lu().solve(&(-f))?;
+                s += step.x;
+                t += step.y;
+                h += step.z;
+                if !(-0.5..=1.5).contains(&s) || !(-0.5..=1.5).contains(&t) {
+                    break;
+                }
+            }
+            let inside = (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t);
+            if inside {
+                // Inside its own cell: either the answer, or a cell where Newton fails.
+                return converged.then_some(([i as u32, j as u32], [s, t], h));
+            }
+            // Move one cell towards where (s, t) points and start again in its middle.
+            let n_u = self.grid.n_u;
+            if s < 0.0 {
+                i = (i + n_u - 1) % n_u;
+            } else if s > 1.0 {
+                i = (i + 1) % n_u;
+            }
+            if t < 0.0 {
+                j = j.checked_sub(1)?;
+            } else if t > 1.0 {
+                j += 1;
+            }
+            s = 0.5;
+            t = 0.5;
+        }
+        None
+    }
+}
+
+impl ShellCoordinates {
+    /// Shell coordinates of every vertex of `outer` (scanner frame) over the map's reference
+    /// inner surface.
+    pub fn compute(
+        map: &ThicknessMap,
+        outer: &TriangleMesh,
+        wheel_from_scanner: &Isometry3<f64>,
+    ) -> Result<ShellCoordinates, ShellError> {
+        if outer.faces.is_empty() {
+            return Err(ShellError::NoFaces);
+        }
+        let grid = map.info.grid;
+        let normals = grid_normals(map);
+        let reference = Reference {
+            map,
+            normals: &normals,
+            grid,
+        };
+        let nodes: Vec<usize> = (0..grid.len()).filter(|&k| map.inner[k][0].is_finite()).collect();
+        let entries: Vec<[f64; 3]> = nodes
+            .iter()
+            .map(|&k| map.inner[k].map(|c| c as f64))
+            .collect();
+        let tree: ImmutableKdTree<f64, 3> =
+            ImmutableKdTree::new_from_slice(&entries).map_err(|_| ShellError::NotOverMap {
+                found: 0,
+                total: outer.vertices.len(),
+            })?;
+        let max_height = map.info.max_thickness_mm;
+        let solved: Vec<Option<([u32; 2], [f64; 2], f64)>> = outer
+            .vertices
+            .positions
+            .par_iter()
+            .map(|q| {
+                let x = wheel_from_scanner * q;
+                let nearest = tree
+                    .query(&[x.x, x.y, x.z])
+                    .nearest_one::<SquaredEuclidean<f64>>()
+                    .execute();
+                let k = nodes[nearest.item as usize];
+                let (i, j) = (k % grid.n_u, k / grid.n_u);
+                // The nearest node is at or next to the vertex's foot point: try the four
+                // cells around it.
+                let starts = [(i, j), ((i + grid.n_u - 1) % grid.n_u, j), (i, j.saturating_sub(1)), ((i + grid.n_u - 1) % grid.n_u, j.saturating_sub(1))];
+                starts
+                    .iter()
+                    .find_map(|&(a, b)| reference.solve(&x, a, b))
+                    .filter(|(_, _, h)| *h >= -MAX_DEPTH_MM && *h <= max_height)
+            })
+            .collect();
+        let mut kept = vec![u32::MAX; solved.len()];
+        let (mut cell, mut st, mut h) = (Vec::new(), Vec::new(), Vec::new());
+        for (v, s) in solved.iter().enumerate() {
+            if let Some((c, p, height)) = s {
+                kept[v] = cell.len() as u32;
+                cell.push(*c);
+                st.push([p[0] as f32, p[1] as f32]);
+                h.push(*height as f32);
+            }
+        }
+        // The outer surface over the inner is most of the mesh; the rest is bead seats and
+        // the inside of the bead toes.
+        const MIN_KEPT_FRACTION: f64 = 0.3;
+        if (cell.len() as f64) < MIN_KEPT_FRACTION * solved.len() as f64 {
+            return Err(ShellError::NotOverMap {
+                found: cell.len(),
+                total: solved.len(),
+            });
+        }
+        let faces = outer
+            .faces
+            .iter()
+            .filter_map(|f| {
+                let k = f.map(|v| kept[v as usize]);
+                k.iter().all(|&x| x != u32::MAX).then_some(k)
+            })
+            .collect();
+        Ok(ShellCoordinates { cell, st, h, faces })
+    }
+
+    pub fn len(&self) -> usize {
+        self.h.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.h.is_empty()
+    }
+
+    /// The reference outer mesh carried through one frame's deformation (camera frame), with
+    /// per-vertex `u`, `v`, `h` and normals; only vertices over measured surface.
+    pub fn deform(&self, frame: &FrameEstimate, grid: &ChartGrid) -> TriangleMesh {
+        let columns = frame.columns;
+        // Which node row holds each map column in this frame.
+        let mut row_of_column = vec![u32::MAX; grid.n_u];
+        for (r, &i) in frame.stations.iter().enumerate() {
+            row_of_column[i] = r as u32;
+        }
+        let placed: Vec<Option<(Point, f64, f64)>> = (0..self.len())
+            .into_par_iter()
+            .map(|k| {
+                let [i, j] = self.cell[k];
+                let (i, j) = (i as usize, j as usize);
+                let i1 = (i + 1) % grid.n_u;
+                let (r0, r1) = (row_of_column[i], row_of_column[i1]);
+                if r0 == u32::MAX || r1 == u32::MAX || j + 1 >= columns {
+                    return None;
+                }
+                let node = |r: u32, jj: usize| r as usize * columns + jj;
+                let corners = [node(r0, j), node(r1, j), node(r0, j + 1), node(r1, j + 1)];
+                if corners.iter().any(|&c| !frame.valid[c]) {
+                    return None;
+                }
+                let [s, t] = self.st[k].map(|x| x as f64);
+                let p = bilinear(corners.map(|c| frame.inner[c].coords), s, t);
+                let n = bilinear(corners.map(|c| frame.normals[c]), s, t);
+                let u = grid.u(i) + s * grid.du;
+                let v = grid.v(j) + t * grid.dv;
+                Some((Point::from(p + n * self.h[k] as f64), u, v))
+            })
+            .collect();
+        let mut index = vec![u32::MAX; self.len()];
+        let mut positions = Vec::new();
+        let (mut us, mut vs, mut hs) = (Vec::new(), Vec::new(), Vec::new());
+        for (k, p) in placed.iter().enumerate() {
+            if let Some((x, u, v)) = p {
+                index[k] = positions.len() as u32;
+                positions.push(*x);
+                us.push(*u);
+                vs.push(*v);
+                hs.push(self.h[k] as f64);
+            }
+        }
+        let faces: Vec<[u32; 3]> = self
+            .faces
+            .iter()
+            .filter_map(|f| {
+                let g = f.map(|v| index[v as usize]);
+                g.iter().all(|&x| x != u32::MAX).then_some(g)
+            })
+            .collect();
+        let mut cloud = PointCloud::from_positions(positions);
+        cloud.set_field(ScalarField::new("u", ScalarType::F32, us));
+        cloud.set_field(ScalarField::new("v", ScalarType::F32, vs));
+        cloud.set_field(ScalarField::new("h", ScalarType::F32, hs));
+        let mut mesh = TriangleMesh::new(cloud, faces);
+        mesh.vertices.normals = Some(mesh.vertex_normals_from_faces());
+        mesh
+    }
+}
