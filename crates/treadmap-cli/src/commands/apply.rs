@@ -66,7 +66,8 @@ pub struct ApplyArgs {
 
 /// A rig pose file: the 16 numbers of a 4×4 row-major matrix, in any text layout.
 fn read_rig_pose(path: &Path) -> Result<nalgebra::Isometry3<f64>> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
     let numbers: Vec<f64> = text
         .split(|c: char| !(c.is_ascii_digit() || matches!(c, '.' | '-' | '+' | 'e' | 'E')))
         .filter(|s| !s.is_empty())
@@ -91,14 +92,20 @@ fn read_rig_pose(path: &Path) -> Result<nalgebra::Isometry3<f64>> {
 
 fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
     match value {
-        Some(v) if !(v.is_finite() && v > 0.0) => bail!("--{name} must be a positive number of mm, not {v}"),
+        Some(v) if !(v.is_finite() && v > 0.0) => {
+            bail!("--{name} must be a positive number of mm, not {v}")
+        }
         other => Ok(other),
     }
 }
 
 pub fn run(args: ApplyArgs) -> Result<()> {
     // Everything that can be checked before reading a file.
-    let mut inputs = vec![args.map.as_path(), args.inner.as_path(), args.tags.as_path()];
+    let mut inputs = vec![
+        args.map.as_path(),
+        args.inner.as_path(),
+        args.tags.as_path(),
+    ];
     if let Some(r) = &args.reference_outer {
         inputs.push(r);
     }
@@ -113,7 +120,9 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         );
     }
     if args.method == MethodArg::Shell && args.reference_outer.is_none() {
-        bail!("--method shell needs --reference-outer (the reference outer surface the map was baked with)");
+        bail!(
+            "--method shell needs --reference-outer (the reference outer surface the map was baked with)"
+        );
     }
     let thickness = positive("thickness", args.thickness)?;
     let max_gap = positive("max-gap", args.max_gap)?;
@@ -122,7 +131,9 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         method: match args.method {
             MethodArg::Map => Method::Map,
             MethodArg::Shell => Method::Shell,
-            MethodArg::Constant => Method::Constant { thickness_mm: thickness },
+            MethodArg::Constant => Method::Constant {
+                thickness_mm: thickness,
+            },
         },
         ..ApplySettings::default()
     };
@@ -205,11 +216,13 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         println!("  pose: rig pose given; {} tags anchored u", s.anchors);
     } else {
         println!(
-            "  registration: {} tags used {:?}, rejected {:?}, RMS {:.3} mm{}; {} tags anchored u",
+            "  registration: centre plane RMS {:.3} mm; {} tags within {} mm in the plane {:?} (RMS {:.3} mm), moved {:?}{}; {} tags anchored u",
+            s.registration_plane_rms_mm,
             s.tags_used.len(),
+            s.registration_agreement_mm,
             s.tags_used,
-            s.tags_rejected,
             s.registration_rms_mm,
+            s.tags_rejected,
             if s.refined_on_cloud {
                 format!(", refined on the cloud (RMS {:.3} mm)", s.refinement_rms_mm)
             } else {

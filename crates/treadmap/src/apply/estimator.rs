@@ -132,8 +132,12 @@ pub struct EstimateSummary {
     pub tags_seen: usize,
     pub tags_used: Vec<u32>,
     pub tags_rejected: Vec<u32>,
-    /// RMS of the tags that placed the measurement (mm).
+    /// RMS of the tags that placed the measurement in the plane (mm).
     pub registration_rms_mm: f64,
+    /// RMS of the tags' heights above the centre plane (mm).
+    pub registration_plane_rms_mm: f64,
+    /// How far the least-moved tags were allowed to have moved in the plane (mm).
+    pub registration_agreement_mm: f64,
     /// Whether the undeformed part of the cloud refined the pose.
     pub refined_on_cloud: bool,
     /// RMS of the cloud's undeformed part against the reference surface (mm).
@@ -347,7 +351,10 @@ impl Estimator {
         if cloud.is_empty() {
             return Err(ApplyError::EmptyCloud);
         }
-        if !cloud.iter().any(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+        if !cloud
+            .iter()
+            .any(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        {
             return Err(ApplyError::NoFinitePoints);
         }
         let mut summary = EstimateSummary {
@@ -377,6 +384,8 @@ impl Estimator {
                 summary.tags_used = fit.used;
                 summary.tags_rejected = fit.rejected;
                 summary.registration_rms_mm = fit.rms_mm;
+                summary.registration_plane_rms_mm = fit.plane_rms_mm;
+                summary.registration_agreement_mm = fit.agreement_mm;
                 fit.wheel_from_camera
             }
         };
@@ -403,8 +412,12 @@ impl Estimator {
         let view_from_camera = view_from_wheel * wheel_from_camera;
 
         // 3. The cloud as a smooth surface over the reference profile.
-        self.grid
-            .fit(cloud, &view_from_camera, &self.profile, &self.settings.surface);
+        self.grid.fit(
+            cloud,
+            &view_from_camera,
+            &self.profile,
+            &self.settings.surface,
+        );
         let on_liner = self.grid.points_used + self.grid.points_rejected;
         summary.points_used = self.grid.points_used;
         summary.points_rejected = cloud.len() - self.grid.points_used;
@@ -557,11 +570,11 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     let mut normals = Vec::with_capacity(n);
     let (mut u, mut v, mut thickness, mut quality, mut bridged) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    for k in 0..n {
+    for (k, slot) in index.iter_mut().enumerate() {
         if !frame.valid[k] {
             continue;
         }
-        index[k] = positions.len() as u32;
+        *slot = positions.len() as u32;
         positions.push(frame.outer[k]);
         normals.push(frame.normals[k]);
         let (r, j) = (k / columns, k % columns);

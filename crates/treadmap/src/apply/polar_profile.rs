@@ -122,7 +122,7 @@ impl PolarProfile {
     #[inline]
     pub fn radius_at(&self, phi: f64) -> Option<f64> {
         let x = (phi - self.phi_start) / self.phi_step;
-        if !(x >= 0.0) {
+        if x.is_nan() || x < 0.0 {
             return None;
         }
         let k = x as usize;

@@ -77,7 +77,10 @@ fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
 where
     T: std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T> + Copy,
 {
-    c[0] * ((1.0 - s) * (1.0 - t)) + c[1] * (s * (1.0 - t)) + c[2] * ((1.0 - s) * t) + c[3] * (s * t)
+    c[0] * ((1.0 - s) * (1.0 - t))
+        + c[1] * (s * (1.0 - t))
+        + c[2] * ((1.0 - s) * t)
+        + c[3] * (s * t)
 }
 
 struct Reference<'a> {
@@ -105,7 +108,7 @@ impl Reference<'_> {
 
     /// Solves X = P(s, t) + h N(s, t) from cell (i, j), walking to neighbouring cells when
     /// (s, t) leaves [0, 1]². Returns the cell, (s, t) and h.
-    fn solve(&self, x: &Point, mut i: usize, mut j: usize) -> Option<([u32; 2], [f64; 2], f64)> {
+    fn solve(&self, x: &Point, mut i: usize, mut j: usize) -> Option<ShellFoot> {
         let (mut s, mut t) = (0.5, 0.5);
         for _ in 0..MAX_CELL_MOVES {
             let (p, n) = self.cell(i, j)?;
@@ -135,7 +138,11 @@ impl Reference<'_> {
             let inside = (0.0..=1.0).contains(&s) && (0.0..=1.0).contains(&t);
             if inside {
                 // Inside its own cell: either the answer, or a cell where Newton fails.
-                return converged.then_some(([i as u32, j as u32], [s, t], h));
+                return converged.then_some(ShellFoot {
+                    cell: [i as u32, j as u32],
+                    st: [s, t],
+                    height_mm: h,
+                });
             }
             // Move one cell towards where (s, t) points and start again in its middle.
             let n_u = self.grid.n_u;
@@ -156,6 +163,14 @@ impl Reference<'_> {
     }
 }
 
+/// Where a point sits over the reference inner surface: its bilinear cell, the (s, t) in it
+/// and the height along the interpolated normal.
+struct ShellFoot {
+    cell: [u32; 2],
+    st: [f64; 2],
+    height_mm: f64,
+}
+
 impl ShellCoordinates {
     /// Shell coordinates of every vertex of `outer` (scanner frame) over the map's reference
     /// inner surface.
@@ -174,7 +189,9 @@ impl ShellCoordinates {
             normals: &normals,
             grid,
         };
-        let nodes: Vec<usize> = (0..grid.len()).filter(|&k| map.inner[k][0].is_finite()).collect();
+        let nodes: Vec<usize> = (0..grid.len())
+            .filter(|&k| map.inner[k][0].is_finite())
+            .collect();
         let entries: Vec<[f64; 3]> = nodes
             .iter()
             .map(|&k| map.inner[k].map(|c| c as f64))
@@ -185,7 +202,7 @@ impl ShellCoordinates {
                 total: outer.vertices.len(),
             })?;
         let max_height = map.info.max_thickness_mm;
-        let solved: Vec<Option<([u32; 2], [f64; 2], f64)>> = outer
+        let solved: Vec<Option<ShellFoot>> = outer
             .vertices
             .positions
             .par_iter()
@@ -199,21 +216,26 @@ impl ShellCoordinates {
                 let (i, j) = (k % grid.n_u, k / grid.n_u);
                 // The nearest node is at or next to the vertex's foot point: try the four
                 // cells around it.
-                let starts = [(i, j), ((i + grid.n_u - 1) % grid.n_u, j), (i, j.saturating_sub(1)), ((i + grid.n_u - 1) % grid.n_u, j.saturating_sub(1))];
+                let starts = [
+                    (i, j),
+                    ((i + grid.n_u - 1) % grid.n_u, j),
+                    (i, j.saturating_sub(1)),
+                    ((i + grid.n_u - 1) % grid.n_u, j.saturating_sub(1)),
+                ];
                 starts
                     .iter()
                     .find_map(|&(a, b)| reference.solve(&x, a, b))
-                    .filter(|(_, _, h)| *h >= -MAX_DEPTH_MM && *h <= max_height)
+                    .filter(|f| f.height_mm >= -MAX_DEPTH_MM && f.height_mm <= max_height)
             })
             .collect();
         let mut kept = vec![u32::MAX; solved.len()];
         let (mut cell, mut st, mut h) = (Vec::new(), Vec::new(), Vec::new());
         for (v, s) in solved.iter().enumerate() {
-            if let Some((c, p, height)) = s {
+            if let Some(foot) = s {
                 kept[v] = cell.len() as u32;
-                cell.push(*c);
-                st.push([p[0] as f32, p[1] as f32]);
-                h.push(*height as f32);
+                cell.push(foot.cell);
+                st.push([foot.st[0] as f32, foot.st[1] as f32]);
+                h.push(foot.height_mm as f32);
             }
         }
         // The outer surface over the inner is most of the mesh; the rest is bead seats and

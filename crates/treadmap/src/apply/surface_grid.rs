@@ -551,7 +551,7 @@ impl SurfaceGrid {
             return false;
         };
         let r = (theta - shape.theta_start) / shape.theta_step - 0.5;
-        if !(r >= 0.0) || r as usize + 1 >= shape.rows {
+        if r.is_nan() || r < 0.0 || r as usize + 1 >= shape.rows {
             return false;
         }
         let (ri, t) = (r as usize, r - (r as usize) as f64);
