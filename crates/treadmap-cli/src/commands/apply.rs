@@ -216,12 +216,12 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         println!("  pose: rig pose given; {} tags anchored u", s.anchors);
     } else {
         println!(
-            "  registration: centre plane RMS {:.3} mm; {} tags within {} mm in the plane {:?} (RMS {:.3} mm), moved {:?}{}; {} tags anchored u",
+            "  registration: centre plane RMS {:.3} mm; {} tags place it in the plane {:?} (RMS {:.2} mm, cut-off {:.1} mm), moved with the load {:?}{}; {} tags anchored u",
             s.registration_plane_rms_mm,
             s.tags_used.len(),
-            s.registration_agreement_mm,
             s.tags_used,
             s.registration_rms_mm,
+            s.registration_agreement_mm,
             s.tags_rejected,
             if s.refined_on_cloud {
                 format!(", refined on the cloud (RMS {:.3} mm)", s.refinement_rms_mm)

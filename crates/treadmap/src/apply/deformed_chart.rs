@@ -314,39 +314,50 @@ impl DeformedChart {
         self.station_theta.clear();
         let r0 = profile.radius_at(0.0).ok_or(ChartError::NoCentreline)?;
 
-        // Centreline: φ = 0, the supported run of θ that holds the most anchors.
+        // Centreline: φ = 0, from the first to the last θ where the surface covers it. Holes
+        // on the centreline (a missed patch, a tag's own glare) are bridged by linear
+        // interpolation of the radial offset: the sections there stay holes, but the arc
+        // length runs on, and the tag anchors on both sides keep its error from spreading.
         let step = shape.theta_step / SAMPLES_PER_CELL as f64;
         let samples = shape.rows * SAMPLES_PER_CELL;
         let theta_at = |k: usize| shape.theta_start + (k as f64 + 0.5) * step;
-        let mut best: Option<(usize, usize, usize)> = None; // (anchors, start, end) in samples
-        let mut k = 0;
-        while k < samples {
-            if grid.offset_at(theta_at(k), 0.0).is_none() {
-                k += 1;
-                continue;
-            }
-            let start = k;
-            while k < samples && grid.offset_at(theta_at(k), 0.0).is_some() {
-                k += 1;
-            }
-            let (lo, hi) = (theta_at(start), theta_at(k - 1));
-            let inside = anchors
-                .iter()
-                .filter(|a| lo <= a.theta && a.theta <= hi)
-                .count();
-            if best.is_none_or(|(n, s, e)| (inside, k - start) > (n, e - s)) {
-                best = Some((inside, start, k));
-            }
-        }
-        let (_, start, end) = best.ok_or(ChartError::NoCentreline)?;
+        let offsets: Vec<Option<f64>> = (0..samples)
+            .map(|k| grid.offset_at(theta_at(k), 0.0))
+            .collect();
+        let start = offsets
+            .iter()
+            .position(Option::is_some)
+            .ok_or(ChartError::NoCentreline)?;
+        let end = offsets
+            .iter()
+            .rposition(Option::is_some)
+            .ok_or(ChartError::NoCentreline)?
+            + 1;
         if end - start < 2 {
             return Err(ChartError::NoCentreline);
         }
         self.centre_theta.clear();
         self.centre_points.clear();
+        let mut previous = start;
         for k in start..end {
             let theta = theta_at(k);
-            let w = grid.offset_at(theta, 0.0).expect("run is supported");
+            let w = match offsets[k] {
+                Some(w) => {
+                    previous = k;
+                    w
+                }
+                None => {
+                    let next = (k + 1..end)
+                        .find(|&m| offsets[m].is_some())
+                        .expect("the run ends on a covered sample");
+                    let (a, b) = (
+                        offsets[previous].expect("covered"),
+                        offsets[next].expect("covered"),
+                    );
+                    let t = (k - previous) as f64 / (next - previous) as f64;
+                    a + (b - a) * t
+                }
+            };
             let rho = profile.centre_rho + r0 + w;
             self.centre_theta.push(theta);
             self.centre_points

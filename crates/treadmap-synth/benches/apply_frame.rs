@@ -1,0 +1,67 @@
+//! Apply per frame, the camera's loop: one estimator per map, then frame after frame into
+//! the same buffers. The frame is the synthetic agri tyre at plate:30 with the camera's full
+//! 300 000-point cloud (the coarse 5 mm reference keeps the setup short; the map grid is the
+//! default 1 mm × 1 mm either way).
+//!
+//! ```sh
+//! cargo bench -p treadmap-synth --bench apply_frame
+//! ```
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use std::hint::black_box;
+use treadmap::apply::{ApplySettings, Estimator, FrameEstimate};
+use treadmap::bake::{BakeInput, BakeParams, bake};
+use treadmap_synth::generate::{generate_case, generate_reference};
+use treadmap_synth::scenario::Scenario;
+use treadmap_synth::{SynthOptions, TyreModel, TyreSpec};
+
+/// Points in the camera's cloud of one frame (SPEC §7).
+const FRAME_POINTS: usize = 300_000;
+
+fn apply_frame(c: &mut Criterion) {
+    let model = TyreModel::new(&TyreSpec::agri()).expect("agri model");
+    let mut options = SynthOptions::coarse();
+    options.case.measurement.inner_points = FRAME_POINTS;
+    let reference = generate_reference(&model, &options.reference, 1).expect("reference");
+    let map = bake(
+        BakeInput {
+            inner: &reference.inner,
+            outer: &reference.outer,
+            tags: &reference.tags,
+        },
+        &BakeParams::default(),
+    )
+    .expect("bake")
+    .map;
+    let scenario = Scenario::parse("plate:30").expect("scenario");
+    let case = generate_case(&model, &scenario, &options, 1).expect("case");
+    let cloud = case.inner_cloud.positions.clone();
+
+    let mut group = c.benchmark_group("apply_frame");
+    group.sample_size(20);
+    for (name, refine) in [("map_300k", true), ("map_300k_no_refine", false)] {
+        let mut settings = ApplySettings::default();
+        if !refine {
+            settings.refine = None;
+        }
+        let mut estimator = Estimator::new(&map, None, settings).expect("estimator");
+        let mut frame = FrameEstimate::default();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                estimator
+                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
+                    .expect("estimate");
+                black_box(frame.outer.len())
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    // criterion's plotters backend panicked here on this machine; the numbers are what count.
+    config = Criterion::default().without_plots();
+    targets = apply_frame
+}
+criterion_main!(benches);
