@@ -1,0 +1,357 @@
+//! `treadmap apply` end to end: the real binary on the synthetic agri tyre (coarse 5 mm
+//! reference, 20 000-point camera cloud with the generator's default noise, holes and
+//! outliers), against the generator's exact deformed outer surface; the estimate's
+//! independence of the measurement frame; and bad input.
+//!
+//! The bounds are what this reduced case reaches, not SPEC §7's (≥ 99 % within 2.5 mm, RMS
+//! ≤ 0.8 mm): the errors sit at the lug walls, where a node placed a few tenths of a mm off
+//! along the surface lands on the other side of a 30 mm step. BENCHMARKS.md has the full-size
+//! table.
+
+mod common;
+
+use common::{assert_clean_failure, treadmap};
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+use treadmap::apply::{ApplySettings, Estimator};
+use treadmap::bake::{BakeInput, BakeParams, bake};
+use treadmap::{Point, PointCloud, Tag, TagSet, TriangleMesh};
+use treadmap_synth::generate::{generate_case, generate_reference};
+use treadmap_synth::scenario::Scenario;
+use treadmap_synth::{SynthOptions, TyreModel, TyreSpec};
+
+/// The synthetic suite (reference, map, one loaded case), made once for all tests.
+fn suite() -> &'static Path {
+    static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let out = treadmap(
+            &[
+                "synth",
+                "--tyre",
+                "agri",
+                "--coarse",
+                "--scenarios",
+                "plate:30",
+                "--out",
+                "s",
+            ],
+            dir.path(),
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        let out = treadmap(
+            &[
+                "bake",
+                "--inner",
+                "s/reference/inner.ply",
+                "--outer",
+                "s/reference/outer.ply",
+                "--tags",
+                "s/reference/tags.csv",
+                "--out",
+                "map.tif",
+            ],
+            dir.path(),
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        dir
+    })
+    .path()
+}
+
+fn apply(dir: &Path, method: &str, out: &str) -> String {
+    let mut args = vec![
+        "apply",
+        "--map",
+        "map.tif",
+        "--inner",
+        "s/plate_30/inner.ply",
+        "--tags",
+        "s/plate_30/tags.csv",
+        "--out",
+        out,
+        "--method",
+        method,
+    ];
+    if method == "shell" {
+        args.extend(["--reference-outer", "s/reference/outer.ply"]);
+    }
+    let run = treadmap(&args, dir);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    run.stdout
+}
+
+fn against_truth(dir: &Path, estimate: &str) -> Value {
+    let json = format!("{estimate}.json");
+    let run = treadmap(
+        &[
+            "compare",
+            "--estimate",
+            estimate,
+            "--measured",
+            "s/plate_30/outer_truth.ply",
+            "--align",
+            "none",
+            "--json",
+            &json,
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    serde_json::from_str(&std::fs::read_to_string(dir.join(json)).unwrap()).unwrap()
+}
+
+#[test]
+fn plate_30_estimates_against_the_truth() {
+    let dir = suite();
+    let mut rows = Vec::new();
+    for method in ["map", "shell", "constant"] {
+        let out = format!("est_{method}.ply");
+        let stdout = apply(dir, method, &out);
+        assert!(stdout.contains("registration:"), "{stdout}");
+        let mesh = treadmap_io::read_scan(&dir.join(&out)).unwrap().mesh;
+        let names: Vec<&str> = mesh
+            .vertices
+            .fields
+            .iter()
+            .map(|f| f.name.as_str())
+            .collect();
+        let height = if method == "shell" { "h" } else { "thickness" };
+        for field in ["u", "v", height] {
+            assert!(names.contains(&field), "{method}: {names:?}");
+        }
+        assert!(mesh.vertices.normals.is_some(), "{method}: normals");
+        assert!(!mesh.faces.is_empty());
+        let json = against_truth(dir, &out);
+        let within = json["fraction_within"].as_f64().unwrap();
+        let rms = json["rms_mm"].as_f64().unwrap();
+        eprintln!(
+            "plate:30 {method}: {:.2} % within 2.5 mm, RMS {rms:.3} mm",
+            100.0 * within
+        );
+        rows.push((method, within, rms));
+    }
+    let (map, shell, constant) = (rows[0], rows[1], rows[2]);
+    assert!(map.1 >= 0.95 && map.2 <= 1.0, "map {map:?}");
+    assert!(shell.1 >= 0.93 && shell.2 <= 1.3, "shell {shell:?}");
+    // The map's whole point: the uniform thickness is several times worse.
+    assert!(
+        constant.2 > 3.0 * map.2,
+        "constant {constant:?} vs map {map:?}"
+    );
+}
+
+fn synthetic_frame() -> (treadmap::bake::ThicknessMap, PointCloud, TagSet) {
+    let model = TyreModel::new(&TyreSpec::agri()).unwrap();
+    let options = SynthOptions::coarse();
+    let reference = generate_reference(&model, &options.reference, 4).unwrap();
+    let map = bake(
+        BakeInput {
+            inner: &reference.inner,
+            outer: &reference.outer,
+            tags: &reference.tags,
+        },
+        &BakeParams::default(),
+    )
+    .unwrap()
+    .map;
+    let case = generate_case(&model, &Scenario::parse("plate:20").unwrap(), &options, 4).unwrap();
+    (map, case.inner_cloud, case.tags)
+}
+
+fn estimate(map: &treadmap::bake::ThicknessMap, cloud: &[Point], tags: &TagSet) -> TriangleMesh {
+    let mut estimator = Estimator::new(map, None, ApplySettings::default()).unwrap();
+    estimator.estimate(cloud, tags).unwrap().mesh
+}
+
+#[test]
+fn estimate_does_not_depend_on_the_measurement_frame() {
+    let (map, cloud, tags) = synthetic_frame();
+    let first = estimate(&map, &cloud.positions, &tags);
+    let moved_from_camera = Isometry3::from_parts(
+        Translation3::new(-812.5, 140.25, 377.0),
+        UnitQuaternion::from_axis_angle(
+            &nalgebra::Unit::new_normalize(Vector3::new(0.3, -1.0, 0.7)),
+            2.1,
+        ),
+    );
+    let moved_cloud: Vec<Point> = cloud
+        .positions
+        .iter()
+        .map(|p| moved_from_camera * p)
+        .collect();
+    let moved_tags = TagSet::new(
+        tags.iter()
+            .map(|t| Tag {
+                id: t.id,
+                centre: moved_from_camera * t.centre,
+                normal: None,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let second = estimate(&map, &moved_cloud, &moved_tags);
+    assert_eq!(first.vertices.len(), second.vertices.len());
+    assert!(first.vertices.len() > 10_000);
+    let back = moved_from_camera.inverse();
+    let worst = first
+        .vertices
+        .positions
+        .iter()
+        .zip(&second.vertices.positions)
+        .map(|(a, b)| (a - back * b).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "frame independence: worst {worst:.3e} mm over {} vertices",
+        first.vertices.len()
+    );
+    assert!(worst < 1e-6, "worst {worst} mm");
+}
+
+/// Writes `cloud` as an ascii XYZ file in `dir`.
+fn write_cloud(dir: &Path, name: &str, points: &[[f64; 3]]) -> PathBuf {
+    let text: String = points
+        .iter()
+        .map(|p| format!("{} {} {}\n", p[0], p[1], p[2]))
+        .collect();
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+fn case_points(dir: &Path) -> Vec<[f64; 3]> {
+    treadmap_io::read_scan(&dir.join("s/plate_30/inner.ply"))
+        .unwrap()
+        .mesh
+        .vertices
+        .positions
+        .iter()
+        .map(|p| [p.x, p.y, p.z])
+        .collect()
+}
+
+fn case_tag_lines(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("s/plate_30/tags.csv"))
+        .unwrap()
+        .lines()
+        .filter(|l| l.starts_with(|c: char| c.is_ascii_digit()))
+        .map(str::to_string)
+        .collect()
+}
+
+fn bad_apply(dir: &Path, inner: &str, tags: &str, out: &str) -> common::Output {
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--inner",
+            inner,
+            "--tags",
+            tags,
+            "--out",
+            out,
+        ],
+        dir,
+    );
+    assert!(!dir.join(out).exists(), "{out} was written");
+    run
+}
+
+/// Normal of the plane through the tags (the tyre's centre plane).
+fn tags_plane_normal(lines: &[String]) -> Vector3<f64> {
+    let points: Vec<Vector3<f64>> = lines
+        .iter()
+        .map(|l| {
+            let c: Vec<f64> = l
+                .split(',')
+                .skip(1)
+                .take(3)
+                .map(|x| x.parse().unwrap())
+                .collect();
+            Vector3::new(c[0], c[1], c[2])
+        })
+        .collect();
+    let mean = points.iter().sum::<Vector3<f64>>() / points.len() as f64;
+    let covariance = points
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum::<nalgebra::Matrix3<f64>>();
+    let eigen = covariance.symmetric_eigen();
+    let k = eigen.eigenvalues.imin();
+    eigen.eigenvectors.column(k).into_owned()
+}
+
+#[test]
+fn bad_input_is_refused_with_no_output() {
+    let root = suite();
+    let dir = root.join("bad");
+    std::fs::create_dir_all(&dir).unwrap();
+    let points = case_points(root);
+    let tags = case_tag_lines(root);
+    write_cloud(&dir, "inner.xyz", &points);
+    let header = "id,x,y,z\n";
+
+    std::fs::write(
+        dir.join("two.csv"),
+        format!("{header}{}\n{}\n", tags[0], tags[1]),
+    )
+    .unwrap();
+    let run = bad_apply(&dir, "inner.xyz", "two.csv", "a.ply");
+    assert_clean_failure(&run, "two.csv", "at least 3");
+
+    let unknown = tags[0].replacen(tags[0].split(',').next().unwrap(), "999", 1);
+    std::fs::write(
+        dir.join("unknown.csv"),
+        format!("{header}{}\n{unknown}\n", tags[1..].join("\n")),
+    )
+    .unwrap();
+    let run = bad_apply(&dir, "inner.xyz", "unknown.csv", "b.ply");
+    assert_clean_failure(&run, "unknown.csv", "not in the map");
+
+    let metres: Vec<[f64; 3]> = points.iter().map(|p| p.map(|c| c * 1e-3)).collect();
+    write_cloud(&dir, "metres.xyz", &metres);
+    let run = bad_apply(&dir, "metres.xyz", "../s/plate_30/tags.csv", "c.ply");
+    assert_clean_failure(&run, "metres.xyz", "metres");
+
+    // The right tags, but the cloud 200 mm along the axle (the tags' plane normal): not the
+    // liner the tags are on.
+    let axle = tags_plane_normal(&tags);
+    let far: Vec<[f64; 3]> = points
+        .iter()
+        .map(|p| {
+            [
+                p[0] + 200.0 * axle.x,
+                p[1] + 200.0 * axle.y,
+                p[2] + 200.0 * axle.z,
+            ]
+        })
+        .collect();
+    write_cloud(&dir, "far.xyz", &far);
+    let run = bad_apply(&dir, "far.xyz", "../s/plate_30/tags.csv", "d.ply");
+    assert_clean_failure(&run, "far.xyz", "");
+
+    std::fs::write(dir.join("nan.xyz"), "nan nan nan\n".repeat(1000)).unwrap();
+    let run = bad_apply(&dir, "nan.xyz", "../s/plate_30/tags.csv", "e.ply");
+    assert_clean_failure(&run, "nan.xyz", "");
+
+    // Scrambled ids: each tag carries its neighbour's id three places on.
+    let scrambled: Vec<String> = tags
+        .iter()
+        .zip(tags.iter().cycle().skip(3))
+        .map(|(line, other)| {
+            let id = other.split(',').next().unwrap();
+            let rest = line.split_once(',').unwrap().1;
+            format!("{id},{rest}")
+        })
+        .collect();
+    std::fs::write(
+        dir.join("scrambled.csv"),
+        format!("{header}{}\n", scrambled.join("\n")),
+    )
+    .unwrap();
+    let run = bad_apply(&dir, "inner.xyz", "scrambled.csv", "f.ply");
+    assert_clean_failure(&run, "scrambled.csv", "");
+}
