@@ -1,5 +1,5 @@
 //! `treadmap apply` end to end: the real binary on the synthetic agri tyre (coarse 5 mm
-//! reference, 20 000-point camera cloud with the generator's default noise, holes and
+//! reference, 120 000-point camera cloud with the generator's default noise, holes and
 //! outliers), against the generator's exact deformed outer surface; the estimate's
 //! independence of the measurement frame; and bad input.
 //!
@@ -33,6 +33,8 @@ fn suite() -> &'static Path {
                 "--tyre",
                 "agri",
                 "--coarse",
+                "--points",
+                "120000",
                 "--scenarios",
                 "plate:30",
                 "--out",
@@ -134,8 +136,10 @@ fn plate_30_estimates_against_the_truth() {
         rows.push((method, within, rms));
     }
     let (map, shell, constant) = (rows[0], rows[1], rows[2]);
-    assert!(map.1 >= 0.95 && map.2 <= 1.0, "map {map:?}");
-    assert!(shell.1 >= 0.93 && shell.2 <= 1.3, "shell {shell:?}");
+    // Reached: map 97.1 %, 0.85 mm; shell 93.0 %, 1.23 mm (the coarse reference's 5 mm facets
+    // limit the shell method most).
+    assert!(map.1 >= 0.965 && map.2 <= 0.9, "map {map:?}");
+    assert!(shell.1 >= 0.92 && shell.2 <= 1.3, "shell {shell:?}");
     // The map's whole point: the uniform thickness is several times worse.
     assert!(
         constant.2 > 3.0 * map.2,

@@ -54,7 +54,8 @@ pub struct BakeArgs {
     /// Longest thickness taken as a hit (mm); default 0.3 × the centreline radius.
     #[arg(long, value_parser = positive_mm)]
     max_thickness: Option<f64>,
-    /// Smoothing length of the section fits (mm; default 1).
+    /// Smoothing length of the section fits (mm); default: from the scan's noise (1 mm for a
+    /// clean mesh, 70 × the first fit's median residual up to 8 mm for a scan).
     #[arg(long, value_parser = spacing)]
     smoothing: Option<f64>,
     /// Preview picture (default: the map's name with .png).
@@ -149,6 +150,7 @@ fn validate(args: &BakeArgs) -> Result<BakeConfig> {
     };
     if let Some(s) = args.smoothing {
         params.chart.section.smoothing_mm = s;
+        params.noise_adaptive_smoothing = false;
     }
     params.max_thickness_mm = args.max_thickness;
     Ok(BakeConfig {
@@ -266,7 +268,7 @@ pub fn run(args: BakeArgs) -> Result<()> {
         g.v_range().1
     );
     println!(
-        "  frame: centreline radius {:.2} mm, tag RMS {:.3} mm, {} tags used{}",
+        "  frame: centreline radius {:.2} mm, tag RMS {:.3} mm, {} tags used{}; section smoothing {:.1} mm",
         result.frame.centreline_radius,
         result.frame.rms_mm,
         result.frame.used_tags().count(),
@@ -274,7 +276,8 @@ pub fn run(args: BakeArgs) -> Result<()> {
             String::new()
         } else {
             format!(", rejected (off the circle): {rejected:?}")
-        }
+        },
+        map.info.smoothing_mm
     );
     println!(
         "  thickness {:.2} … {:.2} mm (mean {:.2}); {} measured, {} filled, {} cut beyond the beads",

@@ -86,7 +86,8 @@ pub struct SurfaceGrid {
     pub support: Vec<f32>,
     /// RMS of point residuals in each cell after smoothing (mm); NaN where empty.
     pub residual_rms: Vec<f32>,
-    /// Support below which a cell is a hole.
+    /// Support below which a cell of the mean area is a hole (each cell's own threshold
+    /// scales with its area).
     pub min_support: f32,
     pub points_used: usize,
     pub points_rejected: usize,
@@ -95,6 +96,11 @@ pub struct SurfaceGrid {
     phi: Vec<f32>,
     point_offset: Vec<f32>,
     radius_table: Vec<f32>,
+    /// Reference distance from the section pole, r(φ), and cos φ, per grid column.
+    column_radius: Vec<f32>,
+    column_cos: Vec<f32>,
+    /// Distance of the section pole from the axle (mm).
+    centre_rho: f32,
     partials: Vec<Partial>,
     sum: Vec<f32>,
     sum_sq: Vec<f32>,
@@ -203,6 +209,15 @@ impl SurfaceGrid {
         let span = self.polar_pass(points, view_from_camera, profile, settings.max_offset_mm);
         let shape = shape_for_span(span, profile, settings.cell_mm);
         self.shape = Some(shape);
+        self.centre_rho = profile.centre_rho as f32;
+        self.column_radius.clear();
+        self.column_cos.clear();
+        for c in 0..shape.cols {
+            let phi = shape.phi_start + (c as f64 + 0.5) * shape.phi_step;
+            let r = profile.radius_at(phi).unwrap_or(0.0);
+            self.column_radius.push(r as f32);
+            self.column_cos.push(phi.cos() as f32);
+        }
         let map = CellMap::new(&shape);
         self.accumulate(&map);
         self.smooth(&shape, settings);
@@ -436,22 +451,46 @@ impl SurfaceGrid {
             &mut self.scratch,
         );
         // A gap of width g in otherwise even data keeps, at its middle, about the fraction
-        // exp(−g²/(8σ²)) of the full support; below that the surface is not bridged.
-        let (points, occupied) = self
+        // exp(−g²/(8σ²)) of the full support; below that the surface is not bridged. The full
+        // support of a cell scales with its area, ρ·R·dθ·dφ (R = r(φ) + w from the section
+        // pole, ρ = centre + R cos φ from the axle): a loaded crown pressed 40 mm towards the
+        // pole has cells of half the crown's area, and a threshold from the mean count alone
+        // made holes of it.
+        let cols = shape.cols;
+        let area = |cell: usize, offset_sum: f32, support: f32| -> f32 {
+            let c = cell % cols;
+            let w = if support > 0.0 {
+                offset_sum / support
+            } else {
+                0.0
+            };
+            let distance = (self.column_radius[c] + w).max(0.0);
+            (self.centre_rho + distance * self.column_cos[c]).max(0.0) * distance
+        };
+        let (points, total_area) = self
             .count
             .iter()
-            .filter(|&&k| k > 0.0)
-            .fold((0.0f64, 0usize), |(n, c), &k| (n + k as f64, c + 1));
-        let density = if occupied > 0 {
-            points / occupied as f64
+            .enumerate()
+            .filter(|&(_, &k)| k > 0.0)
+            .fold((0.0f64, 0.0f64), |(n, a), (cell, &k)| {
+                (
+                    n + k as f64,
+                    a + area(cell, self.offset[cell], self.support[cell]) as f64,
+                )
+            });
+        let density = if total_area > 0.0 {
+            points / total_area
         } else {
             0.0
         };
         let (g, s) = (settings.max_gap_mm, settings.smoothing_mm);
-        self.min_support = (density * (-(g * g) / (8.0 * s * s)).exp()) as f32;
-        let min_support = self.min_support;
-        for (o, &s) in self.offset.iter_mut().zip(&self.support) {
-            *o = if s > 0.0 && s >= min_support {
+        let fraction = density * (-(g * g) / (8.0 * s * s)).exp();
+        let occupied = self.count.iter().filter(|&&k| k > 0.0).count().max(1);
+        self.min_support = (fraction * total_area / occupied as f64) as f32;
+        let fraction = fraction as f32;
+        for (cell, (o, &s)) in self.offset.iter_mut().zip(&self.support).enumerate() {
+            let needed = fraction * area(cell, *o, s);
+            *o = if s > 0.0 && s >= needed {
                 *o / s
             } else {
                 f32::NAN

@@ -115,6 +115,25 @@ pub struct BakeParams {
     pub frame: FrameParams,
     /// Longest thickness taken as a hit (mm); `None`: 0.3 × the centreline radius.
     pub max_thickness_mm: Option<f64>,
+    /// Refit the sections with a smoothing length that follows the scan's noise, as
+    /// measured by the first fit's residuals (see [`adaptive_smoothing_mm`]).
+    pub noise_adaptive_smoothing: bool,
+}
+
+/// Smoothing length per mm of scan noise. The map is read along the node normals 20–45 mm
+/// out, where a noisy normal slides the hit along a lug wall: on the synthetic agri suite
+/// (0.2 mm scan noise, first-fit median residual 0.09 mm) a 1 mm smoothing gave the unloaded
+/// estimate 0.80 mm RMS against the truth, 6 mm 0.36 mm, 10 mm 0.34 mm (a noise-free scan at
+/// 1 mm: 0.10 mm).
+const SMOOTHING_PER_NOISE: f64 = 70.0;
+/// Upper end of the adaptive smoothing (mm): the liner's tightest bends (≈ 20 mm radius at
+/// the bead) start to round beyond it.
+const MAX_ADAPTIVE_SMOOTHING_MM: f64 = 8.0;
+
+/// The section smoothing a scan with first-fit residual `residual_mm` calls for (mm), never
+/// below `base_mm`.
+pub fn adaptive_smoothing_mm(residual_mm: f64, base_mm: f64) -> f64 {
+    (SMOOTHING_PER_NOISE * residual_mm).clamp(base_mm, MAX_ADAPTIVE_SMOOTHING_MM.max(base_mm))
 }
 
 impl Default for BakeParams {
@@ -123,6 +142,7 @@ impl Default for BakeParams {
             chart: ChartParams::for_reference_mesh(),
             frame: FrameParams::default(),
             max_thickness_mm: None,
+            noise_adaptive_smoothing: true,
         }
     }
 }
@@ -268,7 +288,28 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         || ChartFitter::new(chart_params).fit_reference(surface, &frame),
         || RayMesh::new(&outer),
     );
-    let chart = chart?;
+    let mut chart = chart?;
+    if params.noise_adaptive_smoothing {
+        let mut residuals: Vec<f32> = chart
+            .nodes
+            .residual_mm
+            .iter()
+            .copied()
+            .filter(|r| r.is_finite())
+            .collect();
+        if !residuals.is_empty() {
+            let mid = residuals.len() / 2;
+            residuals.select_nth_unstable_by(mid, f32::total_cmp);
+            let base = chart_params.section.smoothing_mm;
+            let wanted = adaptive_smoothing_mm(residuals[mid] as f64, base);
+            // Refit only when it changes something: a clean mesh keeps its first fit.
+            const REFIT_RATIO: f64 = 1.5;
+            if wanted > REFIT_RATIO * base {
+                chart_params.section.smoothing_mm = wanted;
+                chart = ChartFitter::new(chart_params).fit_reference(surface, &frame)?;
+            }
+        }
+    }
     let ray_mesh = ray_mesh.map_err(|_| BakeError::OuterNotAMesh)?;
     let max_thickness = params
         .max_thickness_mm
@@ -402,7 +443,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         normal_mode: params.chart.normal_mode,
         neutral_offset_mm: params.chart.neutral_offset_mm,
         section_pole: chart.pole,
-        smoothing_mm: params.chart.section.smoothing_mm,
+        smoothing_mm: chart.params.section.smoothing_mm,
         knot_spacing_mm: params.chart.section.knot_spacing_mm,
         max_thickness_mm: max_thickness,
         centreline_radius_mm: frame.centreline_radius,

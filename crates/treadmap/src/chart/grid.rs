@@ -141,9 +141,10 @@ impl ChartParams {
             neutral_offset_mm: 0.0,
             section: SectionFitParams {
                 knot_spacing_mm: 1.0,
-                // A reference mesh is the surface we have: smoothing it only rounds its
+                // A clean reference mesh is the surface we have: smoothing it only rounds its
                 // features (a 2 mm smoothing moves a point 12 mm from a shoulder kink by
-                // 1e-3 mm); 1 mm keeps the fit on the mesh and still irons out facets.
+                // 1e-3 mm); 1 mm keeps the fit on the mesh and still irons out facets. A
+                // noisy scan gets more: see `BakeParams::noise_adaptive_smoothing`.
                 smoothing_mm: 1.0,
                 robust_rounds: 1,
                 // Clean meshes have residuals of their own approximation near sharp
