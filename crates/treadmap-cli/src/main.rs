@@ -35,6 +35,8 @@ enum Command {
     Section(commands::section::SectionArgs),
     /// Synthetic tyre, reference scan and loaded cases with exact ground truth.
     Synth(commands::synth::SynthArgs),
+    /// The whole method on a synthetic tyre: one table and a self-contained HTML report.
+    Demo(commands::demo::DemoArgs),
 }
 
 fn main() -> ExitCode {
@@ -49,6 +51,7 @@ fn main() -> ExitCode {
         Command::Contact(args) => commands::contact::run(args),
         Command::Section(args) => commands::section::run(args),
         Command::Synth(args) => commands::synth::run(args),
+        Command::Demo(args) => commands::demo::run(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -14,6 +14,7 @@ pub mod plot;
 pub mod ply;
 pub mod print;
 pub mod profile;
+pub mod report;
 pub mod scan_image;
 pub mod stl;
 pub mod tags;

@@ -432,7 +432,7 @@ revolution); the alignment along it is arbitrary"
 }
 
 /// The estimate with the distance field and distance colours (replacing any colours it had).
-fn with_distances(
+pub(crate) fn with_distances(
     estimate: &TriangleMesh,
     samples: &[DistanceSample],
     half_range: f64,

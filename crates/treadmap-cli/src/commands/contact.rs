@@ -464,7 +464,10 @@ const CLEARANCE_SCALE_QUANTILE: f64 = 0.98;
 
 /// The footprint picture: the contact as an ink print (black touching, white at the
 /// tolerance or more) over the clearance map, both seen from the obstacle, x along u.
-fn footprint_picture(patch: &ContactPatch, requested_scale: Option<f64>) -> Result<RgbImage> {
+pub(crate) fn footprint_picture(
+    patch: &ContactPatch,
+    requested_scale: Option<f64>,
+) -> Result<RgbImage> {
     let raster = &patch.raster;
     let outline = &patch.tolerance_band.outline;
     let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = outline.iter().fold(

@@ -3,6 +3,7 @@ pub mod bake;
 pub mod compare;
 pub mod contact;
 pub mod convert;
+pub mod demo;
 pub mod info;
 pub mod section;
 pub mod split;

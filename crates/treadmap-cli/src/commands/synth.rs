@@ -73,10 +73,11 @@ pub struct SynthArgs {
     render: bool,
 }
 
+/// A `--scenarios` list (also the demo's).
 #[derive(Clone)]
-struct ScenarioList(Vec<Scenario>);
+pub(crate) struct ScenarioList(pub(crate) Vec<Scenario>);
 
-fn parse_scenarios(s: &str) -> Result<ScenarioList, String> {
+pub(crate) fn parse_scenarios(s: &str) -> Result<ScenarioList, String> {
     Scenario::parse_list(s)
         .map(ScenarioList)
         .map_err(|e| e.to_string())
