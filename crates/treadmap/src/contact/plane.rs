@@ -175,12 +175,12 @@ impl Moments {
 /// points has supporting planes only with a larger share beyond them.
 pub const MAX_BEYOND_FRACTION: f64 = 0.002;
 
-/// A plane the user gives (a known obstacle) may have more of the estimate beyond it: an
-/// estimate carries no lug compression, so where the obstacle pressed the rubber in, the
-/// estimate lies beyond it by up to the compression (synthetic agri plate:40: 0.7–3.4 % of
-/// the vertices beyond 2 mm, compression up to 5 mm). A plane through the tyre puts a large
-/// share of it beyond (the inside of the patch, tens of %).
-pub const MAX_BEYOND_FRACTION_GIVEN: f64 = 0.05;
+/// A plane at the contact level (given by the user, or the found plane once moved onto the
+/// contact) may have more of the estimate beyond it: an estimate carries no lug compression,
+/// so where the obstacle pressed the rubber in, the estimate lies beyond it by up to the
+/// compression (synthetic agri plate:40: 0.5–3.4 % of the vertices beyond 2 mm, compression
+/// up to 5 mm). A plane through the tyre puts a large share of it beyond (tens of %).
+pub const MAX_BEYOND_FRACTION_AT_CONTACT: f64 = 0.05;
 
 /// Where the estimate lies relative to a plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -234,12 +234,8 @@ impl SideCounts {
         self.beyond as f64 / self.total.max(1) as f64
     }
 
-    fn is_supporting(&self) -> bool {
-        self.beyond_fraction() <= MAX_BEYOND_FRACTION
-    }
-
-    fn is_supporting_given(&self) -> bool {
-        self.beyond_fraction() <= MAX_BEYOND_FRACTION_GIVEN
+    fn is_supporting_at_contact(&self) -> bool {
+        self.beyond_fraction() <= MAX_BEYOND_FRACTION_AT_CONTACT
     }
 
     fn cutting_error(&self, tolerance: f64) -> ContactError {
@@ -315,7 +311,7 @@ pub fn orient_given_plane(
         plane
     };
     let sides = SideCounts::of(positions, &plane, tolerance);
-    if !sides.is_supporting_given() {
+    if !sides.is_supporting_at_contact() {
         return Err(sides.cutting_error(tolerance));
     }
     if sides.min_distance > tolerance {
@@ -411,7 +407,7 @@ pub fn fit_contact_plane(
     let (plane, iterations) =
         refine_to_contact_level(positions, band_plane, tolerance, min_band_mm);
     let sides = SideCounts::of(positions, &plane, tolerance);
-    if !sides.is_supporting() {
+    if !sides.is_supporting_at_contact() {
         return Err(sides.cutting_error(tolerance));
     }
     Ok(fit_summary(positions, plane, tolerance, true, iterations))

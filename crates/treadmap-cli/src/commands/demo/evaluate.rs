@@ -105,14 +105,25 @@ pub struct ContactFigures {
     pub truth_area_mm2: f64,
     /// The whole patch's net area (`truth.json`).
     pub truth_patch_area_mm2: f64,
+    /// The true surface's net area in the same tolerance band (mm²): what an estimate's band
+    /// is held against, the same definition on both sides.
+    pub truth_band_area_mm2: f64,
     /// IoU with the print of the true contact (after aligning the print).
     pub print_iou: Option<f64>,
     pub footprint_png: Vec<u8>,
 }
 
 impl ContactFigures {
-    /// Relative error of the real-contact area against the truth.
+    /// Relative error of the net area in the tolerance band (the paper's 2 mm) against the
+    /// true surface's in the same band. An estimate cannot see the sub-mm difference between
+    /// rubber that touches and rubber 0.5 mm off, nor the 1–5 mm the rubber is compressed, so
+    /// the same band on both sides is the comparison that measures the estimate.
     pub fn area_error(&self) -> f64 {
+        (self.band_area_mm2 - self.truth_band_area_mm2) / self.truth_band_area_mm2
+    }
+
+    /// Relative error of the real-contact area (2σ band) against the true contact.
+    pub fn real_area_error(&self) -> f64 {
         (self.real_area_mm2 - self.truth_area_mm2) / self.truth_area_mm2
     }
 }
@@ -419,6 +430,7 @@ fn figures(patch: &ContactPatch, truth_area: f64, iou: Option<f64>) -> Result<Co
         width_mm: real.map_or(0.0, |r| r.width_mm),
         truth_area_mm2: truth_area,
         truth_patch_area_mm2: truth_area,
+        truth_band_area_mm2: patch.tolerance_band.net_area_mm2,
         print_iou: iou,
         footprint_png: encode_png(&picture),
     })
@@ -447,5 +459,6 @@ fn estimate_contact(
     // `truth.json` the whole patch, which a long patch overruns).
     let mut f = figures(&patch, truth.figures.real_area_mm2, iou)?;
     f.truth_patch_area_mm2 = truth.figures.truth_patch_area_mm2;
+    f.truth_band_area_mm2 = truth.figures.band_area_mm2;
     Ok(f)
 }

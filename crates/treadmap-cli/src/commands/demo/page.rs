@@ -105,7 +105,7 @@ fn summary_charts(results: &DemoResults) -> Vec<Figure> {
     ];
     if !plates.is_empty() {
         let area = BarChart {
-            title: "Real contact area against the truth (plates)".into(),
+            title: "Contact area against the truth (plates)".into(),
             y_label: "area error (%)".into(),
             series: series(&methods),
             groups: plates
@@ -135,7 +135,7 @@ fn summary_charts(results: &DemoResults) -> Vec<Figure> {
         };
         figures.push(Figure::svg(
             area.to_svg(),
-            "Net area of the real-contact band of each estimate against the truth's contact area (target ±5 % for 20–40 mm).",
+            "Net area in the 2 mm band of each estimate against the true surface's in the same band (target ±5 % for 20–40 mm); the real-contact figures are in the table's cell titles.",
         ));
     }
     figures
@@ -298,8 +298,8 @@ fn scenario_section(s: &ScenarioResult) -> Section {
             Figure::png(
                 tc.footprint_png.clone(),
                 format!(
-                    "truth: the exact loaded surface on the known plate, {:.0} mm² in contact (truth.json: {:.0} mm²)",
-                    tc.contact.real_area_mm2, tc.contact.truth_area_mm2
+                    "truth: the exact loaded surface on the known plate, {:.0} mm² in contact, {:.0} mm² in the {} mm band (truth.json: {:.0} mm²)",
+                    tc.contact.real_area_mm2, tc.contact.band_area_mm2, tc.contact.band_mm, tc.contact.truth_area_mm2
                 ),
             )
             .linked(format!("{}/footprint_truth.png", s.folder)),
@@ -310,14 +310,16 @@ fn scenario_section(s: &ScenarioResult) -> Section {
                     Figure::png(
                         png.clone(),
                         format!(
-                            "{}: plane found in the estimate; real contact (≤ {:.2} mm) {:.0} mm² ({:+.1} % vs the truth's {:.0} mm² in the camera's view), {} mm band {:.0} mm²{}",
+                            "{}: plane found in the estimate; {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²); real contact (≤ {:.2} mm) {:.0} mm² ({:+.0} % vs the true contact's {:.0} mm² in the camera's view){}",
                             m.method.name(),
-                            c.real_band_mm,
-                            c.real_area_mm2,
-                            100.0 * c.area_error,
-                            c.truth_area_mm2,
                             c.band_mm,
                             c.band_area_mm2,
+                            100.0 * c.area_error,
+                            c.truth_band_area_mm2,
+                            c.real_band_mm,
+                            c.real_area_mm2,
+                            100.0 * c.real_area_error,
+                            c.truth_area_mm2,
                             c.print_iou
                                 .map(|i| format!("; print IoU {i:.3}"))
                                 .unwrap_or_default()
@@ -503,7 +505,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Results table".into(),
             blocks: vec![
                 Block::Table(report_table(results)),
-                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: real-contact band (2σ of the estimate's own error) against truth.json.".into()),
+                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: net area in the 2 mm band (the paper's), estimate against the true surface in the same band; the real-contact band (2σ of the estimate's own error) against the true contact is in each cell's title.".into()),
             ],
         },
     ];

@@ -88,8 +88,12 @@ pub struct ContactResult {
     pub truth_area_mm2: f64,
     /// The whole patch's true net area (`truth.json`).
     pub truth_patch_area_mm2: f64,
-    /// (real − truth) / truth.
+    /// The true surface's net area in the same band (mm²).
+    pub truth_band_area_mm2: f64,
+    /// (band − truth's band) / truth's band: the same 2 mm band on both sides.
     pub area_error: f64,
+    /// (real contact − true contact) / true contact.
+    pub real_area_error: f64,
     pub print_iou: Option<f64>,
 }
 
@@ -104,7 +108,9 @@ impl ContactResult {
             width_mm: f.width_mm,
             truth_area_mm2: f.truth_area_mm2,
             truth_patch_area_mm2: f.truth_patch_area_mm2,
+            truth_band_area_mm2: f.truth_band_area_mm2,
             area_error: f.area_error(),
+            real_area_error: f.real_area_error(),
             print_iou: f.print_iou,
         }
     }
