@@ -1,15 +1,16 @@
 //! `treadmap bake`: a reference scan (inner and outer surface, tags) → a tread thickness map
 //! (`.tif`, with the chart in its metadata) and a colour-mapped preview (`.png`).
 
+use crate::inputs::{read_scan_mm, read_tags_mm};
 use crate::paths::ensure_not_input;
 use anyhow::{Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
+use treadmap::TagSet;
 use treadmap::bake::{BakeError, BakeInput, BakeInputRole, BakeParams, SourceFile, bake};
 use treadmap::chart::NormalMode;
-use treadmap::units::{LengthUnit, guess_units};
-use treadmap::{TagSet, TriangleMesh};
+use treadmap::units::LengthUnit;
 
 /// Largest node spacing accepted (mm): coarser grids no longer describe a tread.
 const MAX_SPACING_MM: f64 = 50.0;
@@ -109,7 +110,6 @@ fn neutral_offset(s: &str) -> Result<f64, String> {
 struct BakeConfig {
     params: BakeParams,
     preview: Option<PathBuf>,
-    scale: Option<f64>,
 }
 
 fn validate(args: &BakeArgs) -> Result<BakeConfig> {
@@ -153,47 +153,7 @@ fn validate(args: &BakeArgs) -> Result<BakeConfig> {
         params.noise_adaptive_smoothing = false;
     }
     params.max_thickness_mm = args.max_thickness;
-    Ok(BakeConfig {
-        params,
-        preview,
-        scale: args.units.map(LengthUnit::millimetres_per_unit),
-    })
-}
-
-/// Refuses a file that looks like it is in metres (without `--units`).
-fn check_units(path: &Path, bounds: Option<treadmap::Bounds>, scaled: bool) -> Result<()> {
-    if scaled {
-        return Ok(());
-    }
-    if let Some(b) = bounds {
-        let guess = guess_units(&b);
-        if !guess.is_millimetres() {
-            bail!(
-                "{}: looks like {} (largest extent {:.3}); treadmap works in mm: pass --units {}",
-                path.display(),
-                if guess.unit == LengthUnit::Metre {
-                    "metres".to_string()
-                } else {
-                    guess.unit.to_string()
-                },
-                guess.largest_extent,
-                guess.unit.symbol()
-            );
-        }
-    }
-    Ok(())
-}
-
-fn read_mesh(path: &Path, scale: Option<f64>) -> Result<TriangleMesh> {
-    let mut mesh = treadmap_io::read_scan(path)?.mesh;
-    if mesh.vertices.is_empty() {
-        bail!("{}: no vertices", path.display());
-    }
-    check_units(path, mesh.vertices.bounds(), scale.is_some())?;
-    if let Some(f) = scale {
-        mesh.vertices.scale(f);
-    }
-    Ok(mesh)
+    Ok(BakeConfig { params, preview })
 }
 
 fn source(role: &str, path: &Path) -> Result<SourceFile> {
@@ -213,13 +173,9 @@ fn source(role: &str, path: &Path) -> Result<SourceFile> {
 pub fn run(args: BakeArgs) -> Result<()> {
     let config = validate(&args)?;
     let start = Instant::now();
-    let inner = read_mesh(&args.inner, config.scale)?;
-    let outer = read_mesh(&args.outer, config.scale)?;
-    let mut tags: TagSet = treadmap_io::read_tags(&args.tags)?;
-    check_units(&args.tags, tags.bounds(), config.scale.is_some())?;
-    if let Some(f) = config.scale {
-        tags.scale(f);
-    }
+    let inner = read_scan_mm(&args.inner, args.units)?;
+    let outer = read_scan_mm(&args.outer, args.units)?;
+    let tags: TagSet = read_tags_mm(&args.tags, args.units)?;
     let read_time = start.elapsed();
     let result = bake(
         BakeInput {
