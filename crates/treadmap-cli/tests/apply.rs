@@ -341,6 +341,26 @@ fn bad_input_is_refused_with_no_output() {
     let run = bad_apply(&dir, "nan.xyz", "../s/plate_30/tags.csv", "e.ply");
     assert_clean_failure(&run, "nan.xyz", "");
 
+    // A section turn beyond ±1 is a usage error.
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--inner",
+            "inner.xyz",
+            "--tags",
+            "../s/plate_30/tags.csv",
+            "--out",
+            "g.ply",
+            "--section-turn",
+            "2",
+        ],
+        &dir,
+    );
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    assert!(!dir.join("g.ply").exists());
+
     // Scrambled ids: each tag carries its neighbour's id three places on.
     let scrambled: Vec<String> = tags
         .iter()

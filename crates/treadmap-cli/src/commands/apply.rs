@@ -56,6 +56,11 @@ pub struct ApplyArgs {
     /// Smoothing length of the cloud (mm; standard deviation of the Gaussian).
     #[arg(long)]
     smoothing: Option<f64>,
+    /// How far the sections turn with the deformed centreline (0: meridian planes through
+    /// the axle, as baked; −1: perpendicular to the deformed centreline; positive: the other
+    /// way). +0.4 suits the synthetic agri tyre, 0 the suv; see BENCHMARKS.md
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = section_turn)]
+    section_turn: f64,
     /// Also write the summary as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -96,6 +101,14 @@ fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
             bail!("--{name} must be a positive number of mm, not {v}")
         }
         other => Ok(other),
+    }
+}
+
+/// A section turn between −1 and 1.
+fn section_turn(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(v) if (-1.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("must be a number from -1 to 1, not {text}")),
     }
 }
 
@@ -146,6 +159,7 @@ pub fn run(args: ApplyArgs) -> Result<()> {
     if let Some(s) = smoothing {
         settings.surface.smoothing_mm = s;
     }
+    settings.section_turn = args.section_turn;
     if let Some(pose) = &args.rig_pose {
         settings.rig_pose = Some(read_rig_pose(pose)?);
     }

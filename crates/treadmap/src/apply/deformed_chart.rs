@@ -17,6 +17,11 @@ use rayon::prelude::*;
 /// the tightest bends a loaded tyre makes (R ≈ 20 mm).
 const SAMPLES_PER_CELL: usize = 2;
 
+/// Half the baseline of the centreline's slope (mm along it): long enough that the smoothed
+/// surface's noise does not turn the sections, short against the ~20 mm over which a contact
+/// edge bends the centreline.
+const TILT_BASELINE_MM: f64 = 5.0;
+
 /// The map's node grid (what the chart must reproduce).
 #[derive(Clone, Debug, PartialEq)]
 pub struct NodeGrid {
@@ -78,6 +83,19 @@ pub struct DeformedChart {
     centre_theta: Vec<f64>,
     centre_s: Vec<f64>,
     centre_points: Vec<[f64; 2]>,
+    centre_rho: Vec<f64>,
+    /// How far each section turns with the deformed centreline, about the line through its
+    /// centreline point along the axle: 0 (default) keeps the meridian plane through the
+    /// axle, as the map was baked; −1 cuts perpendicular to the deformed centreline; positive
+    /// values turn the other way. On the synthetic agri tyre (deep, round crown) +0.4 took
+    /// most of the loaded error at the shoulders away (long-cleat:30 RMS 0.71 → 0.57 mm,
+    /// plate:30 0.64 → 0.49 mm) but cost the flatter suv 0.01–0.04 mm: how the sections of a
+    /// loaded tyre turn is its own mechanics, so it is a setting, not a default.
+    pub section_turn: f64,
+    /// Per station: the sine of the turn of the deformed centreline against the reference
+    /// circle (times `−section_turn`), and the centreline's distance from the axle.
+    station_tilt: Vec<f64>,
+    station_rho: Vec<f64>,
     anchors: Vec<(f64, f64)>,
     phi_samples: PhiSamples,
     scratch: Vec<SectionScratch>,
@@ -400,11 +418,32 @@ impl DeformedChart {
         let u_lo = piecewise(&self.anchors, 0.0, 0);
         let u_hi = piecewise(&self.anchors, s_last, 0);
         self.station_height.clear();
+        self.station_tilt.clear();
+        self.station_rho.clear();
+        self.centre_rho.clear();
+        self.centre_rho
+            .extend(self.centre_points.iter().map(|p| p[0].hypot(p[1])));
         for i in (u_lo / nodes.du).ceil() as i64..=(u_hi / nodes.du).floor() as i64 {
             let u = i as f64 * nodes.du;
             let s = piecewise(&self.anchors, u, 1);
-            self.station_theta
-                .push(interpolate(&self.centre_s, &self.centre_theta, s));
+            let theta = interpolate(&self.centre_s, &self.centre_theta, s);
+            self.station_theta.push(theta);
+            let rho = interpolate(&self.centre_theta, &self.centre_rho, theta);
+            let h = TILT_BASELINE_MM / rho.max(1.0);
+            let (a, b) = (
+                (theta - h).max(self.centre_theta[0]),
+                (theta + h).min(*self.centre_theta.last().expect("run")),
+            );
+            let slope = if b > a {
+                (interpolate(&self.centre_theta, &self.centre_rho, b)
+                    - interpolate(&self.centre_theta, &self.centre_rho, a))
+                    / (b - a)
+            } else {
+                0.0
+            };
+            self.station_tilt
+                .push(self.section_turn * slope / (rho * rho + slope * slope).sqrt());
+            self.station_rho.push(rho);
             self.station_index
                 .push(i.rem_euclid(nodes.stations as i64) as usize);
             self.station_height.push(centre_height(u));
@@ -428,6 +467,8 @@ impl DeformedChart {
         let per_worker = rows.div_ceil(workers).max(1);
         let thetas = &self.station_theta;
         let heights = &self.station_height;
+        let tilts = &self.station_tilt;
+        let station_rhos = &self.station_rho;
         let phi_samples = &self.phi_samples;
         self.normals.clear();
         self.normals.resize(rows * columns, Vector::zeros());
@@ -449,12 +490,15 @@ impl DeformedChart {
                     .enumerate()
                 {
                     let range = k * columns..(k + 1) * columns;
+                    let station = first + k;
                     let section = Section {
                         grid,
                         profile,
                         phi_samples,
                         theta,
                         height,
+                        tilt: tilts[station],
+                        centre_rho: station_rhos[station],
                     };
                     section.fit(
                         nodes,
@@ -480,6 +524,10 @@ struct Section<'a> {
     theta: f64,
     /// z of the centreline (v = 0) in this section.
     height: f64,
+    /// Sine of the section plane's turn about the centreline point, against the meridian.
+    tilt: f64,
+    /// Distance of the centreline point from the axle (mm).
+    centre_rho: f64,
 }
 
 impl Section<'_> {
@@ -499,6 +547,7 @@ impl Section<'_> {
         pad_column(&scratch.column_d_theta, &mut scratch.padded_d_theta);
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
+        let cos_tilt = (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
             return;
@@ -515,14 +564,22 @@ impl Section<'_> {
                 scratch.padded_d_theta[c],
                 samples.weights[k],
             );
-            let d = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
+            let d0 = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
+            let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
+            // The tilted plane meets the circle of the sample's radius a little off the
+            // meridian: first order in that turn.
+            let rho0 = centre + d0 * samples.cos[k];
+            let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
+            let d = d0 + turn * d_theta;
+            let rho = centre + d * samples.cos[k];
             scratch.distance.push(d);
-            scratch
-                .distance_d_theta
-                .push(w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]);
-            scratch
-                .curve
-                .push([centre + d * samples.cos[k], d * samples.sin[k]]);
+            scratch.distance_d_theta.push(d_theta);
+            // In-plane coordinates: the radial offset from the centreline point runs along
+            // the tilted plane, 1/cos longer.
+            scratch.curve.push([
+                self.centre_rho - (self.centre_rho - rho) / cos_tilt,
+                d * samples.sin[k],
+            ]);
         }
         let base = samples.first;
         let ok = |k: usize| scratch.distance[k - base].is_finite();
@@ -545,7 +602,6 @@ impl Section<'_> {
         let Some(v_zero) = crossing_length(run, &scratch.length, zero - lo, self.height) else {
             return;
         };
-        let (ct, st) = (self.theta.cos(), self.theta.sin());
         // The run's distances padded by one linearly extrapolated sample before and two after,
         // so every Catmull–Rom stencil below is a plain slice.
         let pad = |src: &[f64], out: &mut Vec<f64>| {
@@ -608,6 +664,8 @@ impl Section<'_> {
                 continue;
             }
             let rho = centre + d * cos;
+            let theta = self.theta - self.tilt * (self.centre_rho - rho) / rho;
+            let (ct, st) = (theta.cos(), theta.sin());
             out.positions[j] = Point::new(rho * ct, rho * st, d * sin);
             // Surface normal X_θ × X_φ of X(θ, φ) = (ρ cos θ, ρ sin θ, d sin φ) with
             // ρ = ρ0 + d cos φ: the cross product of the u and v directions of the grid.
@@ -618,7 +676,13 @@ impl Section<'_> {
                 rho_theta * st + rho * ct,
                 d_theta * sin,
             );
-            let x_phi = Vector::new(rho_phi * ct, rho_phi * st, d_phi * sin + d * cos);
+            // Along the tilted section the angle moves with ρ: ρ dθ/dφ = tilt ρc ρ_φ / ρ.
+            let along = self.tilt * self.centre_rho * rho_phi / rho;
+            let x_phi = Vector::new(
+                rho_phi * ct - along * st,
+                rho_phi * st + along * ct,
+                d_phi * sin + d * cos,
+            );
             let n = x_theta.cross(&x_phi);
             let len = n.norm();
             if len > 0.0 {

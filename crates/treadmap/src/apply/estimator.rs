@@ -61,6 +61,9 @@ pub struct ApplySettings {
     pub refine: Option<SurfaceFitSettings>,
     /// A known `wheel_from_camera` (rig calibration) instead of the tag fit.
     pub rig_pose: Option<Isometry3<f64>>,
+    /// How far sections turn with the deformed centreline (see
+    /// [`DeformedChart::section_turn`]); 0 keeps the meridian planes.
+    pub section_turn: f64,
 }
 
 impl Default for ApplySettings {
@@ -71,6 +74,7 @@ impl Default for ApplySettings {
             tags: TagFitSettings::default(),
             refine: Some(SurfaceFitSettings::default()),
             rig_pose: None,
+            section_turn: 0.0,
         }
     }
 }
@@ -460,6 +464,7 @@ impl Estimator {
             *shifts.select_nth_unstable_by(mid, f64::total_cmp).1
         };
         let heights = &self.heights;
+        self.chart.section_turn = self.settings.section_turn;
         self.chart.fit(
             &self.grid,
             &self.profile,
