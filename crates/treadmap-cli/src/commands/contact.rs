@@ -34,6 +34,11 @@ pub struct ContactArgs {
     /// `auto` to estimate it from the part of the estimate beyond the obstacle.
     #[arg(long, default_value = "auto", value_parser = parse_sigma)]
     sigma: SigmaArg,
+    /// The estimate carries no compression of the rubber (treadmap apply's map, shell and
+    /// constant estimates): real contact is the part at or beyond the obstacle, since rubber
+    /// that touched lies beyond it by its compression. Overrides --sigma.
+    #[arg(long)]
+    uncompressed: bool,
     /// Raster cell for areas and the clearance map (mm).
     #[arg(long, default_value_t = contact::DEFAULT_RESOLUTION_MM, value_parser = positive_mm)]
     resolution: f64,
@@ -292,6 +297,7 @@ pub fn run(args: ContactArgs) -> Result<()> {
             SigmaArg::Auto => None,
             SigmaArg::Given(s) => Some(s),
         },
+        uncompressed: args.uncompressed,
         resolution_mm: args.resolution,
     };
     let patch = contact::measure_contact(&scan.mesh, &options)
@@ -646,6 +652,8 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
                     contact::SigmaSource::Given => "given",
                     contact::SigmaSource::Penetration => "from the estimate",
                     contact::SigmaSource::TooFewSamples => "too few samples: minimum band",
+                    contact::SigmaSource::Uncompressed =>
+                        "none: an uncompressed estimate touches where it reaches the obstacle",
                 }
             ),
             real,

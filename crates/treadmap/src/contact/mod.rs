@@ -71,6 +71,13 @@ pub struct ContactOptions {
     pub tolerance_mm: f64,
     /// The estimate's uncertainty at the contact (mm, 1σ); `None`: estimate it.
     pub sigma_mm: Option<f64>,
+    /// The estimate carries no compression of the rubber (every `treadmap apply` method
+    /// offsets the liner by the unloaded thickness): rubber that touched the obstacle lies at
+    /// or beyond it, by its compression, so what is beyond is not estimation error and the
+    /// real contact is the part at or beyond the obstacle. On the synthetic agri plates of
+    /// 20–40 mm this brings the map estimates' real contact from +71–98 % to −5…+25 % of the
+    /// true contact.
+    pub uncompressed: bool,
     /// Raster cell (mm).
     pub resolution_mm: f64,
 }
@@ -81,6 +88,7 @@ impl Default for ContactOptions {
             plane: None,
             tolerance_mm: DEFAULT_TOLERANCE_MM,
             sigma_mm: None,
+            uncompressed: false,
             resolution_mm: DEFAULT_RESOLUTION_MM,
         }
     }
@@ -96,6 +104,9 @@ pub enum SigmaSource {
     Penetration,
     /// Too few vertices beyond the obstacle to estimate it: the band is the minimum.
     TooFewSamples,
+    /// The estimate carries no compression: real contact is what reaches the obstacle
+    /// (the minimum band), whatever lies beyond it.
+    Uncompressed,
 }
 
 /// The estimate's uncertainty at the contact and the real-contact band it gives.
@@ -173,6 +184,12 @@ pub fn measure_contact(
     };
 
     let uncertainty = match options.sigma_mm {
+        _ if options.uncompressed => Uncertainty {
+            sigma_mm: 0.0,
+            source: SigmaSource::Uncompressed,
+            samples: 0,
+            band_mm: MIN_REAL_BAND_MM,
+        },
         Some(sigma) => Uncertainty {
             sigma_mm: sigma,
             source: SigmaSource::Given,

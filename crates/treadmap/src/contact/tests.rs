@@ -271,3 +271,45 @@ fn a_print_scanned_from_the_raster_matches_its_footprint() {
     let comparison = compare_print(&mask, &patch.raster, &real, &real).unwrap();
     assert!(comparison.iou > 0.97, "{comparison:?}");
 }
+
+#[test]
+fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
+    // An estimate without compression: the exact tread against a plate moved 1.5 mm into it,
+    // so the rubber that would be pressed lies beyond the plate by up to 1.5 mm.
+    const PRESSED_MM: f64 = 1.5;
+    let tread = small_tread(12.0);
+    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+    let plate = Plane::from_coefficients(coefficients).unwrap();
+    let shifted = |p: &Plane| Plane {
+        normal: p.normal,
+        offset: p.offset - PRESSED_MM,
+    };
+    // The tyre is on the normal's side: moving the plane towards it by the pressing depth.
+    let towards_tyre = if mesh
+        .vertices
+        .positions
+        .iter()
+        .filter(|q| plate.signed_distance(q) > 0.0)
+        .count()
+        > mesh.vertices.len() / 2
+    {
+        shifted(&plate)
+    } else {
+        shifted(&plate.flipped())
+    };
+    let options = |uncompressed| ContactOptions {
+        plane: Some(towards_tyre),
+        uncompressed,
+        ..ContactOptions::default()
+    };
+    let uncompressed = measure_contact(&mesh, &options(true)).unwrap();
+    assert_eq!(uncompressed.uncertainty.source, SigmaSource::Uncompressed);
+    let real = uncompressed.real_contact.as_ref().unwrap().net_area_mm2;
+    // What reaches the moved plate is what lies within 1.5 mm of the true one.
+    let exact = tread.contact_area(PRESSED_MM);
+    assert!(relative(real, exact).abs() < 0.02, "{real} vs {exact}");
+    // Read as estimation error, the same penetration widens the band and over-counts.
+    let default = measure_contact(&mesh, &options(false)).unwrap();
+    let counted = default.real_contact.as_ref().unwrap().net_area_mm2;
+    assert!(counted > real * 1.05, "{counted} vs {real}");
+}

@@ -442,10 +442,12 @@ fn estimate_contact(
     truth: &TruthContact,
     settings: &DemoSettings,
 ) -> Result<ContactFigures> {
+    // apply's estimates carry no compression: what touched lies at or beyond the plate.
     let patch = contact::measure_contact(
         estimate,
         &ContactOptions {
             tolerance_mm: settings.contact_tolerance_mm,
+            uncompressed: true,
             ..ContactOptions::default()
         },
     )
