@@ -9,13 +9,15 @@
 //! 1. **Out of the plane** (axle direction and lateral offset, 3 degrees of freedom): the
 //!    measured tags must sit at their reference heights z; a Tukey fit with a tight cut-off
 //!    finds misdetected tags. This is what the estimate is sensitive to (a 0.5° error in the
-//!    axle turns the sections enough to cost a few tenths of a millimetre at the shoulders).
+//!    axle costs about 0.1 mm RMS on the loaded synthetic cases).
 //! 2. **In the plane** (turn about the axle and the centre's position, 3 degrees of freedom):
-//!    every pair of tags proposes a pose; the one most tags agree with wins, with the
-//!    agreement distance widened step by step (3, 6, 12, 24 mm) until three tags agree, so
-//!    the least-moved tags decide. The estimate barely depends on this part: the arc length
-//!    is anchored at the tags anyway, and a 15 mm error in the centre costs < 0.05 mm RMS on
-//!    the loaded synthetic cases.
+//!    a load pushes tags towards the axle, so each tag may sink below its reference circle
+//!    at a cost proportional to the depth (an L1 prior: the least-moved tags stay on their
+//!    circle); any other misfit is squared and, beyond a robust cut-off, rejected as a
+//!    misdetection. A "largest rigid subset" consensus was tried first and failed: part of
+//!    a flattened patch is rigidly consistent with itself, and put the centre 50–100 mm off.
+//!    The estimate barely depends on this part: the arc length is anchored at the tags, and
+//!    a 15 mm error in the centre costs about 0.01 mm RMS on the loaded synthetic cases.
 
 use crate::geometry::{Point, TagSet, Vector};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2};
@@ -306,6 +308,7 @@ fn fit_in_plane(
             return None;
         }
         let next = procrustes_2d(from, &targets, &fit.weights)?;
+        // A turn in rad × 1000 is its movement in mm a metre out.
         let moved = (next.0 - fit.pose.0).abs() * 1e3 + (next.1 - fit.pose.1).norm();
         fit.pose = next;
         if moved < CONVERGED_MM {
