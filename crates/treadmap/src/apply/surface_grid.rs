@@ -222,7 +222,7 @@ impl SurfaceGrid {
         self.accumulate(&map);
         self.smooth(&shape, settings);
         let threshold = self.outlier_threshold(settings);
-        self.reject_outliers(threshold);
+        self.reject_outliers(threshold, &shape);
         self.smooth(&shape, settings);
         self.residuals(&shape);
     }
@@ -386,10 +386,40 @@ impl SurfaceGrid {
     /// values beyond `threshold` are taken out of its sums (one per side: at a 1 % outlier
     /// rate two on the same side of one cell are rare), and a cell whose remaining points still
     /// scatter beyond the threshold is dropped whole.
-    fn reject_outliers(&mut self, threshold: f32) {
+    /// Drops points, and whole cells, too far from the smoothed surface. A surface steep in
+    /// the grid (the shoulders beside a crown pressed 40 mm in, seen from the section pole)
+    /// spreads a cell's points over the surface's own change across the cell; that spread
+    /// is not noise, so the tests allow for it.
+    fn reject_outliers(&mut self, threshold: f32, shape: &GridShape) {
         let mut rejected = 0usize;
+        let cols = shape.cols;
+        let rows = shape.rows;
         for c in 0..self.count.len() {
             let s = self.offset[c];
+            let change = {
+                let (r, k) = (c / cols, c % cols);
+                let step = |a: usize, b: usize| {
+                    let d = 0.5 * (self.offset[b] - self.offset[a]);
+                    if d.is_finite() { d.abs() } else { 0.0 }
+                };
+                let along_phi = if k > 0 && k + 1 < cols {
+                    step(c - 1, c + 1)
+                } else {
+                    0.0
+                };
+                let along_theta = if r > 0 && r + 1 < rows {
+                    step(c - cols, c + cols)
+                } else {
+                    0.0
+                };
+                along_phi + along_theta
+            };
+            // Points of a cell lie up to half a cell's change from its centre; their spread
+            // is the change over √12.
+            const HALF: f32 = 0.5;
+            let uniform_sd = 1.0 / 12f32.sqrt();
+            let threshold_point = threshold + HALF * change;
+            let threshold_sd = threshold + uniform_sd * change;
             if self.count[c] == 0.0 {
                 continue;
             }
@@ -401,7 +431,7 @@ impl SurfaceGrid {
                 continue;
             }
             for extreme in [self.max[c], self.min[c]] {
-                if (extreme - s).abs() > threshold && self.count[c] > 0.0 {
+                if (extreme - s).abs() > threshold_point && self.count[c] > 0.0 {
                     self.count[c] -= 1.0;
                     self.sum[c] -= extreme;
                     self.sum_sq[c] -= extreme * extreme;
@@ -415,7 +445,7 @@ impl SurfaceGrid {
             if n > 0.0 {
                 let mean = self.sum[c] / n;
                 let var = (self.sum_sq[c] / n - mean * mean).max(0.0);
-                if (mean - s).abs() > threshold || var.sqrt() > threshold {
+                if (mean - s).abs() > threshold_point || var.sqrt() > threshold_sd {
                     rejected += n as usize;
                     self.count[c] = 0.0;
                     self.sum[c] = 0.0;
