@@ -222,15 +222,26 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         estimate.mesh.faces.len(),
         s.method
     );
-    println!(
-        "  nodes {} in view: {} on surface ({} bridged), {} holes; points {} used of {}",
+    for line in summary_lines(s) {
+        println!("  {line}");
+    }
+    Ok(())
+}
+
+/// The summary of an estimate as the lines `treadmap apply` prints (also the demo's notes).
+pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
+    let mut lines = vec![format!(
+        "nodes {} in view: {} on surface ({} bridged), {} holes; points {} used of {}",
         s.nodes, s.nodes_valid, s.nodes_bridged, s.nodes_holes, s.points_used, s.points
-    );
+    )];
     if s.rig_pose_given {
-        println!("  pose: rig pose given; {} tags anchored u", s.anchors);
+        lines.push(format!(
+            "pose: rig pose given; {} tags anchored u",
+            s.anchors
+        ));
     } else {
-        println!(
-            "  registration: centre plane RMS {:.3} mm; {} tags place it in the plane {:?} (RMS {:.2} mm, cut-off {:.1} mm), moved with the load {:?}{}; {} tags anchored u",
+        lines.push(format!(
+            "registration: centre plane RMS {:.3} mm; {} tags place it in the plane {:?} (RMS {:.2} mm, cut-off {:.1} mm), moved with the load {:?}{}; {} tags anchored u",
             s.registration_plane_rms_mm,
             s.tags_used.len(),
             s.tags_used,
@@ -243,10 +254,10 @@ pub fn run(args: ApplyArgs) -> Result<()> {
                 String::new()
             },
             s.anchors
-        );
+        ));
     }
     if let Some(t) = s.constant_thickness_mm {
-        println!("  constant thickness {t:.3} mm");
+        lines.push(format!("constant thickness {t:.3} mm"));
     }
-    Ok(())
+    lines
 }

@@ -188,24 +188,32 @@ impl Centreline {
             return self.arc[0] - self.rate(0) * (self.angles[0] - t);
         }
         let i = k - 1;
-        let (a0, a1, s0, s1) = if i + 1 < n {
-            (
+        let Some((a0, a1, s0, s1)) = self.segment(i) else {
+            return self.arc[n - 1] + self.rate(n - 1) * (t - self.angles[n - 1]);
+        };
+        s0 + (s1 - s0) * (t - a0) / (a1 - a0)
+    }
+
+    /// Angles and arc lengths at both ends of the segment after sample `i` (across the seam
+    /// when periodic); `None` past the last sample of an open centreline.
+    fn segment(&self, i: usize) -> Option<(f64, f64, f64, f64)> {
+        if i + 1 < self.angles.len() {
+            Some((
                 self.angles[i],
                 self.angles[i + 1],
                 self.arc[i],
                 self.arc[i + 1],
-            )
+            ))
         } else if self.periodic {
-            (
+            Some((
                 self.angles[i],
                 self.angles[0] + TAU,
                 self.arc[i],
                 self.length,
-            )
+            ))
         } else {
-            return self.arc[n - 1] + self.rate(n - 1) * (t - self.angles[n - 1]);
-        };
-        s0 + (s1 - s0) * (t - a0) / (a1 - a0)
+            None
+        }
     }
 
     /// Arc length per radian near sample `i` (for extrapolation).
@@ -231,21 +239,7 @@ impl Centreline {
             return self.angles[0] - (self.arc[0] - s) / self.rate(0).max(f64::MIN_POSITIVE);
         }
         let i = k - 1;
-        let (a0, a1, s0, s1) = if i + 1 < n {
-            (
-                self.angles[i],
-                self.angles[i + 1],
-                self.arc[i],
-                self.arc[i + 1],
-            )
-        } else if self.periodic {
-            (
-                self.angles[i],
-                self.angles[0] + TAU,
-                self.arc[i],
-                self.length,
-            )
-        } else {
+        let Some((a0, a1, s0, s1)) = self.segment(i) else {
             return self.angles[n - 1]
                 + (s - self.arc[n - 1]) / self.rate(n - 1).max(f64::MIN_POSITIVE);
         };

@@ -2,8 +2,9 @@
 //! map and reused for every case (as a frame loop would).
 
 use super::results::DemoMethod;
+use crate::commands::apply::summary_lines;
 use anyhow::{Result, anyhow};
-use treadmap::apply::{ApplySettings, Estimate, EstimateSummary, Estimator, Method};
+use treadmap::apply::{ApplySettings, Estimate, Estimator, Method};
 use treadmap::bake::ThicknessMap;
 use treadmap::{PointCloud, TagSet, TriangleMesh};
 
@@ -71,31 +72,6 @@ impl Estimators {
                 method.name()
             ));
         }
-        Ok((mesh, notes(&summary)))
+        Ok((mesh, summary_lines(&summary)))
     }
-}
-
-/// apply's summary as the lines `treadmap apply` prints.
-fn notes(s: &EstimateSummary) -> Vec<String> {
-    let mut notes = vec![format!(
-        "nodes {} in view: {} on surface ({} bridged), {} holes; points {} used of {}",
-        s.nodes, s.nodes_valid, s.nodes_bridged, s.nodes_holes, s.points_used, s.points
-    )];
-    notes.push(format!(
-        "registration: {} tags used {:?}, rejected {:?}, RMS {:.3} mm{}; {} tags anchored u",
-        s.tags_used.len(),
-        s.tags_used,
-        s.tags_rejected,
-        s.registration_rms_mm,
-        if s.refined_on_cloud {
-            format!(", refined on the cloud (RMS {:.3} mm)", s.refinement_rms_mm)
-        } else {
-            String::new()
-        },
-        s.anchors
-    ));
-    if let Some(t) = s.constant_thickness_mm {
-        notes.push(format!("constant thickness {t:.3} mm"));
-    }
-    notes
 }
