@@ -13,20 +13,7 @@ use treadmap::bake::CellStatus;
 fn bake_writes_the_map_its_preview_and_info_reads_it() {
     let dir = tempfile::tempdir().unwrap();
     write_reference(dir.path());
-    let out = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "inner.ply",
-            "--outer",
-            "outer.ply",
-            "--tags",
-            "tags.csv",
-            "--out",
-            "map.tif",
-        ],
-        dir.path(),
-    );
+    let out = treadmap(&BAKE, dir.path());
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert!(out.stdout.contains("wrote map.tif"), "{}", out.stdout);
     assert!(dir.path().join("map.png").exists());
@@ -115,28 +102,22 @@ fn options_reach_the_metadata() {
     let dir = tempfile::tempdir().unwrap();
     write_reference(dir.path());
     let out = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "inner.ply",
-            "--outer",
-            "outer.ply",
-            "--tags",
-            "tags.csv",
-            "--out",
+        &bake_args(
             "coarse.tiff",
-            "--du",
-            "3",
-            "--dv",
-            "2",
-            "--normals",
-            "in-plane",
-            "--neutral-offset",
-            "4",
-            "--no-preview",
-            "--max-thickness",
-            "60",
-        ],
+            &[
+                "--du",
+                "3",
+                "--dv",
+                "2",
+                "--normals",
+                "in-plane",
+                "--neutral-offset",
+                "4",
+                "--no-preview",
+                "--max-thickness",
+                "60",
+            ],
+        ),
         dir.path(),
     );
     assert_eq!(out.code, 0, "{}", out.stderr);

@@ -9,18 +9,6 @@ use common::{assert_clean_failure, treadmap};
 use std::path::Path;
 use treadmap::{Point, Tag, TagSet};
 
-const BAKE: [&str; 9] = [
-    "bake",
-    "--inner",
-    "inner.ply",
-    "--outer",
-    "outer.ply",
-    "--tags",
-    "tags.csv",
-    "--out",
-    "map.tif",
-];
-
 fn run_bake(dir: &Path, extra: &[&str]) -> common::Output {
     let mut args: Vec<&str> = BAKE.to_vec();
     args.extend_from_slice(extra);
@@ -174,35 +162,10 @@ fn reference_in_metres_needs_units() {
 fn outputs_are_checked_before_work() {
     let dir = tempfile::tempdir().unwrap();
     write_reference(dir.path());
-    let exr = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "inner.ply",
-            "--outer",
-            "outer.ply",
-            "--tags",
-            "tags.csv",
-            "--out",
-            "map.exr",
-        ],
-        dir.path(),
-    );
+    let exr = treadmap(&bake_args("map.exr", &[]), dir.path());
     assert_clean_failure(&exr, "map.exr", ".tif");
     let onto_input = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "inner.ply",
-            "--outer",
-            "outer.ply",
-            "--tags",
-            "tags.csv",
-            "--out",
-            "map.tif",
-            "--preview",
-            "inner.ply",
-        ],
+        &bake_args("map.tif", &["--preview", "inner.ply"]),
         dir.path(),
     );
     assert_clean_failure(&onto_input, "inner.ply", "overwrite the input");
