@@ -226,6 +226,15 @@ fn print_with_noise_smudge_and_rotation() {
     let iou = print["iou"].as_f64().unwrap();
     assert!(iou > 0.95, "{print}");
     assert!(print["iou_tolerance_band"].as_f64().unwrap() < iou);
+    // The smudge lies within the margin round the 2 mm band's outline, where it cannot be
+    // told from contact the estimate misses: it is counted (the ink area is the contact plus
+    // the smudge, pixelated at 0.25 mm), not left out as stray.
+    assert_eq!(print["stray_ink_regions"].as_u64(), Some(0), "{print}");
+    assert_eq!(
+        print["ink_without_estimate_mm2"].as_f64(),
+        Some(0.0),
+        "{print}"
+    );
     let area = print["area_mm2"].as_f64().unwrap();
     assert!(
         relative(area, tread.contact_area(0.0)).abs() < 0.02,

@@ -6,7 +6,9 @@
 //! cargo test --release -p treadmap-cli --test contact_synth -- --ignored --nocapture
 //! ```
 //!
-//! Without `apply` it measures the truth surface (`outer_truth.ply`) as the estimate.
+//! Without `apply` it measures the truth surface (`outer_truth.ply`) as the estimate. The
+//! estimates are measured as the demo measures them (`--uncompressed`, plane found in the
+//! estimate); the table is printed whole before any target that is not met fails the test.
 
 mod common;
 
@@ -14,7 +16,7 @@ use common::treadmap;
 use serde_json::Value;
 use std::path::Path;
 use treadmap::contact::analytic::{PrintRendering, scan_footprint};
-use treadmap::contact::{ContactOptions, Plane, contact_mask, measure_contact};
+use treadmap::contact::{ContactOptions, Plane, measure_contact};
 use treadmap_io::image::{RgbImage, write_png};
 
 const DEFLECTIONS: [u32; 4] = [10, 20, 30, 40];
@@ -126,9 +128,10 @@ fn plate_scenarios_against_truth() {
         assert_eq!(out.code, 0, "bake: {}", out.stderr);
     }
     println!(
-        "| deflection | truth net mm² | truth surface: real / 2 mm band | map | shell | shell print IoU | constant |"
+        "| deflection | truth net mm² | truth surface: real / 2 mm band | map (print IoU) | shell (print IoU) | constant (print IoU) |"
     );
     let mut last_area = 0.0;
+    let mut unmet: Vec<String> = Vec::new();
     for deflection in DEFLECTIONS {
         let scenario = synth.join(format!("plate_{deflection}"));
         let truth: Value =
@@ -149,8 +152,8 @@ fn plate_scenarios_against_truth() {
             100.0 * auto_error,
             100.0 * band_error
         );
-        if deflection >= 20 {
-            assert!(truth_error.abs() < AREA_TOLERANCE, "{row}");
+        if deflection >= 20 && truth_error.abs() >= AREA_TOLERANCE {
+            unmet.push(format!("plate:{deflection} truth surface area"));
         }
         assert!(
             real_area(&on_truth) > last_area,
@@ -169,9 +172,8 @@ fn plate_scenarios_against_truth() {
                 },
             )
             .unwrap();
-            let mask = contact_mask(&patch.raster, patch.uncertainty.band_mm);
             let rendering = PrintRendering::default();
-            let scan = scan_footprint(&patch.raster, &mask, &rendering);
+            let scan = scan_footprint(&patch.raster, &patch.real_contact_mask, &rendering);
             let mut image = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
             for (pixel, &l) in image.pixels.chunks_mut(3).zip(&scan.luminance) {
                 pixel.fill((l * 255.0).round() as u8);
@@ -201,24 +203,29 @@ fn plate_scenarios_against_truth() {
                 let refs: Vec<&str> = args.iter().map(String::as_str).collect();
                 let out = treadmap(&refs, d);
                 assert_eq!(out.code, 0, "apply {method}: {}", out.stderr);
-                let extra: &[&str] = if method == "shell" {
-                    &["--print", "print.png", "--print-dpi", "100"]
-                } else {
-                    &[]
-                };
-                let json = contact_json(d, &estimate, None, extra);
+                let extra = [
+                    "--uncompressed",
+                    "--print",
+                    "print.png",
+                    "--print-dpi",
+                    "100",
+                ];
+                let json = contact_json(d, &estimate, None, &extra);
                 let e = error(real_area(&json));
-                row += &format!(" {:+.1} % |", 100.0 * e);
-                if deflection >= 20 && method != "constant" {
-                    assert!(e.abs() < AREA_TOLERANCE, "{method}: {row}");
+                let iou = json["print"]["iou"].as_f64().unwrap();
+                row += &format!(" {:+.1} % ({iou:.3}) |", 100.0 * e);
+                if deflection >= 20 && method != "constant" && e.abs() >= AREA_TOLERANCE {
+                    unmet.push(format!(
+                        "plate:{deflection} {method} area {:+.1} %",
+                        100.0 * e
+                    ));
                 }
-                if method == "shell" {
-                    let iou = json["print"]["iou"].as_f64().unwrap();
-                    row += &format!(" {iou:.3} |");
-                    assert!(iou >= MIN_SHELL_IOU, "{row}");
+                if method == "shell" && iou < MIN_SHELL_IOU {
+                    unmet.push(format!("plate:{deflection} shell print IoU {iou:.3}"));
                 }
             }
         }
         println!("{row}");
     }
+    assert!(unmet.is_empty(), "targets not met: {unmet:?}");
 }

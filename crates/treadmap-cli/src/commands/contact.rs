@@ -35,8 +35,9 @@ pub struct ContactArgs {
     #[arg(long, default_value = "auto", value_parser = parse_sigma)]
     sigma: SigmaArg,
     /// The estimate carries no compression of the rubber (treadmap apply's map, shell and
-    /// constant estimates): real contact is the part at or beyond the obstacle, since rubber
-    /// that touched lies beyond it by its compression. Overrides --sigma.
+    /// constant estimates): real contact is the part at or beyond the obstacle on the top face
+    /// of the tread, since rubber that touched lies beyond it by its compression while the
+    /// rounded edges of a pressed lug move back with it. Overrides --sigma.
     #[arg(long)]
     uncompressed: bool,
     /// Raster cell for areas and the clearance map (mm).
@@ -166,6 +167,13 @@ struct RealContactJson {
     sigma_source: contact::SigmaSource,
     sigma_samples: usize,
     band_sigmas: f64,
+    /// Uncompressed estimates: the real contact is kept to the top face of the tread, up to
+    /// this height above it (mm); what lies beyond the obstacle outside it (rounded edges, wall
+    /// tops) is left out (mm²).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    top_face_window_mm: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    fringe_left_out_mm2: Option<f64>,
     #[serde(flatten)]
     footprint: Option<FootprintJson>,
     vertices: usize,
@@ -197,7 +205,14 @@ struct PrintJson {
     file: PathBuf,
     dpi: f64,
     recorded_dpi: Option<f64>,
+    /// Ink of the footprint (stray ink left out).
     area_mm2: f64,
+    /// Ink lying wholly away from the estimated footprint once aligned (smudges, labels):
+    /// in neither the area nor the IoU.
+    stray_ink_mm2: f64,
+    stray_ink_regions: usize,
+    /// Ink where the estimate has no surface (counted as not matched in the IoU).
+    ink_without_estimate_mm2: f64,
     /// Against the real-contact footprint (the print was aligned to it).
     iou: f64,
     /// Against the tolerance-band footprint, same alignment.
@@ -345,9 +360,13 @@ pub fn run(args: ContactArgs) -> Result<()> {
 }
 
 fn compare(patch: &ContactPatch, mask: &PrintMask) -> Result<PrintComparison> {
-    let real = contact::contact_mask(&patch.raster, patch.uncertainty.band_mm);
     let band = contact::contact_mask(&patch.raster, patch.tolerance_band.band_mm);
-    Ok(contact::compare_print(mask, &patch.raster, &real, &band)?)
+    Ok(contact::compare_print(
+        mask,
+        &patch.raster,
+        &patch.real_contact_mask,
+        &band,
+    )?)
 }
 
 fn report(
@@ -381,6 +400,8 @@ fn report(
             sigma_source: patch.uncertainty.source,
             sigma_samples: patch.uncertainty.samples,
             band_sigmas: contact::REAL_BAND_SIGMAS,
+            top_face_window_mm: patch.top_face.map(|t| t.window_mm),
+            fringe_left_out_mm2: patch.top_face.map(|t| t.fringe_area_mm2),
             footprint: patch.real_contact.as_ref().map(FootprintJson::of),
             vertices: patch.real_contact_vertices,
         },
@@ -405,6 +426,9 @@ fn report(
             dpi: p.dpi,
             recorded_dpi: p.recorded_dpi,
             area_mm2: c.area_mm2,
+            stray_ink_mm2: c.stray_ink_mm2,
+            stray_ink_regions: c.stray_ink_regions,
+            ink_without_estimate_mm2: c.ink_without_estimate_mm2,
             iou: c.iou,
             iou_tolerance_band: c.iou_other,
             rotation_deg: c.rotation_deg,
@@ -422,6 +446,7 @@ fn write_annotated(path: &Path, scan: &treadmap_io::Scan, patch: &ContactPatch) 
     let mut mesh = scan.mesh.clone();
     let real_band = patch.uncertainty.band_mm;
     let tolerance = patch.tolerance_band.band_mm;
+    let raster = &patch.raster;
     mesh.vertices.set_field(ScalarField::new(
         "clearance_mm",
         ScalarType::F32,
@@ -430,8 +455,14 @@ fn write_annotated(path: &Path, scan: &treadmap_io::Scan, patch: &ContactPatch) 
     let class = patch
         .clearance
         .iter()
-        .map(|&c| {
-            if c <= real_band {
+        .zip(mesh.positions())
+        .map(|(&c, p)| {
+            let over_real = || {
+                raster
+                    .cell_at(raster.frame.plane_coordinates(p))
+                    .is_some_and(|(col, row)| patch.real_contact_mask[row * raster.cols + col])
+            };
+            if c <= real_band && over_real() {
                 2.0
             } else if c <= tolerance {
                 1.0
@@ -653,7 +684,7 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
                     contact::SigmaSource::Penetration => "from the estimate",
                     contact::SigmaSource::TooFewSamples => "too few samples: minimum band",
                     contact::SigmaSource::Uncompressed =>
-                        "none: an uncompressed estimate touches where it reaches the obstacle",
+                        "of the top face: an uncompressed estimate touches where its top face reaches the obstacle",
                 }
             ),
             real,
@@ -662,6 +693,12 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
             "real contact (≤ {:.3} mm): none; the estimate nowhere reaches the plane that closely",
             u.band_mm
         ),
+    }
+    if let Some(t) = &patch.top_face {
+        println!(
+            "  top face: within {:.3} mm of it; {:.0} mm² beyond the obstacle left out as rounded edges and wall tops",
+            t.window_mm, t.fringe_area_mm2
+        );
     }
     if let Some(l) = &patch.lift_off {
         println!(
@@ -680,6 +717,18 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
             p.rotation_deg,
             if p.mirrored { ", mirrored" } else { "" }
         );
+        if p.stray_ink_regions > 0 {
+            println!(
+                "  left out: {} blob(s) of stray ink away from the footprint, {:.0} mm²",
+                p.stray_ink_regions, p.stray_ink_mm2
+            );
+        }
+        if p.ink_without_estimate_mm2 > 0.0 {
+            println!(
+                "  {:.0} mm² of the print's ink lies where the estimate has no surface",
+                p.ink_without_estimate_mm2
+            );
+        }
     }
     println!("wrote {}", args.json.display());
     for path in [&args.image, &args.out].into_iter().flatten() {

@@ -6,8 +6,9 @@
 //! envelope is a crown `x²/(2 Rx) + y²/(2 Ry)` pressed flat by `deflection`, optionally with a
 //! bulge of `centre_lift` in the middle (an overloaded tyre); blocks stand on it, separated by
 //! transverse grooves (along y) and a central longitudinal groove, all `groove_depth` deep with
-//! vertical walls. The rubber touching the obstacle is the block tops inside the ellipse where
-//! the crown is below the deflection.
+//! vertical walls, their top edges rounded with `edge_radius` (0: sharp). The rubber touching
+//! the obstacle is the flat block tops inside the ellipse where the crown is below the
+//! deflection.
 
 use super::print::PrintScan;
 use super::raster::ClearanceRaster;
@@ -36,6 +37,9 @@ pub struct PressedTread {
     /// Height of a centre bulge with half-axes `lift_half_axes` (0: none).
     pub centre_lift: f64,
     pub lift_half_axes: [f64; 2],
+    /// Radius of the rounded top edges of the blocks (0: sharp). The flat top of a block is
+    /// the block less this all round.
+    pub edge_radius: f64,
     /// The surface covers |x| ≤ half_extent[0], |y| ≤ half_extent[1].
     pub half_extent: [f64; 2],
     /// Grid spacing of the mesh; pitch, block length and groove width should be multiples of
@@ -57,6 +61,7 @@ impl PressedTread {
             centre_groove: 20.0,
             centre_lift: 0.0,
             lift_half_axes: [60.0, 40.0],
+            edge_radius: 0.0,
             half_extent: [200.0, 160.0],
             spacing: 1.0,
         }
@@ -66,6 +71,25 @@ impl PressedTread {
         let eps = 1e-9 * self.spacing;
         let along = (x + 0.5 * self.block_length).rem_euclid(self.pitch);
         along <= self.block_length + eps && y.abs() >= 0.5 * self.centre_groove - eps
+    }
+
+    /// How far a block's surface at (x, y) drops below its flat top: 0 on the flat top, a
+    /// quarter circle of `edge_radius` towards the block's edges (its corners rounded the
+    /// same way). Only meaningful on a block.
+    fn edge_drop(&self, x: f64, y: f64) -> f64 {
+        let r = self.edge_radius;
+        if r <= 0.0 {
+            return 0.0;
+        }
+        let along = (x + 0.5 * self.block_length).rem_euclid(self.pitch);
+        let into_x = along.min(self.block_length - along).max(0.0);
+        let into_y = (y.abs() - 0.5 * self.centre_groove).max(0.0);
+        let q = (r - into_x).max(0.0).hypot((r - into_y).max(0.0));
+        r - (r * r - q * q).max(0.0).sqrt()
+    }
+
+    fn on_flat_top(&self, x: f64, y: f64) -> bool {
+        self.is_block(x, y) && self.edge_drop(x, y) == 0.0
     }
 
     fn crown(&self, x: f64, y: f64) -> f64 {
@@ -79,17 +103,17 @@ impl PressedTread {
         let envelope = (self.crown(x, y) - self.deflection).max(0.0) + bulge;
         envelope
             + if self.is_block(x, y) {
-                0.0
+                self.edge_drop(x, y)
             } else {
                 self.groove_depth
             }
     }
 
-    /// Whether block top at (x, y) has envelope clearance ≤ `band` (no bulge).
+    /// Whether flat block top at (x, y) has envelope clearance ≤ `band` (no bulge).
     pub fn in_contact(&self, x: f64, y: f64, band: f64) -> bool {
         x.abs() <= self.half_extent[0]
             && y.abs() <= self.half_extent[1]
-            && self.is_block(x, y)
+            && self.on_flat_top(x, y)
             && self.crown(x, y) <= self.deflection + band
     }
 
@@ -102,12 +126,13 @@ impl PressedTread {
         })
     }
 
-    /// The exact area of block top with envelope clearance ≤ `band` (mm², no bulge).
+    /// The exact area of flat block top with envelope clearance ≤ `band` (mm², no bulge).
     pub fn contact_area(&self, band: f64) -> f64 {
         let level = self.deflection + band;
         let a = (2.0 * self.crown_radius_x * level).sqrt();
         let b = (2.0 * self.crown_radius_y * level).sqrt();
-        let half_groove = 0.5 * self.centre_groove;
+        let r = self.edge_radius.max(0.0);
+        let half_groove = 0.5 * self.centre_groove + r;
         // Lateral extent of the ellipse outside the centre groove, both sides.
         let strip = |x: f64| {
             let half = b * (1.0 - (x / a).powi(2)).max(0.0).sqrt();
@@ -117,10 +142,10 @@ impl PressedTread {
         let first = (-a / self.pitch).floor() as i64 - 1;
         let last = (a / self.pitch).ceil() as i64 + 1;
         for k in first..=last {
-            let x0 = (k as f64 * self.pitch - 0.5 * self.block_length)
+            let x0 = (k as f64 * self.pitch - 0.5 * self.block_length + r)
                 .max(-a)
                 .max(-self.half_extent[0]);
-            let x1 = (k as f64 * self.pitch + 0.5 * self.block_length)
+            let x1 = (k as f64 * self.pitch + 0.5 * self.block_length - r)
                 .min(a)
                 .min(self.half_extent[0]);
             if x1 <= x0 {
@@ -300,24 +325,37 @@ mod tests {
 
     #[test]
     fn exact_area_against_counting() {
-        // Fine point count over the plane against the integral.
-        let tread = PressedTread::agricultural(20.0);
-        let step = 0.1;
-        let mut count = 0usize;
-        let n = (200.0 / step) as i64;
-        for i in -n..n {
-            for j in -n..n {
-                let (x, y) = ((i as f64 + 0.5) * step, (j as f64 + 0.5) * step);
-                if tread.is_block(x, y) && tread.crown(x, y) <= 20.5 {
-                    count += 1;
+        // Fine point count over the plane against the integral, with sharp and rounded edges.
+        for edge_radius in [0.0, 3.0] {
+            let tread = PressedTread {
+                edge_radius,
+                ..PressedTread::agricultural(20.0)
+            };
+            let step = 0.1;
+            let mut count = 0usize;
+            let n = (200.0 / step) as i64;
+            for i in -n..n {
+                for j in -n..n {
+                    let (x, y) = ((i as f64 + 0.5) * step, (j as f64 + 0.5) * step);
+                    if tread.in_contact(x, y, 0.5) {
+                        count += 1;
+                    }
                 }
             }
+            let counted = count as f64 * step * step;
+            let exact = tread.contact_area(0.5);
+            assert!(
+                (counted - exact).abs() < 1e-3 * exact,
+                "edge radius {edge_radius}: {counted} vs {exact}"
+            );
         }
-        let counted = count as f64 * step * step;
-        let exact = tread.contact_area(0.5);
-        assert!(
-            (counted - exact).abs() < 1e-3 * exact,
-            "{counted} vs {exact}"
-        );
+        // The rounded edge drops by the radius at the block's edge, not at all on its top.
+        let tread = PressedTread {
+            edge_radius: 3.0,
+            ..PressedTread::agricultural(20.0)
+        };
+        let top = tread.clearance(0.0, 50.0);
+        assert!((tread.clearance(20.0, 50.0) - top - 3.0).abs() < 1e-9);
+        assert!((tread.clearance(17.0, 50.0) - top).abs() < 1e-9);
     }
 }

@@ -68,4 +68,10 @@ automatic thresholding (at least {min_contrast} is needed); is this the right sc
     },
     #[error("the estimated footprint is empty, so there is nothing to align the print to")]
     NoFootprint,
+    #[error(
+        "no ink lies near the estimated footprint however the print is placed ({regions} blobs, \
+{stray_mm2:.0} mm², all farther than the margin from its outline); is this the print of this \
+contact, and is --print-dpi right?"
+    )]
+    NoInkNearFootprint { stray_mm2: f64, regions: usize },
 }

@@ -140,9 +140,14 @@ pub fn inside_convex(polygon: &[[f64; 2]], p: [f64; 2]) -> bool {
 
 /// The footprint of the cells with clearance ≤ `band`; `None` when nothing is in contact.
 pub fn measure_footprint(raster: &ClearanceRaster, band: f64) -> Option<Footprint> {
+    footprint_of_mask(raster, &contact_mask(raster, band), band)
+}
+
+/// The footprint of the cells of `mask` (contact found within `band`, recorded with it);
+/// `None` when the mask is empty.
+pub fn footprint_of_mask(raster: &ClearanceRaster, mask: &[bool], band: f64) -> Option<Footprint> {
     let (cols, rows) = (raster.cols, raster.rows);
-    let mask = contact_mask(raster, band);
-    let (labels, sizes) = label_regions(&mask, cols, rows);
+    let (labels, sizes) = label_regions(mask, cols, rows);
     let largest = *sizes.iter().max()?;
     let min_size = (OUTLINE_MIN_REGION_FRACTION * largest as f64).ceil() as usize;
     let shapes_outline: Vec<bool> = sizes.iter().map(|&s| s >= min_size).collect();

@@ -7,7 +7,9 @@
 //! band (tens of mm at the leading and trailing edges, where the tyre meets the plate almost
 //! tangentially). The *real contact* band follows the estimate's own uncertainty instead:
 //! 2σ, with σ the RMS of the estimate beyond the obstacle, which is pure estimation error
-//! since rubber cannot enter a rigid obstacle (or a σ the user knows).
+//! since rubber cannot enter a rigid obstacle (or a σ the user knows). For an estimate
+//! without compression the real contact is what reaches the obstacle on the top face of the
+//! tread (see `top_face`).
 
 pub mod analytic;
 mod error;
@@ -17,12 +19,13 @@ mod lift_off;
 mod plane;
 mod print;
 mod raster;
+mod top_face;
 mod triangulate;
 
 pub use error::{ContactError, PrintError};
 pub use footprint::{
-    Footprint, OUTLINE_MIN_REGION_FRACTION, contact_mask, convex_hull, inside_convex,
-    label_regions, measure_footprint, polygon_area,
+    Footprint, OUTLINE_MIN_REGION_FRACTION, contact_mask, convex_hull, footprint_of_mask,
+    inside_convex, label_regions, measure_footprint, polygon_area,
 };
 pub use frame::{AxesSource, PlaneFrame};
 pub use lift_off::{LiftOff, TREAD_TOP_CELL_MM, TREAD_TOP_MAX_SLOPE, measure_lift_off};
@@ -37,6 +40,7 @@ pub use print::{
 pub use raster::{
     ClearanceRaster, MAX_RASTER_CELLS, Rect, clipped_projected_area, rasterize, usable_resolution,
 };
+pub use top_face::{TOP_FACE_RADIUS_MM, TopFace, top_face_contact};
 pub use triangulate::{MAX_EDGE_FACTOR, triangulate_in_plane};
 
 use crate::geometry::TriangleMesh;
@@ -73,10 +77,10 @@ pub struct ContactOptions {
     pub sigma_mm: Option<f64>,
     /// The estimate carries no compression of the rubber (every `treadmap apply` method
     /// offsets the liner by the unloaded thickness): rubber that touched the obstacle lies at
-    /// or beyond it, by its compression, so what is beyond is not estimation error and the
-    /// real contact is the part at or beyond the obstacle. On the synthetic agri plates of
-    /// 20–40 mm this brings the map estimates' real contact from +71–98 % to −5…+25 % of the
-    /// true contact.
+    /// or beyond it, by its compression, so what is beyond is not estimation error, and the
+    /// real contact is the part at or beyond the obstacle that lies on the top face of the
+    /// tread (not the rounded edges and wall tops beyond it, which a pressed lug takes back
+    /// with it; see [`top_face_contact`]).
     pub uncompressed: bool,
     /// Raster cell (mm).
     pub resolution_mm: f64,
@@ -105,7 +109,7 @@ pub enum SigmaSource {
     /// Too few vertices beyond the obstacle to estimate it: the band is the minimum.
     TooFewSamples,
     /// The estimate carries no compression: real contact is what reaches the obstacle
-    /// (the minimum band), whatever lies beyond it.
+    /// (the minimum band) on the top face; σ is the estimate's roughness there.
     Uncompressed,
 }
 
@@ -139,6 +143,10 @@ pub struct ContactPatch {
     pub tolerance_band: Footprint,
     /// `None` when nothing lies within the real-contact band.
     pub real_contact: Option<Footprint>,
+    /// The raster cells of the real contact (row-major, as the raster).
+    pub real_contact_mask: Vec<bool>,
+    /// For an uncompressed estimate: the top face the real contact was kept to.
+    pub top_face: Option<TopFaceSummary>,
     pub uncertainty: Uncertainty,
     /// Net area against band, in steps up to the tolerance: how much the band choice matters.
     pub area_by_band: Vec<BandArea>,
@@ -147,6 +155,15 @@ pub struct ContactPatch {
     /// Vertices within the tolerance band and within the real-contact band.
     pub tolerance_vertices: usize,
     pub real_contact_vertices: usize,
+}
+
+/// How the real contact of an uncompressed estimate was kept to the top face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TopFaceSummary {
+    /// Largest height above the local top face counted as contact (mm).
+    pub window_mm: f64,
+    /// Area beyond the obstacle left out as rounded edges and wall tops (mm²).
+    pub fringe_area_mm2: f64,
 }
 
 /// Measures the contact patch of an estimated tread (mesh, or point cloud without faces) on
@@ -183,7 +200,7 @@ pub fn measure_contact(
         estimate
     };
 
-    let uncertainty = match options.sigma_mm {
+    let mut uncertainty = match options.sigma_mm {
         _ if options.uncompressed => Uncertainty {
             sigma_mm: 0.0,
             source: SigmaSource::Uncompressed,
@@ -230,22 +247,53 @@ pub fn measure_contact(
 
     let tolerance_band =
         measure_footprint(&raster, tolerance).ok_or_else(|| nothing_near(&clearance, tolerance))?;
-    let real_contact = measure_footprint(&raster, uncertainty.band_mm);
+    let (real_contact_mask, top_face) = if options.uncompressed {
+        let face = top_face_contact(&raster, uncertainty.band_mm);
+        uncertainty.sigma_mm = face.sigma_mm;
+        uncertainty.samples = face.samples;
+        let beyond = raster
+            .clearance
+            .iter()
+            .filter(|&&c| c <= uncertainty.band_mm as f32)
+            .count();
+        let kept = face.mask.iter().filter(|&&m| m).count();
+        let summary = TopFaceSummary {
+            window_mm: face.window_mm,
+            fringe_area_mm2: (beyond - kept) as f64 * raster.cell_area(),
+        };
+        (face.mask, Some(summary))
+    } else {
+        (contact_mask(&raster, uncertainty.band_mm), None)
+    };
+    let real_contact = footprint_of_mask(&raster, &real_contact_mask, uncertainty.band_mm);
     let area_by_band = area_by_band(&raster, tolerance);
     let lift_off = real_contact
         .as_ref()
         .and_then(|real| measure_lift_off(&raster, uncertainty.band_mm, &real.outline));
     let count_within = |band: f64| clearance.iter().filter(|&&c| c <= band).count();
+    // A vertex is in real contact when it is within the band over a real-contact cell.
+    let real_contact_vertices = positions
+        .par_iter()
+        .zip(&clearance)
+        .filter(|(p, c)| {
+            **c <= uncertainty.band_mm
+                && raster
+                    .cell_at(frame.plane_coordinates(p))
+                    .is_some_and(|(col, row)| real_contact_mask[row * raster.cols + col])
+        })
+        .count();
     Ok(ContactPatch {
         plane_fit,
         triangulated,
         faces: mesh.faces.len(),
         tolerance_vertices: count_within(tolerance),
-        real_contact_vertices: count_within(uncertainty.band_mm),
+        real_contact_vertices,
         clearance,
         raster,
         tolerance_band,
         real_contact,
+        real_contact_mask,
+        top_face,
         uncertainty,
         area_by_band,
         lift_off,

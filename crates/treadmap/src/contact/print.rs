@@ -1,10 +1,12 @@
 //! Comparison with an ink print: the scan is thresholded automatically (Otsu), cleaned of
 //! specks, scaled to mm by its dpi, aligned to the estimated footprint by a rotation and a
 //! translation (and a mirror image, since a print on paper is seen from the tyre side and may
-//! be scanned either way up), and compared by area and intersection over union.
+//! be scanned either way up), and compared by area and intersection over union. The alignment
+//! tries every turn of the print on a coarse grid before refining the best few, and ink that
+//! lies well away from the footprint once aligned (a smudge, a label) is left out.
 
 use super::error::PrintError;
-use super::footprint::label_regions;
+use super::footprint::{convex_hull, inside_convex, label_regions};
 use super::raster::ClearanceRaster;
 use rayon::prelude::*;
 
@@ -15,17 +17,14 @@ pub const MIN_PRINT_CONTRAST: f64 = 0.25;
 pub const PRINT_SPECK_MM2: f64 = 2.0;
 const MM_PER_INCH: f64 = 25.4;
 const HISTOGRAM_BINS: usize = 256;
-/// Cell of the coarse grid the alignment search runs on (mm).
+/// Cell of the grid the local alignment search runs on (mm).
 const SEARCH_CELL_MM: f64 = 1.0;
-/// First steps of the alignment search and where it stops.
+/// First steps of the local alignment search and where it stops.
 const SEARCH_START_ROTATION_DEG: f64 = 2.0;
 const SEARCH_START_SHIFT_MM: f64 = 4.0;
 const SEARCH_END_ROTATION_DEG: f64 = 0.01;
 const SEARCH_END_SHIFT_MM: f64 = 0.02;
 const MAX_SEARCH_EVALUATIONS: usize = 600;
-/// Starting placements searched from (of eight), best first: a mirror-symmetric pattern
-/// ties in pairs, so three keep a margin.
-const SEARCHED_STARTS: usize = 3;
 /// Polishing on the fine raster: steps and evaluations.
 const POLISH_ROTATION_DEG: f64 = 0.1;
 const POLISH_SHIFT_MM: f64 = 0.25;
@@ -60,31 +59,6 @@ pub struct PrintMask {
 impl PrintMask {
     pub fn area_mm2(&self) -> f64 {
         self.ink_pixels as f64 * self.pixel_mm * self.pixel_mm
-    }
-
-    fn is_ink(&self, [x, y]: [f64; 2]) -> bool {
-        // Print coordinates: x right, y up from the lower-left corner (mm).
-        let col = (x / self.pixel_mm).floor();
-        let row_from_bottom = (y / self.pixel_mm).floor();
-        if col < 0.0 || row_from_bottom < 0.0 {
-            return false;
-        }
-        let (col, rb) = (col as usize, row_from_bottom as usize);
-        if col >= self.width || rb >= self.height {
-            return false;
-        }
-        self.ink[(self.height - 1 - rb) * self.width + col]
-    }
-
-    /// Ink pixel centres in print coordinates (mm).
-    fn ink_points(&self) -> impl Iterator<Item = [f64; 2]> + '_ {
-        (0..self.ink.len()).filter(|&i| self.ink[i]).map(|i| {
-            let (col, row) = (i % self.width, i / self.width);
-            [
-                (col as f64 + 0.5) * self.pixel_mm,
-                ((self.height - row) as f64 - 0.5) * self.pixel_mm,
-            ]
-        })
     }
 }
 
@@ -237,7 +211,7 @@ fn remove_small_regions(mask: &mut [bool], w: usize, h: usize, min_pixels: usize
 /// The print compared with the estimated footprint.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PrintComparison {
-    /// Ink area of the print (mm²).
+    /// Ink area of the print's footprint (mm²): the ink on the sheet less the stray ink.
     pub area_mm2: f64,
     /// Intersection over union with the footprint it was aligned to.
     pub iou: f64,
@@ -249,7 +223,35 @@ pub struct PrintComparison {
     pub centroid_xy: [f64; 2],
     /// The print had to be mirrored (it was scanned from the other side).
     pub mirrored: bool,
+    /// Ink that, once aligned, lies wholly away from the estimated footprint (farther than
+    /// the margin from the outline of both bands): smudges, labels, a ruler on the sheet.
+    /// Not part of `area_mm2` or the IoU (mm², and how many connected blobs).
+    pub stray_ink_mm2: f64,
+    pub stray_ink_regions: usize,
+    /// Ink of the footprint that falls where the estimate has no surface (a hole in the
+    /// estimate, or beyond its edge): the estimate cannot say whether that touched (mm²;
+    /// counted in the IoU as not matched).
+    pub ink_without_estimate_mm2: f64,
 }
+
+/// Cell of the grid the global alignment search runs on (mm): fine enough to tell lugs and
+/// grooves apart, coarse enough to try every turn of the print.
+const GLOBAL_CELL_MM: f64 = 2.0;
+/// Turns of the print tried by the global search (degrees between them), and the shifts
+/// tried at each around the match of the centroids (± range, step; mm). The range covers
+/// the centroid moving with ink the footprint does not have, or the other way round.
+const GLOBAL_ROTATION_STEP_DEG: f64 = 3.0;
+const GLOBAL_SHIFT_RANGE_MM: f64 = 15.0;
+const GLOBAL_SHIFT_STEP_MM: f64 = 2.5;
+/// Placements of the global search refined locally, best first, at least this far apart in
+/// turn (degrees) unless mirrored differently: a pattern symmetric under a mirror or a half
+/// turn ties in pairs, so several keep a margin.
+const GLOBAL_CANDIDATES: usize = 4;
+const CANDIDATE_SEPARATION_DEG: f64 = 10.0;
+/// Ink farther than this from the outline of the estimated footprint (mm, or this fraction of
+/// the outline's larger extent, whichever is more) is stray.
+const STRAY_MARGIN_MM: f64 = 10.0;
+const STRAY_MARGIN_FRACTION: f64 = 0.1;
 
 /// Rigid placement of the print on the plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -257,19 +259,53 @@ struct Placement {
     mirrored: bool,
     /// Radians.
     rotation: f64,
-    /// Where the print's ink centroid goes (plane mm).
+    /// Where the pivot of the print (the centroid of all its ink) goes (plane mm).
     shift: [f64; 2],
 }
 
+/// Plane point → print point as `linear · p + offset`.
+#[derive(Clone, Copy, Debug)]
+struct ToPrint {
+    linear: [[f64; 2]; 2],
+    offset: [f64; 2],
+}
+
+impl ToPrint {
+    fn apply(&self, [x, y]: [f64; 2]) -> [f64; 2] {
+        let m = &self.linear;
+        [
+            m[0][0] * x + m[0][1] * y + self.offset[0],
+            m[1][0] * x + m[1][1] * y + self.offset[1],
+        ]
+    }
+}
+
 impl Placement {
-    /// Plane point → print point, given the print's ink centroid.
-    fn print_point(&self, centroid: [f64; 2], [x, y]: [f64; 2]) -> [f64; 2] {
+    /// Plane point → print point, given the pivot the print turns about: the inverse
+    /// rotation, then the mirror (its own inverse).
+    fn print_from_plane(&self, pivot: [f64; 2]) -> ToPrint {
         let (s, c) = self.rotation.sin_cos();
-        let (dx, dy) = (x - self.shift[0], y - self.shift[1]);
-        // Inverse rotation, then the mirror (its own inverse).
-        let (rx, ry) = (c * dx + s * dy, -s * dx + c * dy);
+        let flip = if self.mirrored { -1.0 } else { 1.0 };
+        let linear = [[flip * c, flip * s], [-s, c]];
+        let [sx, sy] = self.shift;
+        ToPrint {
+            linear,
+            offset: [
+                pivot[0] - (linear[0][0] * sx + linear[0][1] * sy),
+                pivot[1] - (linear[1][0] * sx + linear[1][1] * sy),
+            ],
+        }
+    }
+
+    /// Print point → plane point (the inverse of `print_from_plane`).
+    fn plane_point(&self, pivot: [f64; 2], [x, y]: [f64; 2]) -> [f64; 2] {
+        let (s, c) = self.rotation.sin_cos();
+        let (rx, ry) = (x - pivot[0], y - pivot[1]);
         let rx = if self.mirrored { -rx } else { rx };
-        [centroid[0] + rx, centroid[1] + ry]
+        [
+            self.shift[0] + c * rx - s * ry,
+            self.shift[1] + s * rx + c * ry,
+        ]
     }
 }
 
@@ -289,8 +325,10 @@ fn fine_samples(raster: &ClearanceRaster, mask: &[bool]) -> Samples {
     Samples { points, area }
 }
 
-fn coarse_samples(raster: &ClearanceRaster, mask: &[bool]) -> Samples {
-    let k = ((SEARCH_CELL_MM / raster.resolution_mm).round() as usize).max(1);
+/// The mask pooled into cells of about `cell_mm`: one sample per cell, at its centre,
+/// weighted by the mask's area in it.
+fn pooled_samples(raster: &ClearanceRaster, mask: &[bool], cell_mm: f64) -> Samples {
+    let k = ((cell_mm / raster.resolution_mm).round() as usize).max(1);
     let cols = raster.cols.div_ceil(k);
     let rows = raster.rows.div_ceil(k);
     let mut counts = vec![0u32; cols * rows];
@@ -318,36 +356,214 @@ fn coarse_samples(raster: &ClearanceRaster, mask: &[bool]) -> Samples {
     Samples { points, area }
 }
 
-fn iou(print: &PrintMask, centroid: [f64; 2], samples: &Samples, placement: &Placement) -> f64 {
-    let overlap: f64 = samples
-        .points
-        .par_iter()
-        .filter(|(p, _)| print.is_ink(placement.print_point(centroid, *p)))
-        .map(|(_, a)| a)
-        .sum();
-    overlap / (samples.area + print.area_mm2() - overlap)
+/// The print's ink pooled on a grid (print coordinates): the ink fraction of each cell. The
+/// global search looks up the print at one point per `GLOBAL_CELL_MM` of footprint; on the
+/// pooled ink that lookup is the cell's ink share instead of one pixel, which would alias
+/// every lug edge.
+struct PooledInk {
+    cell_mm: f64,
+    cols: usize,
+    rows: usize,
+    fraction: Vec<f32>,
 }
 
-/// Orientation of the major axis and the centroid of a weighted point set.
-fn moments(points: impl Iterator<Item = ([f64; 2], f64)>) -> ([f64; 2], f64) {
-    let (mut w, mut sx, mut sy, mut sxx, mut sxy, mut syy) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    for ([x, y], a) in points {
+impl PooledInk {
+    fn of(print: &PrintMask, ink: &[bool], cell_mm: f64) -> PooledInk {
+        let k = ((cell_mm / print.pixel_mm).round() as usize).max(1);
+        let (cols, rows) = (print.width.div_ceil(k), print.height.div_ceil(k));
+        let mut count = vec![0u32; cols * rows];
+        for (i, _) in ink.iter().enumerate().filter(|(_, m)| **m) {
+            let (col, row_from_bottom) = (i % print.width, print.height - 1 - i / print.width);
+            count[(row_from_bottom / k) * cols + col / k] += 1;
+        }
+        let pixels = (k * k) as f32;
+        PooledInk {
+            cell_mm: k as f64 * print.pixel_mm,
+            cols,
+            rows,
+            fraction: count.iter().map(|&n| n as f32 / pixels).collect(),
+        }
+    }
+
+    fn at(&self, [x, y]: [f64; 2]) -> f32 {
+        let (col, row) = ((x / self.cell_mm).floor(), (y / self.cell_mm).floor());
+        if col < 0.0 || row < 0.0 || col as usize >= self.cols || row as usize >= self.rows {
+            return 0.0;
+        }
+        self.fraction[row as usize * self.cols + col as usize]
+    }
+}
+
+/// Ink of a print to align: its pixels (possibly with stray ink removed), their area and
+/// centroid. Every placement turns the print about the same `pivot` (the centroid of all its
+/// ink), so placements found with and without stray ink are the same kind of thing.
+struct Ink<'a> {
+    print: &'a PrintMask,
+    ink: Vec<bool>,
+    area: f64,
+    centroid: [f64; 2],
+    pivot: [f64; 2],
+}
+
+impl<'a> Ink<'a> {
+    fn new(print: &'a PrintMask, ink: Vec<bool>, pivot: Option<[f64; 2]>) -> Ink<'a> {
+        let pixel_area = print.pixel_mm * print.pixel_mm;
+        let (mut n, mut sx, mut sy) = (0usize, 0.0, 0.0);
+        for [x, y] in ink_points(print, &ink) {
+            n += 1;
+            sx += x;
+            sy += y;
+        }
+        let n_f = n.max(1) as f64;
+        let centroid = [sx / n_f, sy / n_f];
+        Ink {
+            print,
+            area: n as f64 * pixel_area,
+            centroid,
+            pivot: pivot.unwrap_or(centroid),
+            ink,
+        }
+    }
+
+    fn is_ink(&self, [x, y]: [f64; 2]) -> bool {
+        let p = self.print;
+        let col = (x / p.pixel_mm).floor();
+        let row_from_bottom = (y / p.pixel_mm).floor();
+        if col < 0.0 || row_from_bottom < 0.0 {
+            return false;
+        }
+        let (col, rb) = (col as usize, row_from_bottom as usize);
+        if col >= p.width || rb >= p.height {
+            return false;
+        }
+        self.ink[(p.height - 1 - rb) * p.width + col]
+    }
+
+    /// Area (mm²) of `samples` on ink, placed.
+    fn overlap(&self, samples: &Samples, placement: &Placement) -> f64 {
+        let to_print = placement.print_from_plane(self.pivot);
+        samples
+            .points
+            .par_iter()
+            .filter(|(p, _)| self.is_ink(to_print.apply(*p)))
+            .map(|(_, a)| a)
+            .sum()
+    }
+
+    fn iou(&self, samples: &Samples, placement: &Placement) -> f64 {
+        let overlap = self.overlap(samples, placement);
+        overlap / (samples.area + self.area - overlap)
+    }
+}
+
+/// Centres of the `ink` pixels in print coordinates (mm): x right, y up from the lower left.
+fn ink_points<'a>(print: &'a PrintMask, ink: &'a [bool]) -> impl Iterator<Item = [f64; 2]> + 'a {
+    (0..ink.len()).filter(|&i| ink[i]).map(|i| {
+        let (col, row) = (i % print.width, i / print.width);
+        [
+            (col as f64 + 0.5) * print.pixel_mm,
+            ((print.height - row) as f64 - 0.5) * print.pixel_mm,
+        ]
+    })
+}
+
+/// Centroid of a weighted point set.
+fn centroid_of(points: &[([f64; 2], f64)]) -> [f64; 2] {
+    let (mut w, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for &([x, y], a) in points {
         w += a;
         sx += a * x;
         sy += a * y;
-        sxx += a * x * x;
-        sxy += a * x * y;
-        syy += a * y * y;
     }
-    let (mx, my) = (sx / w, sy / w);
-    let (cxx, cxy, cyy) = (sxx / w - mx * mx, sxy / w - mx * my, syy / w - my * my);
-    ([mx, my], 0.5 * (2.0 * cxy).atan2(cxx - cyy))
+    [sx / w, sy / w]
+}
+
+/// Every turn (both ways round) with the best of a grid of shifts at each, on pooled ink:
+/// the best few placements, well apart, for the local search. Footprints are often nearly
+/// round or symmetric, so their principal axes do not say which way round the print lies,
+/// and a local search from a wrong start stops on a wrong pose.
+fn global_candidates(ink: &Ink, samples: &Samples, target_centroid: [f64; 2]) -> Vec<Placement> {
+    let pooled = PooledInk::of(ink.print, &ink.ink, GLOBAL_CELL_MM);
+    let turns = (360.0 / GLOBAL_ROTATION_STEP_DEG).round() as usize;
+    let steps = (GLOBAL_SHIFT_RANGE_MM / GLOBAL_SHIFT_STEP_MM).round() as i64;
+    let mut found: Vec<(Placement, f64)> = (0..2 * turns)
+        .into_par_iter()
+        .map(|job| {
+            let mirrored = job >= turns;
+            let rotation = ((job % turns) as f64 * GLOBAL_ROTATION_STEP_DEG).to_radians();
+            let turned = Placement {
+                mirrored,
+                rotation,
+                shift: [0.0, 0.0],
+            };
+            // The shift that puts the ink's centroid on the footprint's.
+            let centred = turned.plane_point(ink.pivot, ink.centroid);
+            let base = [
+                target_centroid[0] - centred[0],
+                target_centroid[1] - centred[1],
+            ];
+            // Samples turned once; each shift only offsets them.
+            let turn_only = ToPrint {
+                linear: turned.print_from_plane(ink.pivot).linear,
+                offset: [0.0; 2],
+            };
+            let turned_samples: Vec<([f64; 2], f64)> = samples
+                .points
+                .iter()
+                .map(|&(p, a)| (turn_only.apply(p), a))
+                .collect();
+            let mut best = (
+                Placement {
+                    shift: base,
+                    ..turned
+                },
+                f64::NEG_INFINITY,
+            );
+            for i in -steps..=steps {
+                for j in -steps..=steps {
+                    let placement = Placement {
+                        shift: [
+                            base[0] + i as f64 * GLOBAL_SHIFT_STEP_MM,
+                            base[1] + j as f64 * GLOBAL_SHIFT_STEP_MM,
+                        ],
+                        ..turned
+                    };
+                    let offset = placement.print_from_plane(ink.pivot).offset;
+                    let overlap: f64 = turned_samples
+                        .iter()
+                        .map(|&([x, y], a)| a * pooled.at([x + offset[0], y + offset[1]]) as f64)
+                        .sum();
+                    let iou = overlap / (samples.area + ink.area - overlap);
+                    if iou > best.1 {
+                        best = (placement, iou);
+                    }
+                }
+            }
+            best
+        })
+        .collect();
+    found.sort_by(|a, b| b.1.total_cmp(&a.1));
+    let mut chosen: Vec<Placement> = Vec::with_capacity(GLOBAL_CANDIDATES);
+    for (placement, _) in found {
+        let apart = |c: &Placement| {
+            let turn = (placement.rotation - c.rotation)
+                .to_degrees()
+                .rem_euclid(360.0);
+            c.mirrored != placement.mirrored || turn.min(360.0 - turn) >= CANDIDATE_SEPARATION_DEG
+        };
+        if chosen.iter().all(apart) {
+            chosen.push(placement);
+            if chosen.len() == GLOBAL_CANDIDATES {
+                break;
+            }
+        }
+    }
+    chosen
 }
 
 /// Pattern search over (rotation, shift) from `start`, maximising IoU on `samples`.
 fn search(
-    print: &PrintMask,
-    centroid: [f64; 2],
+    ink: &Ink,
     samples: &Samples,
     start: Placement,
     (mut rotation_step, mut shift_step): (f64, f64),
@@ -355,7 +571,7 @@ fn search(
     max_evaluations: usize,
 ) -> (Placement, f64) {
     let mut best = start;
-    let mut best_iou = iou(print, centroid, samples, &best);
+    let mut best_iou = ink.iou(samples, &best);
     let mut evaluations = 1;
     while evaluations < max_evaluations && (rotation_step > end_rotation || shift_step > end_shift)
     {
@@ -374,7 +590,7 @@ fn search(
                 shift: [best.shift[0] + dx, best.shift[1] + dy],
                 ..best
             };
-            let value = iou(print, centroid, samples, &candidate);
+            let value = ink.iou(samples, &candidate);
             evaluations += 1;
             if value > best_iou {
                 best_iou = value;
@@ -390,46 +606,14 @@ fn search(
     (best, best_iou)
 }
 
-/// Aligns `print` to the footprint `mask` (cells of `raster`) and measures the overlap; `other`
-/// is a second footprint (the other band) measured with the same alignment.
-pub fn compare_print(
-    print: &PrintMask,
-    raster: &ClearanceRaster,
-    mask: &[bool],
-    other: &[bool],
-) -> Result<PrintComparison, PrintError> {
-    let coarse = coarse_samples(raster, mask);
-    if coarse.points.is_empty() {
-        return Err(PrintError::NoFootprint);
-    }
-    let (print_centroid, print_angle) = moments(print.ink_points().map(|p| (p, 1.0)));
-    let (target_centroid, target_angle) = moments(coarse.points.iter().copied());
-    // Starts: the principal axes matched in each of their four senses, with and without
-    // the mirror; the search runs from the best few.
-    let mut starts: Vec<(Placement, f64)> = [false, true]
-        .into_iter()
-        .flat_map(|mirrored| {
-            // Mirroring x turns an axis at angle α into one at π − α.
-            let angle = if mirrored {
-                std::f64::consts::PI - print_angle
-            } else {
-                print_angle
-            };
-            (0..4).map(move |quarter| Placement {
-                mirrored,
-                rotation: target_angle - angle + quarter as f64 * std::f64::consts::FRAC_PI_2,
-                shift: target_centroid,
-            })
-        })
-        .map(|p| (p, iou(print, print_centroid, &coarse, &p)))
-        .collect();
-    starts.sort_by(|a, b| b.1.total_cmp(&a.1));
+/// Global search, local search from its best candidates, polish on the fine raster.
+fn align(ink: &Ink, coarse: &Samples, global: &Samples, fine: &Samples) -> Placement {
+    let target = centroid_of(&coarse.points);
     let mut best: Option<(Placement, f64)> = None;
-    for (start, _) in starts.into_iter().take(SEARCHED_STARTS) {
+    for start in global_candidates(ink, global, target) {
         let found = search(
-            print,
-            print_centroid,
-            &coarse,
+            ink,
+            coarse,
             start,
             (
                 SEARCH_START_ROTATION_DEG.to_radians(),
@@ -442,35 +626,184 @@ pub fn compare_print(
             best = Some(found);
         }
     }
-    let (placement, _) = best.ok_or(PrintError::NoFootprint)?;
-    let fine = fine_samples(raster, mask);
-    let (placement, fine_iou) = search(
-        print,
-        print_centroid,
-        &fine,
+    let placement = best.map_or(
+        Placement {
+            mirrored: false,
+            rotation: 0.0,
+            shift: target,
+        },
+        |(p, _)| p,
+    );
+    search(
+        ink,
+        fine,
         placement,
         (POLISH_ROTATION_DEG.to_radians(), POLISH_SHIFT_MM),
         (SEARCH_END_ROTATION_DEG.to_radians(), SEARCH_END_SHIFT_MM),
         MAX_POLISH_EVALUATIONS,
+    )
+    .0
+}
+
+/// Distance (mm) from `p` to a counter-clockwise convex polygon, 0 inside.
+fn distance_to_convex(polygon: &[[f64; 2]], p: [f64; 2]) -> f64 {
+    if inside_convex(polygon, p) {
+        return 0.0;
+    }
+    let n = polygon.len();
+    (0..n)
+        .map(|k| {
+            let (a, b) = (polygon[k], polygon[(k + 1) % n]);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let length_sq = ex * ex + ey * ey;
+            let t = if length_sq > 0.0 {
+                (((p[0] - a[0]) * ex + (p[1] - a[1]) * ey) / length_sq).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p[0] - a[0] - t * ex).hypot(p[1] - a[1] - t * ey)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+/// Outline (convex hull of the cells) of the union of two masks on `raster`.
+fn outline_of(raster: &ClearanceRaster, a: &[bool], b: &[bool]) -> Vec<[f64; 2]> {
+    let cell = raster.resolution_mm;
+    let mut corners = Vec::new();
+    for row in 0..raster.rows {
+        let line = row * raster.cols..(row + 1) * raster.cols;
+        let set = |i: &usize| a[*i] || b[*i];
+        let first = line.clone().find(set);
+        let last = line.rev().find(set);
+        if let (Some(first), Some(last)) = (first, last) {
+            let y = raster.y0 + row as f64 * cell;
+            for col in [first % raster.cols, last % raster.cols + 1] {
+                let x = raster.x0 + col as f64 * cell;
+                corners.push([x, y]);
+                corners.push([x, y + cell]);
+            }
+        }
+    }
+    convex_hull(corners)
+}
+
+/// The blobs of ink that lie, once placed, wholly farther than the margin from `outline`.
+/// Returns the ink without them, their area (mm²) and how many there are.
+fn without_stray_ink(
+    ink: &Ink,
+    placement: &Placement,
+    outline: &[[f64; 2]],
+) -> (Vec<bool>, f64, usize) {
+    let print = ink.print;
+    let (x_lo, x_hi, y_lo, y_hi) = outline.iter().fold(
+        (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ),
+        |(a, b, c, d), p| (a.min(p[0]), b.max(p[0]), c.min(p[1]), d.max(p[1])),
     );
+    let margin = STRAY_MARGIN_MM.max(STRAY_MARGIN_FRACTION * (x_hi - x_lo).max(y_hi - y_lo));
+    let (labels, sizes) = label_regions(&ink.ink, print.width, print.height);
+    let mut near = vec![false; sizes.len()];
+    for (i, &label) in labels.iter().enumerate() {
+        if label == 0 || near[label as usize - 1] {
+            continue;
+        }
+        let (col, row) = (i % print.width, i / print.width);
+        let q = [
+            (col as f64 + 0.5) * print.pixel_mm,
+            ((print.height - row) as f64 - 0.5) * print.pixel_mm,
+        ];
+        if distance_to_convex(outline, placement.plane_point(ink.pivot, q)) <= margin {
+            near[label as usize - 1] = true;
+        }
+    }
+    let kept: Vec<bool> = labels
+        .iter()
+        .map(|&l| l > 0 && near[l as usize - 1])
+        .collect();
+    let stray_pixels: usize = sizes
+        .iter()
+        .zip(&near)
+        .filter(|(_, n)| !**n)
+        .map(|(s, _)| s)
+        .sum();
+    let regions = near.iter().filter(|n| !**n).count();
+    (
+        kept,
+        stray_pixels as f64 * print.pixel_mm * print.pixel_mm,
+        regions,
+    )
+}
+
+/// Aligns `print` to the footprint `mask` (cells of `raster`) and measures the overlap; `other`
+/// is a second footprint (the other band) measured with the same alignment. Ink lying wholly
+/// away from both footprints' outline once aligned is stray (see [`PrintComparison`]): the
+/// print is aligned again without it, and it counts in neither the area nor the IoU.
+pub fn compare_print(
+    print: &PrintMask,
+    raster: &ClearanceRaster,
+    mask: &[bool],
+    other: &[bool],
+) -> Result<PrintComparison, PrintError> {
+    let coarse = pooled_samples(raster, mask, SEARCH_CELL_MM);
+    if coarse.points.is_empty() {
+        return Err(PrintError::NoFootprint);
+    }
+    let global = pooled_samples(raster, mask, GLOBAL_CELL_MM);
+    let fine = fine_samples(raster, mask);
+    let outline = outline_of(raster, mask, other);
+
+    let all = Ink::new(print, print.ink.clone(), None);
+    let mut placement = align(&all, &coarse, &global, &fine);
+    let (mut kept, mut stray_mm2, mut stray_regions) =
+        without_stray_ink(&all, &placement, &outline);
+    if stray_regions > 0 && kept.iter().any(|&k| k) {
+        // Stray ink pulled the centroid the global search starts from: align the rest
+        // again, and judge what is stray from that placement.
+        let cleaned = Ink::new(print, kept, Some(all.pivot));
+        placement = align(&cleaned, &coarse, &global, &fine);
+        (kept, stray_mm2, stray_regions) = without_stray_ink(&all, &placement, &outline);
+    }
+    let ink = Ink::new(print, kept, Some(all.pivot));
+    if ink.area == 0.0 {
+        return Err(PrintError::NoInkNearFootprint {
+            stray_mm2,
+            regions: stray_regions,
+        });
+    }
+    let iou = ink.iou(&fine, &placement);
     let other_samples = fine_samples(raster, other);
     let iou_other = if other_samples.points.is_empty() {
         0.0
     } else {
-        iou(print, print_centroid, &other_samples, &placement)
+        ink.iou(&other_samples, &placement)
     };
+    let pixel_area = print.pixel_mm * print.pixel_mm;
+    let without_estimate = ink_points(print, &ink.ink)
+        .filter(|&q| {
+            raster
+                .cell_at(placement.plane_point(ink.pivot, q))
+                .is_none_or(|(col, row)| raster.clearance[row * raster.cols + col].is_nan())
+        })
+        .count();
     let degrees = placement.rotation.to_degrees().rem_euclid(360.0);
     Ok(PrintComparison {
-        area_mm2: print.area_mm2(),
-        iou: fine_iou,
+        area_mm2: ink.area,
+        iou,
         iou_other,
         rotation_deg: if degrees > 180.0 {
             degrees - 360.0
         } else {
             degrees
         },
-        centroid_xy: placement.shift,
+        centroid_xy: placement.plane_point(ink.pivot, ink.centroid),
         mirrored: placement.mirrored,
+        stray_ink_mm2: stray_mm2,
+        stray_ink_regions: stray_regions,
+        ink_without_estimate_mm2: without_estimate as f64 * pixel_area,
     })
 }
 

@@ -1,6 +1,6 @@
 //! The whole measurement on analytic treads with exact answers.
 
-use super::analytic::{PressedTread, PrintRendering, scan_footprint};
+use super::analytic::{PressedTread, PrintRendering, scan_footprint, scan_print};
 use super::*;
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
@@ -272,19 +272,10 @@ fn a_print_scanned_from_the_raster_matches_its_footprint() {
     assert!(comparison.iou > 0.97, "{comparison:?}");
 }
 
-#[test]
-fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
-    // An estimate without compression: the exact tread against a plate moved 1.5 mm into it,
-    // so the rubber that would be pressed lies beyond the plate by up to 1.5 mm.
-    const PRESSED_MM: f64 = 1.5;
-    let tread = small_tread(12.0);
-    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+/// The plate of `coefficients` moved `depth` mm towards the tyre on `mesh`: against it the
+/// exact tread is an estimate without compression, beyond the plate by up to `depth`.
+fn plate_moved_into(mesh: &TriangleMesh, coefficients: [f64; 4], depth: f64) -> Plane {
     let plate = Plane::from_coefficients(coefficients).unwrap();
-    let shifted = |p: &Plane| Plane {
-        normal: p.normal,
-        offset: p.offset - PRESSED_MM,
-    };
-    // The tyre is on the normal's side: moving the plane towards it by the pressing depth.
     let towards_tyre = if mesh
         .vertices
         .positions
@@ -293,10 +284,24 @@ fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
         .count()
         > mesh.vertices.len() / 2
     {
-        shifted(&plate)
+        plate
     } else {
-        shifted(&plate.flipped())
+        plate.flipped()
     };
+    Plane {
+        normal: towards_tyre.normal,
+        offset: towards_tyre.offset - depth,
+    }
+}
+
+#[test]
+fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
+    // An estimate without compression: the exact tread against a plate moved 1.5 mm into it,
+    // so the rubber that would be pressed lies beyond the plate by up to 1.5 mm.
+    const PRESSED_MM: f64 = 1.5;
+    let tread = small_tread(12.0);
+    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+    let towards_tyre = plate_moved_into(&mesh, coefficients, PRESSED_MM);
     let options = |uncompressed| ContactOptions {
         plane: Some(towards_tyre),
         uncompressed,
@@ -312,4 +317,192 @@ fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
     let default = measure_contact(&mesh, &options(false)).unwrap();
     let counted = default.real_contact.as_ref().unwrap().net_area_mm2;
     assert!(counted > real * 1.05, "{counted} vs {real}");
+}
+
+#[test]
+fn uncompressed_estimate_with_rounded_edges_touches_on_the_top_faces() {
+    // Blocks with 3 mm rounded top edges and a plate moved 1 mm into them: what lies beyond
+    // the plate is the flat tops reaching it and, round them, the rounded edges reaching it
+    // (a fringe ~√(2·3·1) = 2.4 mm wide). Only the flat tops touch.
+    const PRESSED_MM: f64 = 1.0;
+    let tread = PressedTread {
+        edge_radius: 3.0,
+        spacing: 0.5,
+        half_extent: [110.0, 110.0],
+        ..PressedTread::agricultural(10.0)
+    };
+    let exact = tread.contact_area(PRESSED_MM);
+    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+    let options = ContactOptions {
+        plane: Some(plate_moved_into(&mesh, coefficients, PRESSED_MM)),
+        uncompressed: true,
+        ..ContactOptions::default()
+    };
+    for (sigma, allowed) in [(0.0, 0.025), (0.1, 0.07)] {
+        let estimate = if sigma > 0.0 {
+            with_noise(mesh.clone(), sigma, 4)
+        } else {
+            mesh.clone()
+        };
+        let patch = measure_contact(&estimate, &options).unwrap();
+        let real = patch.real_contact.as_ref().unwrap().net_area_mm2;
+        let face = patch.top_face.unwrap();
+        let beyond = real + face.fringe_area_mm2;
+        assert!(
+            relative(real, exact).abs() < allowed,
+            "σ {sigma}: top face {real:.0} vs exact {exact:.0} ({face:?})"
+        );
+        // Everything beyond the plate over-counts by the fringe.
+        assert!(
+            beyond > 1.1 * exact,
+            "σ {sigma}: beyond {beyond:.0} vs {exact:.0}"
+        );
+        // The window follows the roughness: 2σ, at least the minimum band.
+        assert!(
+            face.window_mm < (2.5 * sigma).max(0.05),
+            "σ {sigma}: {face:?} {:?}",
+            patch.uncertainty
+        );
+    }
+}
+
+/// Radius of the disc round the origin where `footprint_raster`'s surface comes within the
+/// 2 mm band (mm): the tread near the plate, round the contact.
+const NEAR_DISC_MM: f64 = 85.0;
+
+/// A raster of `mask(x, y)` over a square of side `size` centred on the origin (plane mm):
+/// clearance 0 in the mask, 1 mm elsewhere in the near disc, 10 mm beyond. Returns the raster,
+/// the mask and the 2 mm band.
+fn footprint_raster(
+    size: f64,
+    mask: impl Fn(f64, f64) -> bool,
+) -> (ClearanceRaster, Vec<bool>, Vec<bool>) {
+    let plane = Plane {
+        normal: Vector::z(),
+        offset: 0.0,
+    };
+    let resolution = 0.25;
+    let n = (size / resolution).round() as usize;
+    let x0 = -0.5 * size;
+    let mut raster = ClearanceRaster {
+        frame: PlaneFrame::with_any_axes(&plane, Point::origin()),
+        resolution_mm: resolution,
+        cols: n,
+        rows: n,
+        x0,
+        y0: x0,
+        clearance: vec![10.0; n * n],
+        u: None,
+        v: None,
+    };
+    let mut cells = vec![false; n * n];
+    for row in 0..n {
+        for col in 0..n {
+            let [x, y] = raster.cell_centre(col, row);
+            if mask(x, y) {
+                raster.clearance[row * n + col] = 0.0;
+                cells[row * n + col] = true;
+            } else if x.hypot(y) <= NEAR_DISC_MM {
+                raster.clearance[row * n + col] = 1.0;
+            }
+        }
+    }
+    let band = contact_mask(&raster, 2.0);
+    (raster, cells, band)
+}
+
+/// Five blocks of different sizes round a circle: a footprint whose principal axes say
+/// nothing about its turn (its second moments are nearly the same every way).
+fn nearly_round_blocks(x: f64, y: f64) -> bool {
+    let blocks = [
+        (60.0, 0.0, 30.0, 12.0),
+        (-10.0, 59.0, 14.0, 26.0),
+        (-59.0, 10.0, 11.0, 34.0),
+        (-5.0, -60.0, 22.0, 18.0),
+        (12.0, 8.0, 9.0, 9.0),
+    ];
+    blocks
+        .iter()
+        .any(|&(cx, cy, w, h)| (x - cx).abs() <= 0.5 * w && (y - cy).abs() <= 0.5 * h)
+}
+
+#[test]
+fn a_print_is_found_however_it_is_turned() {
+    // The footprint lacks one of the print's five blocks (as an estimate with a hole would):
+    // its principal axes lie 40° from the print's, so they do not say how the print lies.
+    let without_fourth = |x: f64, y: f64| nearly_round_blocks(x, y) && y > -45.0;
+    let (raster, mask, band) = footprint_raster(180.0, without_fourth);
+    let footprint = mask.iter().filter(|&&m| m).count() as f64 * raster.cell_area();
+    let expected = footprint / (footprint + 22.0 * 18.0);
+    for mirrored in [false, true] {
+        for turn in [-5.0, 17.0, 44.0, 91.0, 133.0, 200.0, 299.0] {
+            let rendering = PrintRendering {
+                rotation_deg: turn,
+                mirrored,
+                smudge_mm: 0.0,
+                ..PrintRendering::default()
+            };
+            let scan = scan_print([0.0, 0.0], 180.0, &rendering, nearly_round_blocks);
+            let print = threshold_print(&scan, rendering.dpi).unwrap();
+            let comparison = compare_print(&print, &raster, &mask, &band).unwrap();
+            assert!(
+                (comparison.iou - expected).abs() < 0.01,
+                "turned {turn}°, mirrored {mirrored}: {comparison:?}, IoU should be {expected}"
+            );
+            assert_eq!(comparison.mirrored, mirrored, "turned {turn}°");
+        }
+    }
+}
+
+#[test]
+fn stray_ink_is_left_out_and_missing_contact_is_not() {
+    // The print has the five blocks, a sixth block that the footprint lacks (within the 2 mm
+    // band), and a label on the sheet well away from the band; the estimate has a hole under
+    // the outer end of the first block.
+    let (mut raster, mut mask, band) = footprint_raster(180.0, nearly_round_blocks);
+    let hole = |x: f64, y: f64| x > 65.0 && y.abs() < 10.0;
+    for row in 0..raster.rows {
+        for col in 0..raster.cols {
+            let [x, y] = raster.cell_centre(col, row);
+            if hole(x, y) {
+                raster.clearance[row * raster.cols + col] = f32::NAN;
+                mask[row * raster.cols + col] = false;
+            }
+        }
+    }
+    let extra_block = |x: f64, y: f64| (x - 30.0).abs() <= 8.0 && (y + 25.0).abs() <= 6.0;
+    let label = |x: f64, y: f64| (x - 110.0).abs() <= 20.0 && (y + 100.0).abs() <= 4.0;
+    let rendering = PrintRendering {
+        rotation_deg: 7.0,
+        smudge_mm: 0.0,
+        margin_mm: 60.0,
+        ..PrintRendering::default()
+    };
+    let scan = scan_print([0.0, 0.0], 180.0, &rendering, |x, y| {
+        nearly_round_blocks(x, y) || extra_block(x, y) || label(x, y)
+    });
+    let print = threshold_print(&scan, rendering.dpi).unwrap();
+    let comparison = compare_print(&print, &raster, &mask, &band).unwrap();
+    let footprint = mask.iter().filter(|&&m| m).count() as f64 * raster.cell_area();
+    let (extra, label_area, in_hole) = (16.0 * 12.0, 40.0 * 8.0, 10.0 * 12.0);
+    assert_eq!(comparison.stray_ink_regions, 1, "{comparison:?}");
+    assert!(
+        (comparison.stray_ink_mm2 - label_area).abs() < 0.05 * label_area,
+        "{comparison:?}"
+    );
+    let printed = footprint + extra + in_hole;
+    assert!(
+        relative(comparison.area_mm2, printed).abs() < 0.01,
+        "{comparison:?}"
+    );
+    // The missing block and the ink over the hole count against the footprint.
+    let expected = footprint / printed;
+    assert!(
+        (comparison.iou - expected).abs() < 0.01,
+        "{comparison:?} against {expected}"
+    );
+    assert!(
+        (comparison.ink_without_estimate_mm2 - in_hole).abs() < 0.05 * in_hole,
+        "{comparison:?}"
+    );
 }

@@ -397,13 +397,13 @@ pub fn truth_contact(case: &Case, settings: &DemoSettings) -> Result<Option<Trut
         },
     )
     .context("contact of the true surface")?;
-    let mask = contact_mask(&patch.raster, patch.uncertainty.band_mm);
+    let mask = &patch.real_contact_mask;
     let rendering = PrintRendering {
         dpi: settings.print_dpi,
         seed: settings.seed,
         ..PrintRendering::default()
     };
-    let scan = scan_footprint(&patch.raster, &mask, &rendering);
+    let scan = scan_footprint(&patch.raster, mask, &rendering);
     let print = threshold_print(&scan, rendering.dpi).context("the rendered print")?;
     let mut picture = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
     for (pixel, &l) in picture.pixels.chunks_mut(3).zip(&scan.luminance) {
@@ -452,9 +452,8 @@ fn estimate_contact(
         },
     )
     .context("contact patch")?;
-    let real = contact_mask(&patch.raster, patch.uncertainty.band_mm);
     let band = contact_mask(&patch.raster, patch.tolerance_band.band_mm);
-    let iou = compare_print(&truth.print, &patch.raster, &real, &band)
+    let iou = compare_print(&truth.print, &patch.raster, &patch.real_contact_mask, &band)
         .ok()
         .map(|c| c.iou);
     // Held against the true contact over the camera's view (the truth mesh covers the view;
