@@ -8,7 +8,7 @@ use std::hint::black_box;
 use treadmap::TriangleMesh;
 use treadmap::contact::analytic::{PressedTread, PrintRendering};
 use treadmap::contact::{
-    ContactOptions, compare_print, contact_mask, measure_contact, threshold_print,
+    ContactOptions, Plane, compare_print, contact_mask, measure_contact, threshold_print,
 };
 
 fn tread() -> PressedTread {
@@ -25,12 +25,26 @@ fn bench(c: &mut Criterion) {
         Vector3::new(10.0, -400.0, 800.0),
         Vector3::new(0.9, 0.3, -0.2),
     );
-    let (mesh, _) = tread.mesh_in(&pose);
+    let (mesh, plate) = tread.mesh_in(&pose);
     let options = ContactOptions::default();
     let mut group = c.benchmark_group("contact");
     group.sample_size(10);
     group.bench_function("measure_contact_mesh_0.4M_vertices", |b| {
         b.iter(|| measure_contact(black_box(&mesh), &options).unwrap())
+    });
+    // An estimate without compression: the plate 1 mm into the tread (the tyre is on the
+    // positive side of `plate`), the real contact kept to the top face.
+    let pressed = Plane::from_coefficients(plate).map(|p| Plane {
+        offset: p.offset - 1.0,
+        ..p
+    });
+    let uncompressed = ContactOptions {
+        plane: pressed,
+        uncompressed: true,
+        ..ContactOptions::default()
+    };
+    group.bench_function("measure_contact_mesh_uncompressed_0.4M_vertices", |b| {
+        b.iter(|| measure_contact(black_box(&mesh), &uncompressed).unwrap())
     });
     let cloud = TriangleMesh::from_cloud(mesh.vertices.clone());
     group.bench_function("measure_contact_cloud_0.4M_points", |b| {

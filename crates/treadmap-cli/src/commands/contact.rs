@@ -543,10 +543,23 @@ pub(crate) fn footprint_picture(
     let shown_scale = (x_hi - x_lo) / width;
 
     let tolerance = patch.tolerance_band.band_mm;
-    let ink = pooled(raster, [x_lo, y_lo], cell, (cols, rows), |c| {
+    // An uncompressed estimate's print: its rounded edges and wall tops beyond the obstacle
+    // at the gap they would have with the lug pressed in, not black.
+    let printed = patch
+        .pressed_clearance
+        .as_deref()
+        .unwrap_or(&raster.clearance);
+    let ink = pooled(raster, printed, [x_lo, y_lo], cell, (cols, rows), |c| {
         c.clamp(0.0, tolerance as f32)
     });
-    let clearance = pooled(raster, [x_lo, y_lo], cell, (cols, rows), |c| c.max(0.0));
+    let clearance = pooled(
+        raster,
+        &raster.clearance,
+        [x_lo, y_lo],
+        cell,
+        (cols, rows),
+        |c| c.max(0.0),
+    );
     let mut finite: Vec<f32> = clearance
         .iter()
         .copied()
@@ -599,9 +612,11 @@ pub(crate) fn footprint_picture(
     Ok(stacked(&print, &map))
 }
 
-/// Mean of `value(clearance)` over the raster cells in each picture cell (NaN where none).
+/// Mean of `value(values)` over the raster cells in each picture cell (NaN where none);
+/// `values` holds one clearance per raster cell.
 fn pooled(
     raster: &ClearanceRaster,
+    values: &[f32],
     [x_lo, y_lo]: [f64; 2],
     cell: f64,
     (cols, rows): (usize, usize),
@@ -611,7 +626,7 @@ fn pooled(
     let mut count = vec![0u32; cols * rows];
     for row in 0..raster.rows {
         for col in 0..raster.cols {
-            let c = raster.clearance[row * raster.cols + col];
+            let c = values[row * raster.cols + col];
             if c.is_nan() {
                 continue;
             }

@@ -147,6 +147,11 @@ pub struct ContactPatch {
     pub real_contact_mask: Vec<bool>,
     /// For an uncompressed estimate: the top face the real contact was kept to.
     pub top_face: Option<TopFaceSummary>,
+    /// For an uncompressed estimate, per raster cell: the clearance with the pressed lugs
+    /// taken back (0 on the top face in contact, the height above the top face on the
+    /// rounded edges and wall tops beyond the obstacle, the clearance elsewhere) — what an
+    /// ink print would show.
+    pub pressed_clearance: Option<Vec<f32>>,
     pub uncertainty: Uncertainty,
     /// Net area against band, in steps up to the tolerance: how much the band choice matters.
     pub area_by_band: Vec<BandArea>,
@@ -247,8 +252,19 @@ pub fn measure_contact(
 
     let tolerance_band =
         measure_footprint(&raster, tolerance).ok_or_else(|| nothing_near(&clearance, tolerance))?;
-    let (real_contact_mask, top_face) = if options.uncompressed {
+    let (real_contact_mask, top_face, pressed_clearance) = if options.uncompressed {
         let face = top_face_contact(&raster, uncertainty.band_mm);
+        let pressed: Vec<f32> = raster
+            .clearance
+            .iter()
+            .zip(&face.height_above_face)
+            .zip(&face.mask)
+            .map(|((&c, &h), &touching)| match (touching, h.is_nan()) {
+                (true, _) => 0.0,
+                (false, true) => c,
+                (false, false) => h,
+            })
+            .collect();
         uncertainty.sigma_mm = face.sigma_mm;
         uncertainty.samples = face.samples;
         let beyond = raster
@@ -261,9 +277,9 @@ pub fn measure_contact(
             window_mm: face.window_mm,
             fringe_area_mm2: (beyond - kept) as f64 * raster.cell_area(),
         };
-        (face.mask, Some(summary))
+        (face.mask, Some(summary), Some(pressed))
     } else {
-        (contact_mask(&raster, uncertainty.band_mm), None)
+        (contact_mask(&raster, uncertainty.band_mm), None, None)
     };
     let real_contact = footprint_of_mask(&raster, &real_contact_mask, uncertainty.band_mm);
     let area_by_band = area_by_band(&raster, tolerance);
@@ -294,6 +310,7 @@ pub fn measure_contact(
         real_contact,
         real_contact_mask,
         top_face,
+        pressed_clearance,
         uncertainty,
         area_by_band,
         lift_off,

@@ -25,6 +25,11 @@ const SEARCH_START_SHIFT_MM: f64 = 4.0;
 const SEARCH_END_ROTATION_DEG: f64 = 0.01;
 const SEARCH_END_SHIFT_MM: f64 = 0.02;
 const MAX_SEARCH_EVALUATIONS: usize = 600;
+/// A second local search on a grid of this cell (mm), from steps of a quarter of the first's:
+/// the 1 mm search looks the print up at one point per cell, which leaves its optimum a
+/// fraction of a mm off the fine one.
+const REFINE_CELL_MM: f64 = 0.5;
+const MAX_REFINE_EVALUATIONS: usize = 200;
 /// Polishing on the fine raster: steps and evaluations.
 const POLISH_ROTATION_DEG: f64 = 0.1;
 const POLISH_SHIFT_MM: f64 = 0.25;
@@ -236,13 +241,14 @@ pub struct PrintComparison {
 
 /// Cell of the grid the global alignment search runs on (mm): fine enough to tell lugs and
 /// grooves apart, coarse enough to try every turn of the print.
-const GLOBAL_CELL_MM: f64 = 2.0;
+const GLOBAL_CELL_MM: f64 = 3.0;
 /// Turns of the print tried by the global search (degrees between them), and the shifts
-/// tried at each around the match of the centroids (± range, step; mm). The range covers
-/// the centroid moving with ink the footprint does not have, or the other way round.
+/// tried at each around the match of the centroids: a grid (± range, step; mm), then the
+/// eight neighbours of its best at half the step. The range covers the centroid moving with
+/// ink the footprint does not have, or the other way round.
 const GLOBAL_ROTATION_STEP_DEG: f64 = 3.0;
 const GLOBAL_SHIFT_RANGE_MM: f64 = 15.0;
-const GLOBAL_SHIFT_STEP_MM: f64 = 2.5;
+const GLOBAL_SHIFT_STEP_MM: f64 = 5.0;
 /// Placements of the global search refined locally, best first, at least this far apart in
 /// turn (degrees) unless mirrored differently: a pattern symmetric under a mirror or a half
 /// turn ties in pairs, so several keep a margin.
@@ -252,6 +258,9 @@ const CANDIDATE_SEPARATION_DEG: f64 = 10.0;
 /// the outline's larger extent, whichever is more) is stray.
 const STRAY_MARGIN_MM: f64 = 10.0;
 const STRAY_MARGIN_FRACTION: f64 = 0.1;
+/// Stray ink that moved the ink's centroid by more than this (mm, half the global shift
+/// range) has the print aligned again without it.
+const STRAY_REALIGN_MM: f64 = 0.5 * GLOBAL_SHIFT_RANGE_MM;
 
 /// Rigid placement of the print on the plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -512,31 +521,36 @@ fn global_candidates(ink: &Ink, samples: &Samples, target_centroid: [f64; 2]) ->
                 .iter()
                 .map(|&(p, a)| (turn_only.apply(p), a))
                 .collect();
-            let mut best = (
-                Placement {
-                    shift: base,
-                    ..turned
-                },
-                f64::NEG_INFINITY,
-            );
+            let score = |shift: [f64; 2]| {
+                let placement = Placement { shift, ..turned };
+                let offset = placement.print_from_plane(ink.pivot).offset;
+                let overlap: f64 = turned_samples
+                    .iter()
+                    .map(|&([x, y], a)| a * pooled.at([x + offset[0], y + offset[1]]) as f64)
+                    .sum();
+                (placement, overlap / (samples.area + ink.area - overlap))
+            };
+            let mut best = score(base);
             for i in -steps..=steps {
-                for j in -steps..=steps {
-                    let placement = Placement {
-                        shift: [
-                            base[0] + i as f64 * GLOBAL_SHIFT_STEP_MM,
-                            base[1] + j as f64 * GLOBAL_SHIFT_STEP_MM,
-                        ],
-                        ..turned
-                    };
-                    let offset = placement.print_from_plane(ink.pivot).offset;
-                    let overlap: f64 = turned_samples
-                        .iter()
-                        .map(|&([x, y], a)| a * pooled.at([x + offset[0], y + offset[1]]) as f64)
-                        .sum();
-                    let iou = overlap / (samples.area + ink.area - overlap);
-                    if iou > best.1 {
-                        best = (placement, iou);
+                for j in (-steps..=steps).filter(|&j| i != 0 || j != 0) {
+                    let found = score([
+                        base[0] + i as f64 * GLOBAL_SHIFT_STEP_MM,
+                        base[1] + j as f64 * GLOBAL_SHIFT_STEP_MM,
+                    ]);
+                    if found.1 > best.1 {
+                        best = found;
                     }
+                }
+            }
+            let centre = best.0.shift;
+            let half = 0.5 * GLOBAL_SHIFT_STEP_MM;
+            for (i, j) in (-1..=1)
+                .flat_map(|i| (-1..=1).map(move |j| (i, j)))
+                .filter(|&ij| ij != (0, 0))
+            {
+                let found = score([centre[0] + i as f64 * half, centre[1] + j as f64 * half]);
+                if found.1 > best.1 {
+                    best = found;
                 }
             }
             best
@@ -606,8 +620,23 @@ fn search(
     (best, best_iou)
 }
 
-/// Global search, local search from its best candidates, polish on the fine raster.
-fn align(ink: &Ink, coarse: &Samples, global: &Samples, fine: &Samples) -> Placement {
+/// The footprint sampled for each stage of the alignment.
+struct AlignmentSamples {
+    global: Samples,
+    coarse: Samples,
+    refine: Samples,
+    fine: Samples,
+}
+
+/// Global search, local search from its best candidates, again on a finer grid, polish on
+/// the fine raster.
+fn align(ink: &Ink, samples: &AlignmentSamples) -> Placement {
+    let AlignmentSamples {
+        global,
+        coarse,
+        refine,
+        fine,
+    } = samples;
     let target = centroid_of(&coarse.points);
     let mut best: Option<(Placement, f64)> = None;
     for start in global_candidates(ink, global, target) {
@@ -633,6 +662,17 @@ fn align(ink: &Ink, coarse: &Samples, global: &Samples, fine: &Samples) -> Place
             shift: target,
         },
         |(p, _)| p,
+    );
+    let (placement, _) = search(
+        ink,
+        refine,
+        placement,
+        (
+            0.25 * SEARCH_START_ROTATION_DEG.to_radians(),
+            0.25 * SEARCH_START_SHIFT_MM,
+        ),
+        (SEARCH_END_ROTATION_DEG.to_radians(), SEARCH_END_SHIFT_MM),
+        MAX_REFINE_EVALUATIONS,
     );
     search(
         ink,
@@ -752,19 +792,26 @@ pub fn compare_print(
     if coarse.points.is_empty() {
         return Err(PrintError::NoFootprint);
     }
-    let global = pooled_samples(raster, mask, GLOBAL_CELL_MM);
-    let fine = fine_samples(raster, mask);
+    let samples = AlignmentSamples {
+        global: pooled_samples(raster, mask, GLOBAL_CELL_MM),
+        refine: pooled_samples(raster, mask, REFINE_CELL_MM),
+        fine: fine_samples(raster, mask),
+        coarse,
+    };
     let outline = outline_of(raster, mask, other);
 
     let all = Ink::new(print, print.ink.clone(), None);
-    let mut placement = align(&all, &coarse, &global, &fine);
+    let mut placement = align(&all, &samples);
     let (mut kept, mut stray_mm2, mut stray_regions) =
         without_stray_ink(&all, &placement, &outline);
-    if stray_regions > 0 && kept.iter().any(|&k| k) {
-        // Stray ink pulled the centroid the global search starts from: align the rest
-        // again, and judge what is stray from that placement.
-        let cleaned = Ink::new(print, kept, Some(all.pivot));
-        placement = align(&cleaned, &coarse, &global, &fine);
+    let cleaned = Ink::new(print, kept.clone(), Some(all.pivot));
+    let moved =
+        (cleaned.centroid[0] - all.centroid[0]).hypot(cleaned.centroid[1] - all.centroid[1]);
+    if stray_regions > 0 && cleaned.area > 0.0 && moved > STRAY_REALIGN_MM {
+        // Stray ink pulled the centroid the global search starts from by much of its shift
+        // range: align the rest again, and judge what is stray from that placement. (Stray ink
+        // adds nothing to the overlap, so otherwise the placement stands.)
+        placement = align(&cleaned, &samples);
         (kept, stray_mm2, stray_regions) = without_stray_ink(&all, &placement, &outline);
     }
     let ink = Ink::new(print, kept, Some(all.pivot));
@@ -774,7 +821,7 @@ pub fn compare_print(
             regions: stray_regions,
         });
     }
-    let iou = ink.iou(&fine, &placement);
+    let iou = ink.iou(&samples.fine, &placement);
     let other_samples = fine_samples(raster, other);
     let iou_other = if other_samples.points.is_empty() {
         0.0

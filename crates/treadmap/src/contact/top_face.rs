@@ -47,6 +47,9 @@ const SLOPE_RIDGE_MM2: f64 = 1e-3;
 pub struct TopFace {
     /// Raster cells in contact (beyond the obstacle and on the top face).
     pub mask: Vec<bool>,
+    /// Per raster cell beyond the obstacle: its height above the local top face (mm), the gap
+    /// it would have to the obstacle with the lug pressed in (0 on the face). NaN elsewhere.
+    pub height_above_face: Vec<f32>,
     /// Roughness of the estimate on the top face (mm, 1σ).
     pub sigma_mm: f64,
     /// Residuals σ was estimated from.
@@ -213,24 +216,30 @@ pub fn top_face_contact(raster: &ClearanceRaster, band: f64) -> TopFace {
     for (&c, plane) in occupied.iter().zip(planes) {
         plane_of[c] = plane;
     }
-    let mask: Vec<bool> = (0..raster.clearance.len())
+    let height_above_face: Vec<f32> = (0..raster.clearance.len())
         .into_par_iter()
         .map(|i| {
             if !candidate[i] {
-                return false;
+                return f32::NAN;
             }
             let (col, row) = (i % raster.cols, i / raster.cols);
             match plane_of[(row / k) * cols + col / k] {
                 Some(plane) => {
-                    raster.clearance[i] as f64 - plane.at(raster.cell_centre(col, row)) <= window
+                    (raster.clearance[i] as f64 - plane.at(raster.cell_centre(col, row))).max(0.0)
+                        as f32
                 }
                 // Too little beyond the obstacle round it for a face: nothing to trim.
-                None => true,
+                None => 0.0,
             }
         })
         .collect();
+    let mask = height_above_face
+        .iter()
+        .map(|&h| h <= window as f32)
+        .collect();
     TopFace {
         mask,
+        height_above_face,
         sigma_mm: sigma,
         samples: count,
         window_mm: window,
