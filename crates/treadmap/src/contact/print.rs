@@ -7,7 +7,7 @@
 
 use super::error::PrintError;
 use super::footprint::{convex_hull, inside_convex, label_regions};
-use super::raster::ClearanceRaster;
+use super::raster::{ClearanceRaster, Rect};
 use rayon::prelude::*;
 
 /// Ink and paper must differ by at least this much of the grey scale for an image to hold a
@@ -735,16 +735,8 @@ fn without_stray_ink(
     outline: &[[f64; 2]],
 ) -> (Vec<bool>, f64, usize) {
     let print = ink.print;
-    let (x_lo, x_hi, y_lo, y_hi) = outline.iter().fold(
-        (
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ),
-        |(a, b, c, d), p| (a.min(p[0]), b.max(p[0]), c.min(p[1]), d.max(p[1])),
-    );
-    let margin = STRAY_MARGIN_MM.max(STRAY_MARGIN_FRACTION * (x_hi - x_lo).max(y_hi - y_lo));
+    let extent = Rect::around(outline.iter().copied()).map_or(0.0, |r| r.width().max(r.height()));
+    let margin = STRAY_MARGIN_MM.max(STRAY_MARGIN_FRACTION * extent);
     let (labels, sizes) = label_regions(&ink.ink, print.width, print.height);
     let mut near = vec![false; sizes.len()];
     for (i, &label) in labels.iter().enumerate() {
