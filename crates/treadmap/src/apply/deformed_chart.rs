@@ -3,13 +3,16 @@
 //! map's stations `u_i`, arc length along each section, nodes at the map's `v_j`, and 3D
 //! normals from the node grid.
 //!
-//! Frames: everything here is in the view frame (wheel frame turned about the axle).
+//! Frames: everything here is in the view frame (wheel frame turned about the axle), except
+//! the nodes, which are written straight into the output frame
+//! ([`DeformedChart::output_from_view`]): the per-frame hot path then touches each node once.
 
 use crate::apply::polar_profile::PolarProfile;
 use crate::apply::surface_grid::{
     SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights,
 };
 use crate::geometry::{Point, Vector};
+use nalgebra::Isometry3;
 use rayon::prelude::*;
 
 /// Samples per grid cell when integrating arc lengths: chords of half a cell (1 mm), each
@@ -70,14 +73,20 @@ pub struct DeformedChart {
     pub station_theta: Vec<f64>,
     /// Height (z) of each station's centreline point, where v = 0.
     pub station_height: Vec<f64>,
-    /// Node positions, `station_index.len() × columns`, row-major (view frame, mm).
+    /// Node positions, `station_index.len() × columns`, row-major (output frame, mm). Only
+    /// valid nodes are written: the others keep whatever an earlier frame left there.
     pub positions: Vec<Point>,
-    /// Unit surface normals at the nodes (the u × v direction of the grid), inner → outer.
+    /// Unit surface normals at the nodes (the u × v direction of the grid), inner → outer,
+    /// in the output frame (valid nodes only).
     pub normals: Vec<Vector>,
     /// Whether the node lies on measured (or bridged) surface.
     pub valid: Vec<bool>,
-    /// φ of each node (rad), for sampling grid quantities.
-    pub phi: Vec<f64>,
+    /// Whether a valid node's grid cell had no points (a bridged gap).
+    pub bridged: Vec<bool>,
+    /// RMS residual of the cloud in a valid node's grid cell (mm; NaN where bridged).
+    pub quality: Vec<f32>,
+    /// Where the nodes are wanted: `output_from_view` (identity keeps the view frame).
+    pub output_from_view: Isometry3<f64>,
     /// Tags that anchored the arc length.
     pub anchors_used: usize,
     centre_theta: Vec<f64>,
@@ -456,12 +465,13 @@ impl DeformedChart {
             .prepare_frame(shape.phi_start, shape.phi_step, shape.cols);
         let columns = nodes.columns;
         let rows = self.station_index.len();
-        self.positions.clear();
+        // Resized, not cleared: each section marks its own row invalid before filling it, and
+        // writing every node of every frame twice costs more than the sections themselves.
         self.positions.resize(rows * columns, Point::origin());
-        self.valid.clear();
+        self.normals.resize(rows * columns, Vector::zeros());
         self.valid.resize(rows * columns, false);
-        self.phi.clear();
-        self.phi.resize(rows * columns, f64::NAN);
+        self.bridged.resize(rows * columns, false);
+        self.quality.resize(rows * columns, f32::NAN);
         let workers = rayon::current_num_threads().max(1);
         self.scratch.resize_with(workers, SectionScratch::default);
         let per_worker = rows.div_ceil(workers).max(1);
@@ -470,48 +480,52 @@ impl DeformedChart {
         let tilts = &self.station_tilt;
         let station_rhos = &self.station_rho;
         let phi_samples = &self.phi_samples;
-        self.normals.clear();
-        self.normals.resize(rows * columns, Vector::zeros());
+        let to_output = OutputTransform::new(&self.output_from_view);
         let chunk = per_worker * columns;
         self.positions
             .par_chunks_mut(chunk)
             .zip(self.normals.par_chunks_mut(chunk))
             .zip(self.valid.par_chunks_mut(chunk))
-            .zip(self.phi.par_chunks_mut(chunk))
+            .zip(self.bridged.par_chunks_mut(chunk))
+            .zip(self.quality.par_chunks_mut(chunk))
             .zip(self.scratch.par_iter_mut())
             .enumerate()
-            .for_each(|(w, ((((positions, normals), valid), phis), scratch))| {
-                let first = w * per_worker;
-                for (k, (&theta, &height)) in thetas
-                    .iter()
-                    .zip(heights)
-                    .skip(first)
-                    .take(per_worker)
-                    .enumerate()
-                {
-                    let range = k * columns..(k + 1) * columns;
-                    let station = first + k;
-                    let section = Section {
-                        grid,
-                        profile,
-                        phi_samples,
-                        theta,
-                        height,
-                        tilt: tilts[station],
-                        centre_rho: station_rhos[station],
-                    };
-                    section.fit(
-                        nodes,
-                        scratch,
-                        SectionOut {
-                            positions: &mut positions[range.clone()],
-                            normals: &mut normals[range.clone()],
-                            valid: &mut valid[range.clone()],
-                            phi: &mut phis[range],
-                        },
-                    );
-                }
-            });
+            .for_each(
+                |(w, (((((positions, normals), valid), bridged), quality), scratch))| {
+                    let first = w * per_worker;
+                    for (k, (&theta, &height)) in thetas
+                        .iter()
+                        .zip(heights)
+                        .skip(first)
+                        .take(per_worker)
+                        .enumerate()
+                    {
+                        let range = k * columns..(k + 1) * columns;
+                        let station = first + k;
+                        let section = Section {
+                            grid,
+                            profile,
+                            phi_samples,
+                            theta,
+                            height,
+                            tilt: tilts[station],
+                            centre_rho: station_rhos[station],
+                            to_output: &to_output,
+                        };
+                        section.fit(
+                            nodes,
+                            scratch,
+                            SectionOut {
+                                positions: &mut positions[range.clone()],
+                                normals: &mut normals[range.clone()],
+                                valid: &mut valid[range.clone()],
+                                bridged: &mut bridged[range.clone()],
+                                quality: &mut quality[range],
+                            },
+                        );
+                    }
+                },
+            );
         Ok(())
     }
 }
@@ -528,6 +542,41 @@ struct Section<'a> {
     tilt: f64,
     /// Distance of the centreline point from the axle (mm).
     centre_rho: f64,
+    to_output: &'a OutputTransform,
+}
+
+/// `output_from_view` as a 3 × 4 matrix: a quaternion costs twice the flops per node.
+struct OutputTransform {
+    m: [[f64; 4]; 3],
+}
+
+impl OutputTransform {
+    fn new(output_from_view: &Isometry3<f64>) -> Self {
+        let h = output_from_view.to_homogeneous();
+        OutputTransform {
+            m: std::array::from_fn(|r| std::array::from_fn(|c| h[(r, c)])),
+        }
+    }
+
+    #[inline(always)]
+    fn point(&self, p: &Point) -> Point {
+        let m = &self.m;
+        Point::new(
+            m[0][0] * p.x + m[0][1] * p.y + m[0][2] * p.z + m[0][3],
+            m[1][0] * p.x + m[1][1] * p.y + m[1][2] * p.z + m[1][3],
+            m[2][0] * p.x + m[2][1] * p.y + m[2][2] * p.z + m[2][3],
+        )
+    }
+
+    #[inline(always)]
+    fn vector(&self, v: &Vector) -> Vector {
+        let m = &self.m;
+        Vector::new(
+            m[0][0] * v.x + m[0][1] * v.y + m[0][2] * v.z,
+            m[1][0] * v.x + m[1][1] * v.y + m[1][2] * v.z,
+            m[2][0] * v.x + m[2][1] * v.y + m[2][2] * v.z,
+        )
+    }
 }
 
 impl Section<'_> {
@@ -536,7 +585,6 @@ impl Section<'_> {
     /// and their surface normals.
     fn fit(&self, nodes: &NodeGrid, scratch: &mut SectionScratch, out: SectionOut) {
         out.valid.fill(false);
-        out.phi.fill(f64::NAN);
         if !self
             .grid
             .column_at(self.theta, &mut scratch.column, &mut scratch.column_d_theta)
@@ -625,6 +673,7 @@ impl Section<'_> {
         let distance_d_theta = &scratch.padded_distance_d_theta;
         let length = &scratch.length;
         let last = length.len() - 1;
+        let theta_sin_cos = self.theta.sin_cos();
         // Nodes in increasing v; one walk over the samples.
         let mut seg = 1;
         for j in 0..nodes.columns {
@@ -664,9 +713,14 @@ impl Section<'_> {
                 continue;
             }
             let rho = centre + d * cos;
-            let theta = self.theta - self.tilt * (self.centre_rho - rho) / rho;
-            let (ct, st) = (theta.cos(), theta.sin());
-            out.positions[j] = Point::new(rho * ct, rho * st, d * sin);
+            // An untilted section is the meridian plane: one θ for all its nodes.
+            let (theta, (st, ct)) = if self.tilt == 0.0 {
+                (self.theta, theta_sin_cos)
+            } else {
+                let theta = self.theta - self.tilt * (self.centre_rho - rho) / rho;
+                (theta, theta.sin_cos())
+            };
+            let position = Point::new(rho * ct, rho * st, d * sin);
             // Surface normal X_θ × X_φ of X(θ, φ) = (ρ cos θ, ρ sin θ, d sin φ) with
             // ρ = ρ0 + d cos φ: the cross product of the u and v directions of the grid.
             let rho_theta = d_theta * cos;
@@ -686,9 +740,12 @@ impl Section<'_> {
             let n = x_theta.cross(&x_phi);
             let len = n.norm();
             if len > 0.0 {
-                out.normals[j] = n / len;
+                out.positions[j] = self.to_output.point(&position);
+                out.normals[j] = self.to_output.vector(&(n * len.recip()));
                 out.valid[j] = true;
-                out.phi[j] = samples.phi[ks] + delta;
+                let (count, residual) = self.grid.cell_stats(theta, samples.phi[ks] + delta);
+                out.bridged[j] = count == 0.0;
+                out.quality[j] = if count == 0.0 { f32::NAN } else { residual };
             }
         }
     }
@@ -699,5 +756,6 @@ struct SectionOut<'a> {
     positions: &'a mut [Point],
     normals: &'a mut [Vector],
     valid: &'a mut [bool],
-    phi: &'a mut [f64],
+    bridged: &'a mut [bool],
+    quality: &'a mut [f32],
 }

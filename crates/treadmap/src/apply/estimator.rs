@@ -9,7 +9,7 @@
 use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, TagAnchor};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
-    RegistrationError, SurfaceFitSettings, TagFitSettings, refine_with_surface, register_tags,
+    RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
 };
 use super::shell::{ShellCoordinates, ShellError};
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
@@ -19,6 +19,7 @@ use crate::geometry::{
     Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A row of the map counts towards the mean meridian profile when at least this share of
@@ -164,7 +165,9 @@ pub struct FrameEstimate {
     pub stations: Vec<usize>,
     /// Nodes per station (the map's rows, v).
     pub columns: usize,
-    /// Inner surface nodes in the camera frame (mm).
+    /// Inner surface nodes in the camera frame (mm). Like every per-node field but
+    /// `valid` and `thickness`, only meaningful where `valid`: the frame loop does not spend
+    /// time clearing the rest, which hold whatever an earlier frame left.
     pub inner: Vec<Point>,
     /// Outer surface at each node in the camera frame (map or constant; mm).
     pub outer: Vec<Point>,
@@ -195,6 +198,10 @@ pub struct Estimator {
     grid: SurfaceGrid,
     chart: DeformedChart,
     anchors: Vec<TagAnchor>,
+    refiner: SurfaceRefiner,
+    /// The map's thickness with each station's column of nodes contiguous (the map itself
+    /// is stored v-major), for the per-frame offset pass.
+    thickness_by_station: Vec<f32>,
 }
 
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
@@ -331,6 +338,11 @@ impl Estimator {
             grid: SurfaceGrid::default(),
             chart: DeformedChart::default(),
             anchors: Vec::new(),
+            refiner: SurfaceRefiner::default(),
+            thickness_by_station: (0..grid.n_u)
+                .flat_map(|i| (0..grid.n_v).map(move |j| (i, j)))
+                .map(|(i, j)| map.thickness[grid.index(i, j)])
+                .collect(),
         })
     }
 
@@ -396,7 +408,9 @@ impl Estimator {
         if self.settings.rig_pose.is_none()
             && let Some(refine) = &self.settings.refine
         {
-            let refined = refine_with_surface(cloud, &wheel_from_camera, &self.profile, refine);
+            let refined = self
+                .refiner
+                .refine(cloud, &wheel_from_camera, &self.profile, refine);
             summary.refined_on_cloud = refined.applied;
             summary.refinement_rms_mm = refined.rms_mm;
             wheel_from_camera = refined.wheel_from_camera;
@@ -465,6 +479,7 @@ impl Estimator {
         };
         let heights = &self.heights;
         self.chart.section_turn = self.settings.section_turn;
+        self.chart.output_from_view = view_from_camera.inverse();
         self.chart.fit(
             &self.grid,
             &self.profile,
@@ -474,60 +489,53 @@ impl Estimator {
         )?;
         summary.anchors = self.chart.anchors_used;
 
-        // 5. Nodes into the camera frame, offset by the thickness.
-        let camera_from_view = view_from_camera.inverse();
-        let chart = &self.chart;
+        // 5. Offset by the thickness. The chart wrote its nodes in the camera frame; its
+        // buffers become the frame's (swapped, not copied: the next frame's chart refills
+        // the frame's old ones).
+        std::mem::swap(&mut out.inner, &mut self.chart.positions);
+        std::mem::swap(&mut out.normals, &mut self.chart.normals);
+        std::mem::swap(&mut out.valid, &mut self.chart.valid);
+        std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
+        std::mem::swap(&mut out.quality, &mut self.chart.quality);
         let columns = self.nodes.columns;
-        let n = chart.positions.len();
+        let n = out.inner.len();
         out.wheel_from_camera = wheel_from_camera;
         out.stations.clear();
-        out.stations.extend_from_slice(&chart.station_index);
+        out.stations.extend_from_slice(&self.chart.station_index);
         out.columns = columns;
-        for v in [&mut out.inner, &mut out.outer] {
-            v.clear();
-            v.resize(n, Point::origin());
-        }
-        out.normals.clear();
-        out.normals.resize(n, Vector::zeros());
-        out.thickness.clear();
+        out.outer.resize(n, Point::origin());
         out.thickness.resize(n, f32::NAN);
-        out.valid.clear();
-        out.valid.resize(n, false);
-        out.bridged.clear();
-        out.bridged.resize(n, false);
-        out.quality.clear();
-        out.quality.resize(n, f32::NAN);
-        let grid = self.map.info.grid;
-        let (mut valid, mut bridged, mut holes) = (0, 0, 0);
-        for (r, &station) in chart.station_index.iter().enumerate() {
-            let theta = chart.station_theta[r];
-            for j in 0..columns {
-                let k = r * columns + j;
-                let t = match self.constant {
-                    Some(c) => c as f32,
-                    None => self.map.thickness[grid.index(station, j)],
-                };
-                if !chart.valid[k] || !t.is_finite() {
-                    holes += 1;
-                    continue;
-                }
-                let p = chart.positions[k];
-                let normal = chart.normals[k];
-                out.inner[k] = camera_from_view * p;
-                out.normals[k] = camera_from_view.rotation * normal;
-                out.outer[k] = camera_from_view * (p + normal * t as f64);
-                out.thickness[k] = t;
-                out.valid[k] = true;
-                valid += 1;
-                let (count, residual) = self.grid.cell_stats(theta, chart.phi[k]);
-                if count == 0.0 {
-                    out.bridged[k] = true;
-                    bridged += 1;
-                } else {
-                    out.quality[k] = residual;
-                }
-            }
-        }
+        let (constant, by_station) = (self.constant, &self.thickness_by_station);
+        let (valid, bridged) = out
+            .outer
+            .par_chunks_mut(columns)
+            .zip(out.thickness.par_chunks_mut(columns))
+            .zip(out.valid.par_chunks_mut(columns))
+            .zip(out.inner.par_chunks(columns))
+            .zip(out.normals.par_chunks(columns))
+            .zip(out.bridged.par_chunks(columns))
+            .zip(out.stations.par_iter())
+            .map(
+                |((((((outer, thickness), valid), inner), normals), bridged), &station)| {
+                    let map_row = &by_station[station * columns..(station + 1) * columns];
+                    let (mut n_valid, mut n_bridged) = (0usize, 0usize);
+                    for j in 0..columns {
+                        let t = constant.map_or(map_row[j], |c| c as f32);
+                        if !(valid[j] && t.is_finite()) {
+                            valid[j] = false;
+                            thickness[j] = f32::NAN;
+                            continue;
+                        }
+                        outer[j] = inner[j] + normals[j] * t as f64;
+                        thickness[j] = t;
+                        n_valid += 1;
+                        n_bridged += bridged[j] as usize;
+                    }
+                    (n_valid, n_bridged)
+                },
+            )
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        let holes = n - valid;
         summary.nodes = n;
         summary.nodes_valid = valid;
         summary.nodes_bridged = bridged;

@@ -19,6 +19,7 @@
 //!    The estimate barely depends on this part: the arc length is anchored at the tags, and
 //!    a 15 mm error in the centre costs about 0.01 mm RMS on the loaded synthetic cases.
 
+use crate::apply::fast_math::fast_atan2;
 use crate::geometry::{Point, TagSet, Vector};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2};
 use rayon::prelude::*;
@@ -135,6 +136,9 @@ fn tukey(e: f64, c: f64) -> f64 {
     }
 }
 
+/// Median absolute value to standard deviation for normally distributed residuals.
+const MAD_TO_SIGMA: f64 = 1.4826;
+
 /// The 1.4826 × median absolute value: a robust standard deviation.
 fn robust_sigma(values: impl Iterator<Item = f64>) -> f64 {
     let mut abs: Vec<f64> = values.map(f64::abs).collect();
@@ -143,7 +147,6 @@ fn robust_sigma(values: impl Iterator<Item = f64>) -> f64 {
     }
     let mid = abs.len() / 2;
     abs.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-    const MAD_TO_SIGMA: f64 = 1.4826;
     MAD_TO_SIGMA * abs[mid]
 }
 
@@ -606,116 +609,207 @@ pub struct SurfaceRefinement {
 }
 
 /// Refines `wheel_from_camera` so that the undeformed part of the cloud lies on the reference
-/// inner surface (the surface of revolution of `profile`) in the three out-of-plane degrees
-/// of freedom — axle tilt and lateral offset — which the estimate is sensitive to. The
-/// centre's position in the plane stays with the tags: a loaded patch pulls it towards the
-/// load, and the estimate barely depends on it. Robust (Tukey), so the loaded region carries
-/// little weight. (Refining only the camber, and leaving the axle's turn about the view's
-/// radial direction to the tags, was tried and was worse on the synthetic suite.)
+/// inner surface; see [`SurfaceRefiner::refine`]. Allocates its buffers: a frame loop keeps a
+/// [`SurfaceRefiner`] instead.
 pub fn refine_with_surface(
     points: &[Point],
     wheel_from_camera: &Isometry3<f64>,
     profile: &crate::apply::polar_profile::PolarProfile,
     settings: &SurfaceFitSettings,
 ) -> SurfaceRefinement {
-    use nalgebra::{SMatrix, SVector};
-    let step = (points.len() / settings.sample_points.max(1)).max(1);
-    let sample: Vec<Point> = points.iter().step_by(step).copied().collect();
-    let mut pose = *wheel_from_camera;
-    let unchanged = SurfaceRefinement {
-        wheel_from_camera: *wheel_from_camera,
-        applied: false,
-        inlier_fraction: 0.0,
-        rms_mm: f64::NAN,
-        iterations: 0,
-    };
-    if sample.len() < 10 {
-        return unchanged;
-    }
-    // Residual (signed distance along the profile normal) and its normal, per point.
-    let residual = |p: &Point| -> Option<(f64, Vector)> {
-        let rho = p.x.hypot(p.y);
-        let dr = rho - profile.centre_rho;
-        let phi = p.z.atan2(dr);
-        let d = dr.hypot(p.z);
-        let r = profile.radius_at(phi)?;
-        let h = profile.phi_step;
-        let r_prime = (profile.radius_at(phi + h)? - profile.radius_at(phi - h)?) / (2.0 * h);
-        let (c, s) = (phi.cos(), phi.sin());
-        // Profile tangent in (ρ, z) and its outward normal.
-        let (tr, tz) = (r_prime * c - r * s, r_prime * s + r * c);
-        let len = tr.hypot(tz);
-        let (nr, nz) = (tz / len, -tr / len);
-        let ray_dot_normal = c * nr + s * nz;
-        let e = (d - r) * ray_dot_normal;
-        let radial = if rho > 0.0 {
-            Vector::new(p.x / rho, p.y / rho, 0.0)
-        } else {
-            Vector::x()
+    SurfaceRefiner::default().refine(points, wheel_from_camera, profile, settings)
+}
+
+/// Points per parallel work item of the refinement's residual pass.
+const REFINE_CHUNK: usize = 1024;
+/// The refinement stops once an update turns the axle by less than this (rad; 7e-5 mm at a
+/// 700 mm radius) and moves it by less than [`CONVERGED_MM`].
+const CONVERGED_RAD: f64 = 1e-7;
+const CONVERGED_MM: f64 = 1e-5;
+
+/// The surface refinement with its buffers, reused frame after frame (the per-frame hot path
+/// runs it on every frame: 8 000 points × ~10 Gauss–Newton iterations).
+#[derive(Clone, Debug, Default)]
+pub struct SurfaceRefiner {
+    sample: Vec<Point>,
+    /// Per sampled point after the current pose: position, signed residual (mm; NaN off the
+    /// profile) and the surface normal there.
+    position: Vec<Point>,
+    residual: Vec<f64>,
+    normal: Vec<Vector>,
+    abs: Vec<f64>,
+    /// The profile's slope dr/dφ at its samples (central differences), for the normals.
+    slope: Vec<f64>,
+    slope_of: Option<(f64, f64, usize)>,
+}
+
+impl SurfaceRefiner {
+    /// Refines `wheel_from_camera` so that the undeformed part of the cloud lies on the
+    /// reference inner surface (the surface of revolution of `profile`) in the three
+    /// out-of-plane degrees of freedom — axle tilt and lateral offset — which the estimate is
+    /// sensitive to. The centre's position in the plane stays with the tags: a loaded patch
+    /// pulls it towards the load, and the estimate barely depends on it. Robust (Tukey), so
+    /// the loaded region carries little weight. (Refining only the camber, and leaving the
+    /// axle's turn about the view's radial direction to the tags, was tried and was worse on
+    /// the synthetic suite.)
+    pub fn refine(
+        &mut self,
+        points: &[Point],
+        wheel_from_camera: &Isometry3<f64>,
+        profile: &crate::apply::polar_profile::PolarProfile,
+        settings: &SurfaceFitSettings,
+    ) -> SurfaceRefinement {
+        use nalgebra::{SMatrix, SVector};
+        let step = (points.len() / settings.sample_points.max(1)).max(1);
+        self.sample.clear();
+        self.sample.extend(points.iter().step_by(step).copied());
+        let mut pose = *wheel_from_camera;
+        let unchanged = SurfaceRefinement {
+            wheel_from_camera: *wheel_from_camera,
+            applied: false,
+            inlier_fraction: 0.0,
+            rms_mm: f64::NAN,
+            iterations: 0,
         };
-        Some((e, radial * nr + Vector::z() * nz))
-    };
-    let mut iterations = 0;
-    let mut last = (0.0, 0.0);
-    for it in 0..settings.max_iterations {
-        iterations = it + 1;
-        let res: Vec<(Point, f64, Vector)> = sample
-            .par_iter()
-            .filter_map(|q| {
-                let p = pose * q;
-                residual(&p).map(|(e, n)| (p, e, n))
-            })
-            .collect();
-        if res.is_empty() {
+        let n = self.sample.len();
+        if n < 10 || profile.radius.len() < 4 {
             return unchanged;
         }
-        let mut abs: Vec<f64> = res.iter().map(|r| r.1.abs()).collect();
-        let mid = abs.len() / 2;
-        abs.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        let sigma = 1.4826 * abs[mid];
-        let c = (settings.tukey_sigmas * sigma).max(settings.min_tukey_mm);
-        let mut a = SMatrix::<f64, 3, 3>::zeros();
-        let mut b = SVector::<f64, 3>::zeros();
-        let (mut inliers, mut sum_sq) = (0usize, 0.0);
-        for (p, e, n) in &res {
-            let x = e / c;
-            if x.abs() >= 1.0 {
-                continue;
+        self.prepare_slope(profile);
+        self.position.resize(n, Point::origin());
+        self.residual.resize(n, f64::NAN);
+        self.normal.resize(n, Vector::zeros());
+        let mut iterations = 0;
+        let mut last = (0.0, 0.0);
+        for it in 0..settings.max_iterations {
+            iterations = it + 1;
+            self.residuals(&pose, profile);
+            self.abs.clear();
+            self.abs.extend(
+                self.residual
+                    .iter()
+                    .filter(|e| e.is_finite())
+                    .map(|e| e.abs()),
+            );
+            if self.abs.is_empty() {
+                return unchanged;
             }
-            let w = (1.0 - x * x).powi(2);
-            inliers += 1;
-            sum_sq += e * e;
-            let pn = p.coords.cross(n);
-            // Parameters: rotation about x and y, translation along z.
-            let j = SVector::<f64, 3>::new(pn.x, pn.y, n.z);
-            a += j * j.transpose() * w;
-            b -= j * (w * e);
-        }
-        let fraction = inliers as f64 / sample.len() as f64;
-        last = (fraction, (sum_sq / inliers.max(1) as f64).sqrt());
-        if fraction < settings.min_inlier_fraction {
-            return SurfaceRefinement {
-                inlier_fraction: fraction,
-                ..unchanged
+            let mid = self.abs.len() / 2;
+            let median = *self.abs.select_nth_unstable_by(mid, f64::total_cmp).1;
+            let c = (settings.tukey_sigmas * MAD_TO_SIGMA * median).max(settings.min_tukey_mm);
+            let mut a = SMatrix::<f64, 3, 3>::zeros();
+            let mut b = SVector::<f64, 3>::zeros();
+            let (mut inliers, mut sum_sq) = (0usize, 0.0);
+            for ((p, &e), nrm) in self.position.iter().zip(&self.residual).zip(&self.normal) {
+                let x = e / c;
+                // NaN (off the profile) is skipped too.
+                if x.is_nan() || x.abs() >= 1.0 {
+                    continue;
+                }
+                let w = (1.0 - x * x).powi(2);
+                inliers += 1;
+                sum_sq += e * e;
+                let pn = p.coords.cross(nrm);
+                // Parameters: rotation about x and y, translation along z.
+                let j = SVector::<f64, 3>::new(pn.x, pn.y, nrm.z);
+                a += j * j.transpose() * w;
+                b -= j * (w * e);
+            }
+            let fraction = inliers as f64 / n as f64;
+            last = (fraction, (sum_sq / inliers.max(1) as f64).sqrt());
+            if fraction < settings.min_inlier_fraction {
+                return SurfaceRefinement {
+                    inlier_fraction: fraction,
+                    ..unchanged
+                };
+            }
+            let Some(delta) = a.cholesky().map(|ch| ch.solve(&b)) else {
+                return unchanged;
             };
+            let rotation = UnitQuaternion::from_scaled_axis(Vector::new(delta[0], delta[1], 0.0));
+            let update = Isometry3::from_parts(Translation3::new(0.0, 0.0, delta[2]), rotation);
+            pose = update * pose;
+            if delta[0].hypot(delta[1]) < CONVERGED_RAD && delta[2].abs() < CONVERGED_MM {
+                break;
+            }
         }
-        let Some(delta) = a.cholesky().map(|ch| ch.solve(&b)) else {
-            return unchanged;
-        };
-        let rotation = UnitQuaternion::from_scaled_axis(Vector::new(delta[0], delta[1], 0.0));
-        let update = Isometry3::from_parts(Translation3::new(0.0, 0.0, delta[2]), rotation);
-        pose = update * pose;
-        const CONVERGED_RAD: f64 = 1e-8;
-        const CONVERGED_MM: f64 = 1e-6;
-        if delta[0].hypot(delta[1]) < CONVERGED_RAD && delta[2].abs() < CONVERGED_MM {
-            break;
+        SurfaceRefinement {
+            wheel_from_camera: pose,
+            applied: true,
+            inlier_fraction: last.0,
+            rms_mm: last.1,
+            iterations,
         }
     }
-    SurfaceRefinement {
-        wheel_from_camera: pose,
-        applied: true,
-        inlier_fraction: last.0,
-        rms_mm: last.1,
-        iterations,
+
+    fn prepare_slope(&mut self, profile: &crate::apply::polar_profile::PolarProfile) {
+        let key = (profile.phi_start, profile.phi_step, profile.radius.len());
+        if self.slope_of == Some(key) {
+            return;
+        }
+        let r = &profile.radius;
+        let h2 = 2.0 * profile.phi_step;
+        self.slope.clear();
+        self.slope.push(f64::NAN);
+        self.slope.extend(r.windows(3).map(|w| (w[2] - w[0]) / h2));
+        self.slope.push(f64::NAN);
+        self.slope_of = Some(key);
+    }
+
+    /// Signed distance of every sampled point (after `pose`) from the reference surface,
+    /// along the profile's normal, and that normal: no trigonometry (cos φ and sin φ are the
+    /// point's own direction from the section pole), so a pass costs ~10 ns a point.
+    fn residuals(
+        &mut self,
+        pose: &Isometry3<f64>,
+        profile: &crate::apply::polar_profile::PolarProfile,
+    ) {
+        let m = pose.to_homogeneous();
+        let (radius, slope) = (&profile.radius[..], &self.slope[..]);
+        let (centre, phi_start, inv_step) = (
+            profile.centre_rho,
+            profile.phi_start,
+            1.0 / profile.phi_step,
+        );
+        // r'(φ) is a central difference of the samples, so it needs one on either side.
+        let last = radius.len() - 2;
+        self.sample
+            .par_chunks(REFINE_CHUNK)
+            .zip(self.position.par_chunks_mut(REFINE_CHUNK))
+            .zip(self.residual.par_chunks_mut(REFINE_CHUNK))
+            .zip(self.normal.par_chunks_mut(REFINE_CHUNK))
+            .for_each(|(((sample, position), residual), normal)| {
+                for (((q, p_out), e_out), n_out) in
+                    sample.iter().zip(position).zip(residual).zip(normal)
+                {
+                    let p = Point::new(
+                        m[(0, 0)] * q.x + m[(0, 1)] * q.y + m[(0, 2)] * q.z + m[(0, 3)],
+                        m[(1, 0)] * q.x + m[(1, 1)] * q.y + m[(1, 2)] * q.z + m[(1, 3)],
+                        m[(2, 0)] * q.x + m[(2, 1)] * q.y + m[(2, 2)] * q.z + m[(2, 3)],
+                    );
+                    *p_out = p;
+                    // sqrt, not hypot: libm's overflow-safe hypot costs ~20 ns, and mm
+                    // coordinates are nowhere near overflow.
+                    let rho = (p.x * p.x + p.y * p.y).sqrt();
+                    let dr = rho - centre;
+                    let d = (dr * dr + p.z * p.z).sqrt();
+                    let x = (fast_atan2(p.z, dr) - phi_start) * inv_step;
+                    if !(x >= 1.0 && x < last as f64) || d == 0.0 || rho == 0.0 {
+                        *e_out = f64::NAN;
+                        continue;
+                    }
+                    let k = x as usize;
+                    let t = x - k as f64;
+                    let r = radius[k] + t * (radius[k + 1] - radius[k]);
+                    let r_prime = slope[k] + t * (slope[k + 1] - slope[k]);
+                    let (c, s) = (dr / d, p.z / d);
+                    // Profile tangent in (ρ, z) and its outward normal.
+                    let (tr, tz) = (r_prime * c - r * s, r_prime * s + r * c);
+                    let len = (tr * tr + tz * tz).sqrt();
+                    let (nr, nz) = (tz / len, -tr / len);
+                    *e_out = (d - r) * (c * nr + s * nz);
+                    *n_out = Vector::new(p.x / rho * nr, p.y / rho * nr, nz);
+                }
+            });
     }
 }

@@ -194,6 +194,121 @@ impl CellMap {
     }
 }
 
+/// The span of the points on the liner, (θ min, θ max, φ min, φ max), before any point.
+const EMPTY_SPAN: [f32; 4] = [f32::MAX, f32::MIN, f32::MAX, f32::MIN];
+
+/// The reference profile as the polar pass reads it.
+struct ProfileLookup<'a> {
+    /// r(φ) at the profile's samples (mm).
+    table: &'a [f32],
+    centre: f32,
+    phi_start: f32,
+    inv_phi_step: f32,
+    last: f32,
+    max_offset: f32,
+}
+
+/// One chunk's outputs of the polar pass.
+struct PolarChunk<'a> {
+    theta: &'a mut [f32],
+    phi: &'a mut [f32],
+    offset: &'a mut [f32],
+}
+
+/// The polar pass over one chunk, compiled for the best vector unit the machine has: the
+/// loops are written to vectorise, and AVX2 doubles the lanes of the baseline SSE2 (the
+/// results are the same: no fused multiply–adds are written, so none are made).
+fn polar_chunk(
+    points: &[Point],
+    m: &[[f64; 4]; 3],
+    lookup: &ProfileLookup,
+    out: PolarChunk,
+) -> [f32; 4] {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { polar_chunk_avx2(points, m, lookup, out) };
+        }
+    }
+    polar_chunk_generic(points, m, lookup, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn polar_chunk_avx2(
+    points: &[Point],
+    m: &[[f64; 4]; 3],
+    lookup: &ProfileLookup,
+    out: PolarChunk,
+) -> [f32; 4] {
+    polar_chunk_generic(points, m, lookup, out)
+}
+
+/// Polar coordinates (θ, φ) and offset from the profile of each point; NaN offset when the
+/// point is not on the liner. Returns the span of the points on the liner.
+#[inline(always)]
+fn polar_chunk_generic(
+    pts: &[Point],
+    m: &[[f64; 4]; 3],
+    lookup: &ProfileLookup,
+    out: PolarChunk,
+) -> [f32; 4] {
+    let ProfileLookup {
+        table,
+        centre,
+        phi_start,
+        inv_phi_step,
+        last,
+        max_offset,
+    } = *lookup;
+    // Rigid transform in f64 (camera frames may be far from the tyre), then f32
+    // structure-of-arrays for the vectorised part.
+    let mut x = [0f32; CHUNK];
+    let mut y = [0f32; CHUNK];
+    let mut z = [0f32; CHUNK];
+    for (k, q) in pts.iter().enumerate() {
+        x[k] = (m[0][0] * q.x + m[0][1] * q.y + m[0][2] * q.z + m[0][3]) as f32;
+        y[k] = (m[1][0] * q.x + m[1][1] * q.y + m[1][2] * q.z + m[1][3]) as f32;
+        z[k] = (m[2][0] * q.x + m[2][1] * q.y + m[2][2] * q.z + m[2][3]) as f32;
+    }
+    let len = pts.len();
+    let (theta, phi, offset) = (
+        &mut out.theta[..len],
+        &mut out.phi[..len],
+        &mut out.offset[..len],
+    );
+    let (x, y, z) = (&x[..len], &y[..len], &z[..len]);
+    for k in 0..len {
+        let rho = (x[k] * x[k] + y[k] * y[k]).sqrt();
+        theta[k] = fast_atan2_f32(y[k], x[k]);
+        let dr = rho - centre;
+        phi[k] = fast_atan2_f32(z[k], dr);
+        offset[k] = (dr * dr + z[k] * z[k]).sqrt();
+    }
+    // Branch-free, and with the table index provably in bounds, so that this loop vectorises
+    // too (it was a third of the pass as scalar code).
+    let below_last = table.len().saturating_sub(2);
+    let mut span = EMPTY_SPAN;
+    for k in 0..len {
+        let xi = (phi[k] - phi_start) * inv_phi_step;
+        let inside = xi >= 0.0 && xi <= last;
+        let xc = xi.clamp(0.0, last - 1.0);
+        let i = (xc as i32 as usize).min(below_last);
+        let f = xi.clamp(0.0, last) - i as f32;
+        let (r0, r1) = (table[i], table[i + 1]);
+        let w = offset[k] - (r0 + f * (r1 - r0));
+        let ok = inside && w.abs() <= max_offset;
+        offset[k] = if ok { w } else { f32::NAN };
+        let (t, p) = (theta[k], phi[k]);
+        span[0] = span[0].min(if ok { t } else { f32::MAX });
+        span[1] = span[1].max(if ok { t } else { f32::MIN });
+        span[2] = span[2].min(if ok { p } else { f32::MAX });
+        span[3] = span[3].max(if ok { p } else { f32::MIN });
+    }
+    span
+}
+
 impl SurfaceGrid {
     /// Bins `points` over the profile, smooths, rejects outliers, smooths again.
     ///
@@ -251,60 +366,25 @@ impl SurfaceGrid {
             [m[(1, 0)], m[(1, 1)], m[(1, 2)], t.y],
             [m[(2, 0)], m[(2, 1)], m[(2, 2)], t.z],
         ];
-        let centre = profile.centre_rho as f32;
-        let phi_start = profile.phi_start as f32;
-        let inv_phi_step = (1.0 / profile.phi_step) as f32;
-        let last = (table.len() - 1) as f32;
-        let max_offset = max_offset as f32;
-        const EMPTY: [f32; 4] = [f32::MAX, f32::MIN, f32::MAX, f32::MIN];
+        let lookup = ProfileLookup {
+            table,
+            centre: profile.centre_rho as f32,
+            phi_start: profile.phi_start as f32,
+            inv_phi_step: (1.0 / profile.phi_step) as f32,
+            last: (table.len() - 1) as f32,
+            max_offset: max_offset as f32,
+        };
         self.theta
             .par_chunks_mut(CHUNK)
             .zip(self.phi.par_chunks_mut(CHUNK))
             .zip(self.point_offset.par_chunks_mut(CHUNK))
             .zip(points.par_chunks(CHUNK))
             .map(|(((theta, phi), offset), pts)| {
-                // Rigid transform in f64 (camera frames may be far from the tyre), then f32
-                // structure-of-arrays for the vectorised part.
-                let mut x = [0f32; CHUNK];
-                let mut y = [0f32; CHUNK];
-                let mut z = [0f32; CHUNK];
-                for (k, q) in pts.iter().enumerate() {
-                    x[k] = (m[0][0] * q.x + m[0][1] * q.y + m[0][2] * q.z + m[0][3]) as f32;
-                    y[k] = (m[1][0] * q.x + m[1][1] * q.y + m[1][2] * q.z + m[1][3]) as f32;
-                    z[k] = (m[2][0] * q.x + m[2][1] * q.y + m[2][2] * q.z + m[2][3]) as f32;
-                }
-                let len = pts.len();
-                let (theta, phi, offset) = (&mut theta[..len], &mut phi[..len], &mut offset[..len]);
-                let (x, y, z) = (&x[..len], &y[..len], &z[..len]);
-                for k in 0..len {
-                    let rho = (x[k] * x[k] + y[k] * y[k]).sqrt();
-                    theta[k] = fast_atan2_f32(y[k], x[k]);
-                    let dr = rho - centre;
-                    phi[k] = fast_atan2_f32(z[k], dr);
-                    offset[k] = (dr * dr + z[k] * z[k]).sqrt();
-                }
-                let mut span = EMPTY;
-                for k in 0..len {
-                    let xi = (phi[k] - phi_start) * inv_phi_step;
-                    let inside = xi >= 0.0 && xi <= last;
-                    let xc = xi.clamp(0.0, last - 1.0);
-                    let i = xc as i32 as usize;
-                    let f = xi.clamp(0.0, last) - i as f32;
-                    let r = table[i] + f * (table[i + 1] - table[i]);
-                    let w = offset[k] - r;
-                    let ok = inside && w.abs() <= max_offset;
-                    offset[k] = if ok { w } else { f32::NAN };
-                    if ok {
-                        span[0] = span[0].min(theta[k]);
-                        span[1] = span[1].max(theta[k]);
-                        span[2] = span[2].min(phi[k]);
-                        span[3] = span[3].max(phi[k]);
-                    }
-                }
-                span
+                let out = PolarChunk { theta, phi, offset };
+                polar_chunk(pts, &m, &lookup, out)
             })
             .reduce(
-                || EMPTY,
+                || EMPTY_SPAN,
                 |a, b| {
                     [
                         a[0].min(b[0]),
