@@ -595,7 +595,7 @@ impl Section<'_> {
         pad_column(&scratch.column_d_theta, &mut scratch.padded_d_theta);
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
-        let cos_tilt = (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
+        let inv_cos_tilt = 1.0 / (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
             return;
@@ -616,16 +616,20 @@ impl Section<'_> {
             let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
             // The tilted plane meets the circle of the sample's radius a little off the
             // meridian: first order in that turn.
-            let rho0 = centre + d0 * samples.cos[k];
-            let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
-            let d = d0 + turn * d_theta;
+            let d = if self.tilt == 0.0 {
+                d0
+            } else {
+                let rho0 = centre + d0 * samples.cos[k];
+                let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
+                d0 + turn * d_theta
+            };
             let rho = centre + d * samples.cos[k];
             scratch.distance.push(d);
             scratch.distance_d_theta.push(d_theta);
             // In-plane coordinates: the radial offset from the centreline point runs along
             // the tilted plane, 1/cos longer.
             scratch.curve.push([
-                self.centre_rho - (self.centre_rho - rho) / cos_tilt,
+                self.centre_rho - (self.centre_rho - rho) * inv_cos_tilt,
                 d * samples.sin[k],
             ]);
         }
@@ -674,6 +678,8 @@ impl Section<'_> {
         let length = &scratch.length;
         let last = length.len() - 1;
         let theta_sin_cos = self.theta.sin_cos();
+        let inv_step = 1.0 / samples.step;
+        let cells = self.grid.cell_lookup();
         // Nodes in increasing v; one walk over the samples.
         let mut seg = 1;
         for j in 0..nodes.columns {
@@ -696,8 +702,7 @@ impl Section<'_> {
                 &distance_d_theta[seg - 1..seg + 3],
             );
             let d = w[0] * dd[0] + w[1] * dd[1] + w[2] * dd[2] + w[3] * dd[3];
-            let d_phi =
-                (dw[0] * dd[0] + dw[1] * dd[1] + dw[2] * dd[2] + dw[3] * dd[3]) / samples.step;
+            let d_phi = (dw[0] * dd[0] + dw[1] * dd[1] + dw[2] * dd[2] + dw[3] * dd[3]) * inv_step;
             let d_theta = w[0] * dq[0] + w[1] * dq[1] + w[2] * dq[2] + w[3] * dq[3];
             let ks = lo + seg - 1;
             let delta = t * samples.step;
@@ -731,7 +736,11 @@ impl Section<'_> {
                 d_theta * sin,
             );
             // Along the tilted section the angle moves with ρ: ρ dθ/dφ = tilt ρc ρ_φ / ρ.
-            let along = self.tilt * self.centre_rho * rho_phi / rho;
+            let along = if self.tilt == 0.0 {
+                0.0
+            } else {
+                self.tilt * self.centre_rho * rho_phi / rho
+            };
             let x_phi = Vector::new(
                 rho_phi * ct - along * st,
                 rho_phi * st + along * ct,
@@ -743,7 +752,7 @@ impl Section<'_> {
                 out.positions[j] = self.to_output.point(&position);
                 out.normals[j] = self.to_output.vector(&(n * len.recip()));
                 out.valid[j] = true;
-                let (count, residual) = self.grid.cell_stats(theta, samples.phi[ks] + delta);
+                let (count, residual) = cells.stats(theta, samples.phi[ks] + delta);
                 out.bridged[j] = count == 0.0;
                 out.quality[j] = if count == 0.0 { f32::NAN } else { residual };
             }

@@ -158,6 +158,32 @@ fn convolve(field: &mut [f32], rows: usize, cols: usize, kernel: &[f32], scratch
     });
 }
 
+/// The grid's cells by (θ, φ), with the steps inverted once.
+pub struct CellLookup<'a> {
+    grid: &'a SurfaceGrid,
+    theta_start: f64,
+    inv_theta_step: f64,
+    phi_start: f64,
+    inv_phi_step: f64,
+    rows: usize,
+    cols: usize,
+}
+
+impl CellLookup<'_> {
+    /// Points in the cell holding (θ, φ) and their RMS residual from the smooth surface (mm;
+    /// NaN without points).
+    #[inline]
+    pub fn stats(&self, theta: f64, phi: f64) -> (f32, f32) {
+        let r = (theta - self.theta_start) * self.inv_theta_step;
+        let c = (phi - self.phi_start) * self.inv_phi_step;
+        if !(r >= 0.0 && c >= 0.0) || r as usize >= self.rows || c as usize >= self.cols {
+            return (0.0, f32::NAN);
+        }
+        let k = r as usize * self.cols + c as usize;
+        (self.grid.count[k], self.grid.residual_rms[k])
+    }
+}
+
 /// Grid coordinates of a point, precomputed for the hot loops.
 #[derive(Clone, Copy)]
 struct CellMap {
@@ -644,19 +670,25 @@ impl SurfaceGrid {
         }
     }
 
-    /// Points in the cell holding (θ, φ) and their RMS residual from the smooth surface (mm;
-    /// NaN without points).
-    pub fn cell_stats(&self, theta: f64, phi: f64) -> (f32, f32) {
-        let Some(shape) = self.shape else {
-            return (0.0, f32::NAN);
-        };
-        let r = (theta - shape.theta_start) / shape.theta_step;
-        let c = (phi - shape.phi_start) / shape.phi_step;
-        if !(r >= 0.0 && c >= 0.0) || r as usize >= shape.rows || c as usize >= shape.cols {
-            return (0.0, f32::NAN);
+    /// Looks up cells by (θ, φ), for one lookup per node of a frame.
+    pub fn cell_lookup(&self) -> CellLookup<'_> {
+        let shape = self.shape.unwrap_or(GridShape {
+            theta_start: 0.0,
+            theta_step: 1.0,
+            rows: 0,
+            phi_start: 0.0,
+            phi_step: 1.0,
+            cols: 0,
+        });
+        CellLookup {
+            grid: self,
+            theta_start: shape.theta_start,
+            inv_theta_step: 1.0 / shape.theta_step,
+            phi_start: shape.phi_start,
+            inv_phi_step: 1.0 / shape.phi_step,
+            rows: shape.rows,
+            cols: shape.cols,
         }
-        let k = r as usize * shape.cols + c as usize;
-        (self.count[k], self.residual_rms[k])
     }
 
     /// Smoothed offset at (θ, φ) by bicubic (Catmull–Rom) interpolation; `None` in holes.
