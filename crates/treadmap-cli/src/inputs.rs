@@ -6,24 +6,37 @@ use std::path::Path;
 use treadmap::units::{LengthUnit, guess_units};
 use treadmap::{Bounds, TagSet, TriangleMesh};
 
-/// Refuses data whose size says it is not in mm (a tyre 0.8 across is in metres).
-pub fn refuse_non_mm(path: &Path, bounds: Option<Bounds>) -> Result<()> {
+/// What the user can do about data that is not in mm, as the refusal says it.
+#[derive(Clone, Copy, Debug)]
+pub enum UnitsFix {
+    /// The command takes `--units` (apply, bake).
+    PassUnits,
+    /// The command has no `--units`: `treadmap convert` first (compare, split).
+    Convert,
+    /// Not a scan `convert` reads (a section curve): scale it.
+    Scale,
+}
+
+/// Refuses data whose size says it is not in mm (a tyre 0.8 across is in metres), with the
+/// fix that suits the command.
+pub fn refuse_non_mm(path: &Path, bounds: Option<Bounds>, fix: UnitsFix) -> Result<()> {
     if let Some(guess) = bounds.as_ref().map(guess_units)
         && !guess.is_millimetres()
     {
+        let (file, unit) = (path.display(), guess.unit.symbol());
+        let fix = match fix {
+            UnitsFix::PassUnits => format!(
+                "pass --units {unit} (or convert it: treadmap convert {file} OUT --units {unit})"
+            ),
+            UnitsFix::Convert => {
+                format!("convert it first (treadmap convert {file} OUT.ply --units {unit})")
+            }
+            UnitsFix::Scale => "scale it to millimetres (treadmap works in mm)".to_string(),
+        };
         bail!(
-            "{}: is {:.3} across, which looks like {} rather than mm; pass --units {} (or convert it: \
-treadmap convert {} OUT --units {})",
-            path.display(),
+            "{file}: is {:.3} across, which looks like {} rather than mm; {fix}",
             guess.largest_extent,
-            if guess.unit == LengthUnit::Metre {
-                "metres".to_string()
-            } else {
-                guess.unit.to_string()
-            },
-            guess.unit.symbol(),
-            path.display(),
-            guess.unit.symbol()
+            guess.unit.plural_name(),
         );
     }
     Ok(())
@@ -37,7 +50,7 @@ pub fn read_scan_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMe
     }
     match units {
         Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
-        None => refuse_non_mm(path, mesh.vertices.bounds())?,
+        None => refuse_non_mm(path, mesh.vertices.bounds(), UnitsFix::PassUnits)?,
     }
     Ok(mesh)
 }
@@ -48,7 +61,7 @@ pub fn read_tags_mm(path: &Path, units: Option<LengthUnit>) -> Result<TagSet> {
     match units {
         Some(u) => tags.scale(u.millimetres_per_unit()),
         // A few tags can span little; only a spread that no tyre has in mm is metres.
-        None if tags.len() >= 2 => refuse_non_mm(path, tags.bounds())?,
+        None if tags.len() >= 2 => refuse_non_mm(path, tags.bounds(), UnitsFix::PassUnits)?,
         None => {}
     }
     Ok(tags)

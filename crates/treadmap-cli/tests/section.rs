@@ -316,7 +316,7 @@ fn curve_in_metres() {
         &Curve2::new(inner.points.iter().map(|p| p / 1000.0).collect()),
     );
     let out = treadmap(&bake_args("metres.csv", "outer.csv", "--origin=0,-0.1"), d);
-    assert_clean_failure(&out, "metres.csv", "looks like m rather than mm");
+    assert_clean_failure(&out, "metres.csv", "looks like metres rather than mm");
     assert_no_file(d, "profile.csv");
 }
 

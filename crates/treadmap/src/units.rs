@@ -26,6 +26,16 @@ impl LengthUnit {
         }
     }
 
+    /// The unit's name in the plural, for messages ("looks like metres").
+    pub fn plural_name(self) -> &'static str {
+        match self {
+            LengthUnit::Millimetre => "millimetres",
+            LengthUnit::Centimetre => "centimetres",
+            LengthUnit::Metre => "metres",
+            LengthUnit::Inch => "inches",
+        }
+    }
+
     pub fn symbol(self) -> &'static str {
         match self {
             LengthUnit::Millimetre => "mm",

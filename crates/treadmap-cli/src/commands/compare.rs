@@ -2,6 +2,7 @@
 //! estimate onto a measured outside, then signed cloud-to-mesh distances, their statistics,
 //! histogram, a distance-coloured PLY, a (u, v) heat map and a histogram picture.
 
+use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
@@ -14,7 +15,6 @@ use treadmap::compare::{
     register_point_to_plane, signed_distances,
 };
 use treadmap::spatial::{MeshSurface, Orientation, TopologyCounts};
-use treadmap::units::guess_units;
 use treadmap::{ScalarField, ScalarType, TriangleMesh};
 use treadmap_io::image::{ColourScale, Heatmap, RgbImage, encode_png, render_heatmap};
 use treadmap_io::plot::{HistogramPlot, Marker, render_histogram};
@@ -236,23 +236,6 @@ struct Report<'a> {
     warnings: &'a [String],
 }
 
-fn refuse_metres(path: &Path, mesh: &TriangleMesh) -> Result<()> {
-    if let Some(guess) = mesh.vertices.bounds().as_ref().map(guess_units)
-        && !guess.is_millimetres()
-    {
-        bail!(
-            "{}: is {:.3} across, which looks like {} rather than mm; convert it first \
-(treadmap convert {} OUT.ply --units {})",
-            path.display(),
-            guess.largest_extent,
-            guess.unit,
-            path.display(),
-            guess.unit
-        );
-    }
-    Ok(())
-}
-
 pub fn run(args: CompareArgs) -> Result<()> {
     let config = Config::from_args(args)?;
     let args = &config.args;
@@ -266,7 +249,11 @@ pub fn run(args: CompareArgs) -> Result<()> {
     if let Some(i) = estimate.vertices.first_non_finite() {
         bail!("{est_name}: point {i} has a non-finite coordinate");
     }
-    refuse_metres(&args.estimate, &estimate)?;
+    refuse_non_mm(
+        &args.estimate,
+        estimate.vertices.bounds(),
+        UnitsFix::Convert,
+    )?;
     let uv = if args.image.is_some() {
         let (Some(u), Some(v)) = (estimate.vertices.field("u"), estimate.vertices.field("v"))
         else {
@@ -279,7 +266,11 @@ pub fn run(args: CompareArgs) -> Result<()> {
         None
     };
     let measured = treadmap_io::read_scan(&args.measured)?.mesh;
-    refuse_metres(&args.measured, &measured)?;
+    refuse_non_mm(
+        &args.measured,
+        measured.vertices.bounds(),
+        UnitsFix::Convert,
+    )?;
     let orientation = if args.flip_normals {
         Orientation::Flipped
     } else {

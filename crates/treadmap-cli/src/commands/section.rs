@@ -1,6 +1,7 @@
 //! `treadmap section bake|apply|extract`: the 2D cross-section method on section curves (CSV
 //! `x,y` in mm), and curves from a scanned picture of a painted section.
 
+use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
@@ -13,7 +14,6 @@ use treadmap::section::{
     DEFAULT_ORIGIN_TOLERANCE_MM, DenseRange, InnerLengths, LengthChange, NodeSpacing, NormalMethod,
     Prediction, Profile, SectionError, extract,
 };
-use treadmap::units::guess_units;
 use treadmap_io::plot::{SectionFigure, write_section_figure};
 
 #[derive(Args)]
@@ -167,16 +167,7 @@ fn read_curve(path: &Path) -> Result<treadmap::Curve2> {
             max[k] = max[k].max(c);
         }
     }
-    let guess = guess_units(&Bounds { min, max });
-    if !guess.is_millimetres() {
-        bail!(
-            "{}: the curve is {:.3} across, which looks like {} rather than mm; scale it to \
-millimetres (treadmap works in mm)",
-            path.display(),
-            guess.largest_extent,
-            guess.unit
-        );
-    }
+    refuse_non_mm(path, Some(Bounds { min, max }), UnitsFix::Scale)?;
     Ok(curve)
 }
 

@@ -1,12 +1,12 @@
 //! `treadmap split`: one photogrammetry mesh of the whole tyre → its inner and outer
 //! surfaces (faces seen from the cavity vs the rest), using the frame from the tags.
 
+use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
 use anyhow::{Result, anyhow, bail};
 use clap::Args;
 use std::path::PathBuf;
 use treadmap::scan::split_full_tyre;
-use treadmap::units::guess_units;
 use treadmap_io::WriteOptions;
 
 #[derive(Args)]
@@ -45,24 +45,8 @@ pub fn run(args: SplitArgs) -> Result<()> {
     }
     let scan = treadmap_io::read_scan(&args.mesh)?;
     let tags = treadmap_io::read_tags(&args.tags)?;
-    for (path, bounds) in [
-        (&args.mesh, scan.mesh.vertices.bounds()),
-        (&args.tags, tags.bounds()),
-    ] {
-        if let Some(b) = bounds {
-            let guess = guess_units(&b);
-            if !guess.is_millimetres() {
-                bail!(
-                    "{}: looks like {} (largest extent {:.3}); treadmap works in mm: \
-                     `treadmap convert IN OUT --units {}` first",
-                    path.display(),
-                    guess.unit,
-                    guess.largest_extent,
-                    guess.unit.symbol()
-                );
-            }
-        }
-    }
+    refuse_non_mm(&args.mesh, scan.mesh.vertices.bounds(), UnitsFix::Convert)?;
+    refuse_non_mm(&args.tags, tags.bounds(), UnitsFix::Convert)?;
     let split = split_full_tyre(&scan.mesh, &tags).map_err(|e| {
         let file = if e.is_about_tags() {
             &args.tags
