@@ -114,3 +114,35 @@ fn split_refuses_a_cloud_and_bad_tags() {
         ["cloud.ply", "few.csv", "full.ply", "tags.csv"]
     );
 }
+
+#[test]
+fn split_refuses_a_mesh_in_metres() {
+    let dir = tempfile::tempdir().unwrap();
+    let (full, _) = full_tyre();
+    let mut metres = to_scanner(full);
+    metres.vertices.scale(1e-3);
+    write_mesh(&dir.path().join("full_m.ply"), &metres);
+    let mut t = tags();
+    t.transform(&scanner_from_wheel());
+    write_tag_file(&dir.path().join("tags.csv"), &t);
+    let out = treadmap(
+        &[
+            "split",
+            "--mesh",
+            "full_m.ply",
+            "--tags",
+            "tags.csv",
+            "--inner",
+            "in.ply",
+            "--outer",
+            "out.ply",
+        ],
+        dir.path(),
+    );
+    assert_clean_failure(
+        &out,
+        "full_m.ply",
+        "looks like metres rather than mm; convert it first",
+    );
+    assert_eq!(files(dir.path()), ["full_m.ply", "tags.csv"]);
+}
