@@ -241,9 +241,10 @@ fn cumulative_length(points: &[[f64; 2]], offset: f64, out: &mut Vec<f64>) {
     out.push(0.0);
     let mut prev = shifted(0);
     let mut here = if n > 1 { shifted(1) } else { prev };
+    // Each chord's length is the next step's `chord`: one square root fewer per sample.
+    let mut chord = ((here[0] - prev[0]).powi(2) + (here[1] - prev[1]).powi(2)).sqrt();
     for k in 1..n {
         let next = if k + 1 < n { shifted(k + 1) } else { here };
-        let chord = ((here[0] - prev[0]).powi(2) + (here[1] - prev[1]).powi(2)).sqrt();
         // Curvature at `here` from the three points (twice the triangle area over the product
         // of the sides); zero at the ends.
         let (ax, ay) = (here[0] - prev[0], here[1] - prev[1]);
@@ -260,6 +261,7 @@ fn cumulative_length(points: &[[f64; 2]], offset: f64, out: &mut Vec<f64>) {
         out.push(total);
         prev = here;
         here = next;
+        chord = b;
     }
 }
 
