@@ -64,14 +64,31 @@ pub struct GridShape {
     pub cols: usize,
 }
 
+/// One cell's running statistics in a per-thread partial: count, sum, sum of squares, min
+/// and max together, so that binning a point touches one cache line, not five.
+#[derive(Clone, Copy, Debug)]
+struct CellSums {
+    count: f32,
+    sum: f32,
+    sum_sq: f32,
+    min: f32,
+    max: f32,
+}
+
+impl CellSums {
+    const EMPTY: CellSums = CellSums {
+        count: 0.0,
+        sum: 0.0,
+        sum_sq: 0.0,
+        min: f32::INFINITY,
+        max: f32::NEG_INFINITY,
+    };
+}
+
 /// Per-thread accumulators, reused frame after frame.
 #[derive(Clone, Debug, Default)]
 struct Partial {
-    count: Vec<f32>,
-    sum: Vec<f32>,
-    sum_sq: Vec<f32>,
-    min: Vec<f32>,
-    max: Vec<f32>,
+    cells: Vec<CellSums>,
 }
 
 /// The smoothed surface of one frame.
@@ -436,14 +453,8 @@ impl SurfaceGrid {
             .par_iter_mut()
             .enumerate()
             .for_each(|(t, part)| {
-                for v in [&mut part.count, &mut part.sum, &mut part.sum_sq] {
-                    v.clear();
-                    v.resize(cells, 0.0);
-                }
-                part.min.clear();
-                part.min.resize(cells, f32::INFINITY);
-                part.max.clear();
-                part.max.resize(cells, f32::NEG_INFINITY);
+                part.cells.clear();
+                part.cells.resize(cells, CellSums::EMPTY);
                 let range = (t * per_thread).min(n)..((t + 1) * per_thread).min(n);
                 for k in range {
                     let w = offset[k];
@@ -451,11 +462,12 @@ impl SurfaceGrid {
                         continue;
                     }
                     if let Some(c) = map.cell(theta[k], phi[k]) {
-                        part.count[c] += 1.0;
-                        part.sum[c] += w;
-                        part.sum_sq[c] += w * w;
-                        part.min[c] = part.min[c].min(w);
-                        part.max[c] = part.max[c].max(w);
+                        let cell = &mut part.cells[c];
+                        cell.count += 1.0;
+                        cell.sum += w;
+                        cell.sum_sq += w * w;
+                        cell.min = cell.min.min(w);
+                        cell.max = cell.max.max(w);
                     }
                 }
             });
@@ -468,20 +480,12 @@ impl SurfaceGrid {
         self.max.clear();
         self.max.resize(cells, f32::NEG_INFINITY);
         for part in &self.partials {
-            for (a, b) in self.count.iter_mut().zip(&part.count) {
-                *a += b;
-            }
-            for (a, b) in self.sum.iter_mut().zip(&part.sum) {
-                *a += b;
-            }
-            for (a, b) in self.sum_sq.iter_mut().zip(&part.sum_sq) {
-                *a += b;
-            }
-            for (a, b) in self.min.iter_mut().zip(&part.min) {
-                *a = a.min(*b);
-            }
-            for (a, b) in self.max.iter_mut().zip(&part.max) {
-                *a = a.max(*b);
+            for (c, cell) in part.cells.iter().enumerate() {
+                self.count[c] += cell.count;
+                self.sum[c] += cell.sum;
+                self.sum_sq[c] += cell.sum_sq;
+                self.min[c] = self.min[c].min(cell.min);
+                self.max[c] = self.max[c].max(cell.max);
             }
         }
         self.points_used = self.count.iter().map(|&c| c as usize).sum::<usize>();
