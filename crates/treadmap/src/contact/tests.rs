@@ -506,3 +506,27 @@ fn stray_ink_is_left_out_and_missing_contact_is_not() {
         "{comparison:?}"
     );
 }
+
+#[test]
+fn a_print_with_no_ink_near_the_footprint_is_refused() {
+    // A ring of ink 120 mm out round a footprint whose 2 mm band ends 85 mm out: however it
+    // is placed, all of it lies beyond the margin (17 mm) of the band's outline.
+    let (raster, mask, band) = footprint_raster(180.0, nearly_round_blocks);
+    let rendering = PrintRendering {
+        rotation_deg: 0.0,
+        smudge_mm: 0.0,
+        ..PrintRendering::default()
+    };
+    let scan = scan_print([0.0, 0.0], 260.0, &rendering, |x, y| {
+        (x.hypot(y) - 120.0).abs() <= 3.0
+    });
+    let print = threshold_print(&scan, rendering.dpi).unwrap();
+    let result = compare_print(&print, &raster, &mask, &band);
+    assert!(
+        matches!(
+            result,
+            Err(PrintError::NoInkNearFootprint { regions: 1, .. })
+        ),
+        "{result:?}"
+    );
+}
