@@ -31,21 +31,31 @@ fn full_tyre() -> (TriangleMesh, Vec<bool>) {
     )
 }
 
+/// Runs `treadmap split` on `mesh` and `tags` in `dir`, into in.ply and out.ply.
+fn run_split(dir: &std::path::Path, mesh: &str, tags: &str) -> common::Output {
+    treadmap(
+        &[
+            "split", "--mesh", mesh, "--tags", tags, "--inner", "in.ply", "--outer", "out.ply",
+        ],
+        dir,
+    )
+}
+
+/// The analytic tyre's tags in the scanner frame, written to `dir/tags.csv`.
+fn write_scanner_tags(dir: &std::path::Path) -> treadmap::TagSet {
+    let mut t = tags();
+    t.transform(&scanner_from_wheel());
+    write_tag_file(&dir.join("tags.csv"), &t);
+    t
+}
+
 #[test]
 fn split_separates_liner_and_tread() {
     let dir = tempfile::tempdir().unwrap();
     let (full, _) = full_tyre();
     write_mesh(&dir.path().join("full.ply"), &to_scanner(full.clone()));
-    let mut t = tags();
-    t.transform(&scanner_from_wheel());
-    write_tag_file(&dir.path().join("tags.csv"), &t);
-    let out = treadmap(
-        &[
-            "split", "--mesh", "full.ply", "--tags", "tags.csv", "--inner", "in.ply", "--outer",
-            "out.ply",
-        ],
-        dir.path(),
-    );
+    write_scanner_tags(dir.path());
+    let out = run_split(dir.path(), "full.ply", "tags.csv");
     assert_eq!(out.code, 0, "{}", out.stderr);
     let inner = treadmap_io::read_scan(&dir.path().join("in.ply"))
         .unwrap()
@@ -80,34 +90,13 @@ fn split_refuses_a_cloud_and_bad_tags() {
         &dir.path().join("cloud.ply"),
         &TriangleMesh::from_cloud(to_scanner(full.clone()).vertices),
     );
-    let mut t = tags();
-    t.transform(&scanner_from_wheel());
-    write_tag_file(&dir.path().join("tags.csv"), &t);
-    let out = treadmap(
-        &[
-            "split",
-            "--mesh",
-            "cloud.ply",
-            "--tags",
-            "tags.csv",
-            "--inner",
-            "in.ply",
-            "--outer",
-            "out.ply",
-        ],
-        dir.path(),
-    );
+    let t = write_scanner_tags(dir.path());
+    let out = run_split(dir.path(), "cloud.ply", "tags.csv");
     assert_clean_failure(&out, "cloud.ply", "no faces");
     let few = treadmap::TagSet::new(t.as_slice()[..3].to_vec()).unwrap();
     write_tag_file(&dir.path().join("few.csv"), &few);
     write_mesh(&dir.path().join("full.ply"), &to_scanner(full));
-    let out = treadmap(
-        &[
-            "split", "--mesh", "full.ply", "--tags", "few.csv", "--inner", "in.ply", "--outer",
-            "out.ply",
-        ],
-        dir.path(),
-    );
+    let out = run_split(dir.path(), "full.ply", "few.csv");
     assert_clean_failure(&out, "few.csv", "at least 4 tags");
     assert_eq!(
         files(dir.path()),
@@ -122,23 +111,8 @@ fn split_refuses_a_mesh_in_metres() {
     let mut metres = to_scanner(full);
     metres.vertices.scale(1e-3);
     write_mesh(&dir.path().join("full_m.ply"), &metres);
-    let mut t = tags();
-    t.transform(&scanner_from_wheel());
-    write_tag_file(&dir.path().join("tags.csv"), &t);
-    let out = treadmap(
-        &[
-            "split",
-            "--mesh",
-            "full_m.ply",
-            "--tags",
-            "tags.csv",
-            "--inner",
-            "in.ply",
-            "--outer",
-            "out.ply",
-        ],
-        dir.path(),
-    );
+    write_scanner_tags(dir.path());
+    let out = run_split(dir.path(), "full_m.ply", "tags.csv");
     assert_clean_failure(
         &out,
         "full_m.ply",
