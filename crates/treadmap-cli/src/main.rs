@@ -39,7 +39,21 @@ enum Command {
     Demo(commands::demo::DemoArgs),
 }
 
+/// A closed pipe (`treadmap info scan.ply | head -1`) ends the program quietly, as it ends
+/// `cat`: Rust starts programs with SIGPIPE ignored, and every `println!` of a summary would
+/// then panic on the broken pipe. Output files are written atomically, so nothing partial is
+/// left (the signal can only arrive at a write to stdout).
+#[cfg(unix)]
+fn end_quietly_on_a_closed_pipe() {
+    // SAFETY: sets the default disposition of one signal, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn main() -> ExitCode {
+    #[cfg(unix)]
+    end_quietly_on_a_closed_pipe();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Info(args) => commands::info::run(args),

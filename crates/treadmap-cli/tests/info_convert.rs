@@ -110,3 +110,25 @@ fn info_on_tags_and_curves() {
     );
     assert!(out.stdout.contains("length (mm)  5.000"), "{}", out.stdout);
 }
+
+/// A reader that stops early (`treadmap info … | head -1`) must not make the summary panic.
+#[cfg(unix)]
+#[test]
+fn a_closed_pipe_ends_the_command_quietly() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tyre.ply"), SQUARE_M).unwrap();
+    let mut child = Command::new(assert_cmd::cargo::cargo_bin("treadmap"))
+        .args(["info", "tyre.ply"])
+        .current_dir(dir.path())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Close the read end before the command has read its file and printed.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert_ne!(out.status.code(), Some(101), "{stderr}");
+}
