@@ -42,7 +42,7 @@ enum Command {
 /// A closed pipe (`treadmap info scan.ply | head -1`) ends the program quietly, as it ends
 /// `cat`: Rust starts programs with SIGPIPE ignored, and every `println!` of a summary would
 /// then panic on the broken pipe. Output files are written atomically, so nothing partial is
-/// left (the signal can only arrive at a write to stdout).
+/// left (the signal can only arrive at a write to stdout or stderr).
 #[cfg(unix)]
 fn end_quietly_on_a_closed_pipe() {
     // SAFETY: sets the default disposition of one signal, before any other thread exists.
