@@ -535,6 +535,20 @@ fn figure(
         ),
         _ => format!("{} on {}", file_name(&args.profile), file_name(&args.inner)),
     };
+    section_figure(title, profile, prediction, comparison, deformed, measured)
+}
+
+/// The figure of one applied section: the reference nodes and their hits, the deformed inner
+/// curve, the measured outer curve (when given), the prediction with its errors (when compared)
+/// and the thickness profile. Shared by `section apply --plot` and the demo.
+pub fn section_figure(
+    title: String,
+    profile: &Profile,
+    prediction: &Prediction,
+    comparison: Option<&Comparison>,
+    deformed: &treadmap::Curve2,
+    measured: Option<&treadmap::Curve2>,
+) -> SectionFigure {
     SectionFigure {
         title,
         reference_inner: profile.nodes.iter().map(|n| n.inner).collect(),

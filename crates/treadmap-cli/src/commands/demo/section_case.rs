@@ -3,6 +3,7 @@
 //! compared twice — arc length on the inner liner (the paper) and on a neutral line outside it.
 
 use super::settings::DemoSettings;
+use crate::commands::section::section_figure;
 use anyhow::{Context, Result, anyhow};
 use nalgebra::{Point2, Rotation2, Vector2};
 use std::path::Path;
@@ -131,35 +132,19 @@ fn figure(
     measured: &treadmap::Curve2,
     settings: &DemoSettings,
 ) -> SectionFigure {
-    SectionFigure {
-        title: format!(
-            "SUV section pressed {} mm, arc length {} mm outside the liner: mean |error| {:.3} mm, max {:.3} mm",
-            settings.section_deflection_mm,
-            profile.meta.neutral_offset,
-            comparison.stats.mean_abs_mm,
-            comparison.stats.max_abs_mm
-        ),
-        reference_inner: profile.nodes.iter().map(|n| n.inner).collect(),
-        reference_hits: profile
-            .nodes
-            .iter()
-            .filter(|n| n.is_hit())
-            .map(|n| (n.inner, n.inner + n.normal * n.thickness))
-            .collect(),
-        reference_outer: Vec::new(),
-        deformed_inner: deformed.points.clone(),
-        measured_outer: measured.points.clone(),
-        predicted: prediction
-            .nodes
-            .iter()
-            .zip(&comparison.signed)
-            .filter_map(|(n, e)| Some((n.s, n.outer?, *e)))
-            .collect(),
-        thickness: profile
-            .nodes
-            .iter()
-            .filter(|n| n.is_hit())
-            .map(|n| (n.s, n.thickness))
-            .collect(),
-    }
+    let title = format!(
+        "SUV section pressed {} mm, arc length {} mm outside the liner: mean |error| {:.3} mm, max {:.3} mm",
+        settings.section_deflection_mm,
+        profile.meta.neutral_offset,
+        comparison.stats.mean_abs_mm,
+        comparison.stats.max_abs_mm
+    );
+    section_figure(
+        title,
+        profile,
+        prediction,
+        Some(comparison),
+        deformed,
+        Some(measured),
+    )
 }
