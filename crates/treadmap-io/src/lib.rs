@@ -16,6 +16,7 @@ pub mod print;
 pub mod profile;
 pub mod report;
 pub mod scan_image;
+mod staging;
 pub mod stl;
 pub mod tags;
 pub mod xyz;
@@ -25,6 +26,7 @@ pub use error::{ReadError, ReadErrorKind, WriteError, WriteErrorKind};
 pub use ply::PlyEncoding;
 pub use profile::{read_profile, write_prediction, write_profile};
 pub use scan_image::{ScanImage, read_scan_image, write_grey_png};
+pub use staging::{StagedOutput, StagingError};
 
 use std::fs::File;
 use std::io::{BufReader, Read};

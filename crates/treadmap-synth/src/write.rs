@@ -16,9 +16,11 @@ use crate::generate::{Case, Reference, SynthOptions, generate_case, generate_ref
 use crate::model::TyreModel;
 use crate::scenario::Scenario;
 use rayon::prelude::*;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use treadmap::ScalarType;
-use treadmap_io::{PlyEncoding, WriteOptions, write_bytes_atomically, write_scan, write_tags};
+use treadmap_io::{
+    PlyEncoding, StagedOutput, WriteOptions, write_bytes_atomically, write_scan, write_tags,
+};
 
 /// Name of the reference's folder.
 pub const REFERENCE_FOLDER: &str = "reference";
@@ -30,6 +32,14 @@ fn scan_options(comment: String) -> WriteOptions {
         normal_type: ScalarType::F32,
         comments: vec![comment],
         obj_info: Vec::new(),
+    }
+}
+
+/// The staged output's error as ours.
+fn output(e: treadmap_io::StagingError) -> SynthError {
+    SynthError::Output {
+        path: e.path,
+        problem: e.problem,
     }
 }
 
@@ -120,7 +130,7 @@ pub fn write_suite(
     on_done: impl Fn(&FolderSummary) + Sync,
 ) -> Result<Vec<FolderSummary>, SynthError> {
     options.validate()?;
-    let stage = Staging::new(out)?;
+    let stage = StagedOutput::new(out, ".treadmap-synth-", "the output").map_err(output)?;
     enum Job<'a> {
         Reference,
         Case(&'a Scenario),
@@ -193,88 +203,6 @@ lug compression ≤ {:.2} mm, inner strain ≤ {:.3} %",
             }
         })
         .collect::<Result<_, SynthError>>()?;
-    let folders: Vec<String> = summaries.iter().map(|s| s.folder.clone()).collect();
-    stage.finish(&folders)?;
+    stage.finish().map_err(output)?;
     Ok(summaries)
-}
-
-/// A hidden folder inside the output where a run is assembled.
-struct Staging {
-    out: PathBuf,
-    temp: Option<tempfile::TempDir>,
-    created_out: bool,
-}
-
-impl Staging {
-    fn new(out: &Path) -> Result<Staging, SynthError> {
-        if out.is_file() {
-            return Err(output_error(out, "is a file; give a folder for the output"));
-        }
-        let created_out = !out.exists();
-        if created_out {
-            let parent = match out.parent() {
-                Some(p) if !p.as_os_str().is_empty() => p,
-                _ => Path::new("."),
-            };
-            if !parent.is_dir() {
-                return Err(output_error(
-                    out,
-                    format!("the folder {} does not exist", parent.display()),
-                ));
-            }
-            std::fs::create_dir(out)
-                .map_err(|e| output_error(out, format!("cannot create: {e}")))?;
-        }
-        let temp = tempfile::Builder::new()
-            .prefix(".treadmap-synth-")
-            .tempdir_in(out)
-            .map_err(|e| output_error(out, format!("cannot write here: {e}")))?;
-        Ok(Staging {
-            out: out.to_path_buf(),
-            temp: Some(temp),
-            created_out,
-        })
-    }
-
-    fn path(&self, folder: &str) -> PathBuf {
-        self.temp
-            .as_ref()
-            .map(|t| t.path().join(folder))
-            .unwrap_or_else(|| self.out.join(folder))
-    }
-
-    /// Moves the staged folders into place, replacing older ones of the same name.
-    fn finish(mut self, folders: &[String]) -> Result<(), SynthError> {
-        let Some(temp) = self.temp.take() else {
-            return Ok(());
-        };
-        let retired = temp.path().join(".retired");
-        for folder in folders {
-            let target = self.out.join(folder);
-            if target.exists() {
-                std::fs::create_dir_all(&retired)
-                    .map_err(|e| output_error(&target, format!("cannot replace: {e}")))?;
-                std::fs::rename(&target, retired.join(folder))
-                    .map_err(|e| output_error(&target, format!("cannot replace: {e}")))?;
-            }
-            std::fs::rename(temp.path().join(folder), &target)
-                .map_err(|e| output_error(&target, format!("cannot move into place: {e}")))?;
-        }
-        self.created_out = false;
-        drop(temp);
-        Ok(())
-    }
-}
-
-impl Drop for Staging {
-    fn drop(&mut self) {
-        // A run that did not finish: remove the staging folder, and the output folder if this
-        // run made it (it is empty then).
-        if let Some(temp) = self.temp.take() {
-            drop(temp);
-            if self.created_out {
-                let _ = std::fs::remove_dir(&self.out);
-            }
-        }
-    }
 }
