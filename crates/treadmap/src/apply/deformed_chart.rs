@@ -14,6 +14,7 @@ use crate::apply::surface_grid::{
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
 use rayon::prelude::*;
+use std::sync::Mutex;
 
 /// Samples per grid cell when integrating arc lengths: chords of half a cell (1 mm), each
 /// corrected for the curvature through its neighbours, leave well under 1e-4 mm per chord on
@@ -42,6 +43,15 @@ pub struct NodeGrid {
     /// Depth of the surface on which arc lengths are measured, outside the inner surface (mm);
     /// 0 measures on the inner surface itself.
     pub neutral_offset: f64,
+}
+
+/// The thickness each node is offset by along its normal: the map's, station-major (row `i`
+/// holds map station `i`'s `columns` values, NaN where the map has none), or one constant.
+/// A node without a finite thickness is not part of the estimate.
+#[derive(Clone, Copy, Debug)]
+pub struct NodeOffset<'a> {
+    pub by_station: &'a [f32],
+    pub constant: Option<f32>,
 }
 
 /// A tag seen in this frame: its map coordinate `u` and polar angle in the view frame.
@@ -85,6 +95,13 @@ pub struct DeformedChart {
     pub bridged: Vec<bool>,
     /// RMS residual of the cloud in a valid node's grid cell (mm; NaN where bridged).
     pub quality: Vec<f32>,
+    /// A valid node offset along its normal by its thickness (output frame).
+    pub outer: Vec<Point>,
+    /// The thickness applied at each node (mm; NaN where the node is not valid).
+    pub thickness: Vec<f32>,
+    /// Valid nodes, and of those the bridged ones, in the last fit.
+    pub nodes_valid: usize,
+    pub nodes_bridged: usize,
     /// Where the nodes are wanted: `output_from_view` (identity keeps the view frame).
     pub output_from_view: Isometry3<f64>,
     /// Tags that anchored the arc length.
@@ -130,25 +147,21 @@ struct PhiSamples {
     end: usize,
 }
 
-/// A grid column with holes' neighbours prepared for plain Catmull–Rom dot products: a
-/// missing outer neighbour of a surface cell is replaced by linear extrapolation (as
-/// [`catmull_rom_with_holes`] does), holes themselves stay NaN.
-fn pad_column(column: &[f64], out: &mut Vec<[f64; 4]>) {
-    out.clear();
-    let n = column.len();
-    out.extend((0..n).map(|c| {
-        let p1 = column[c];
-        let p2 = if c + 1 < n { column[c + 1] } else { f64::NAN };
-        let mut p0 = if c > 0 { column[c - 1] } else { f64::NAN };
-        let mut p3 = if c + 2 < n { column[c + 2] } else { f64::NAN };
-        if !p0.is_finite() {
-            p0 = 2.0 * p1 - p2;
-        }
-        if !p3.is_finite() {
-            p3 = 2.0 * p2 - p1;
-        }
-        [p0, p1, p2, p3]
-    }));
+/// The Catmull–Rom stencil between grid cells `c` and `c + 1` of a column: a missing outer
+/// neighbour of a surface cell is replaced by linear extrapolation (as
+/// [`catmull_rom_with_holes`] does), holes themselves stay NaN. Built per sample: a padded
+/// copy of every column (32 bytes a cell, twice per section) cost more than the sums it fed.
+#[inline(always)]
+fn stencil(column: &[f64], c: usize) -> [f64; 4] {
+    let (p1, p2) = (column[c], column[c + 1]);
+    let p0 = if c > 0 { column[c - 1] } else { f64::NAN };
+    let p3 = column.get(c + 2).copied().unwrap_or(f64::NAN);
+    [
+        if p0.is_finite() { p0 } else { 2.0 * p1 - p2 },
+        p1,
+        p2,
+        if p3.is_finite() { p3 } else { 2.0 * p2 - p1 },
+    ]
 }
 
 impl PhiSamples {
@@ -202,8 +215,6 @@ impl PhiSamples {
 struct SectionScratch {
     column: Vec<f64>,
     column_d_theta: Vec<f64>,
-    padded: Vec<[f64; 4]>,
-    padded_d_theta: Vec<[f64; 4]>,
     /// Per sample: meridian-plane point, distance from the section centre, its θ derivative.
     curve: Vec<[f64; 2]>,
     distance: Vec<f64>,
@@ -328,8 +339,9 @@ fn piecewise(anchors: &[(f64, f64)], x: f64, from: usize) -> f64 {
 }
 
 impl DeformedChart {
-    /// Finds the map's nodes on `grid`. `anchors` are the visible tags (any order);
-    /// `centre_height(u)` is the height (view-frame z) of the centreline, v = 0, at station u.
+    /// Finds the map's nodes on `grid` and offsets them by `offset`. `anchors` are the
+    /// visible tags (any order); `centre_height(u)` is the height (view-frame z) of the
+    /// centreline, v = 0, at station u.
     pub fn fit(
         &mut self,
         grid: &SurfaceGrid,
@@ -337,6 +349,7 @@ impl DeformedChart {
         nodes: &NodeGrid,
         anchors: &[TagAnchor],
         centre_height: &(dyn Fn(f64) -> f64 + Sync),
+        offset: NodeOffset,
     ) -> Result<(), ChartError> {
         let shape = grid.shape.ok_or(ChartError::NoCentreline)?;
         self.station_index.clear();
@@ -468,66 +481,96 @@ impl DeformedChart {
         let columns = nodes.columns;
         let rows = self.station_index.len();
         // Resized, not cleared: each section marks its own row invalid before filling it, and
-        // clearing 236 000 nodes of 57 bytes every frame was a tenth of the frame.
-        self.positions.resize(rows * columns, Point::origin());
-        self.normals.resize(rows * columns, Vector::zeros());
-        self.valid.resize(rows * columns, false);
-        self.bridged.resize(rows * columns, false);
-        self.quality.resize(rows * columns, f32::NAN);
-        let workers = rayon::current_num_threads().max(1);
-        self.scratch.resize_with(workers, SectionScratch::default);
-        let per_worker = rows.div_ceil(workers).max(1);
+        // clearing 236 000 nodes of 85 bytes every frame was a tenth of the frame.
+        let n = rows * columns;
+        self.positions.resize(n, Point::origin());
+        self.normals.resize(n, Vector::zeros());
+        self.valid.resize(n, false);
+        self.bridged.resize(n, false);
+        self.quality.resize(n, f32::NAN);
+        self.outer.resize(n, Point::origin());
+        self.thickness.resize(n, f32::NAN);
         let thetas = &self.station_theta;
         let heights = &self.station_height;
         let tilts = &self.station_tilt;
         let station_rhos = &self.station_rho;
+        let station_index = &self.station_index;
         let phi_samples = &self.phi_samples;
         let to_output = OutputTransform::new(&self.output_from_view);
-        let chunk = per_worker * columns;
-        self.positions
+        // Small tasks, so that a core another process holds for a while does not hold the
+        // frame up; each task borrows a worker's scratch from the pool.
+        let pool = Mutex::new(std::mem::take(&mut self.scratch));
+        let chunk = STATIONS_PER_TASK * columns;
+        let (valid_count, bridged_count) = self
+            .positions
             .par_chunks_mut(chunk)
             .zip(self.normals.par_chunks_mut(chunk))
             .zip(self.valid.par_chunks_mut(chunk))
             .zip(self.bridged.par_chunks_mut(chunk))
             .zip(self.quality.par_chunks_mut(chunk))
-            .zip(self.scratch.par_iter_mut())
+            .zip(self.outer.par_chunks_mut(chunk))
+            .zip(self.thickness.par_chunks_mut(chunk))
             .enumerate()
-            .for_each(
-                |(w, (((((positions, normals), valid), bridged), quality), scratch))| {
-                    let first = w * per_worker;
-                    for (k, (&theta, &height)) in thetas
-                        .iter()
-                        .zip(heights)
-                        .skip(first)
-                        .take(per_worker)
-                        .enumerate()
-                    {
+            .map(
+                |(
+                    task,
+                    ((((((positions, normals), valid), bridged), quality), outer), thickness),
+                )| {
+                    let mut scratch = pool
+                        .lock()
+                        .unwrap_or_else(|poisoned| poisoned.into_inner())
+                        .pop()
+                        .unwrap_or_default();
+                    let mut counts = (0, 0);
+                    for k in 0..positions.len() / columns {
                         let range = k * columns..(k + 1) * columns;
-                        let station = first + k;
+                        let station = task * STATIONS_PER_TASK + k;
                         let section = Section {
                             grid,
                             profile,
                             phi_samples,
-                            theta,
-                            height,
+                            theta: thetas[station],
+                            height: heights[station],
                             tilt: tilts[station],
                             centre_rho: station_rhos[station],
                             to_output: &to_output,
                         };
-                        section.fit(
+                        let map_row = station_index[station] * columns;
+                        let offset = RowOffset {
+                            thickness: offset
+                                .by_station
+                                .get(map_row..map_row + columns)
+                                .unwrap_or(&[]),
+                            constant: offset.constant,
+                        };
+                        let (v, b) = section.fit(
                             nodes,
-                            scratch,
+                            &mut scratch,
+                            &offset,
                             SectionOut {
                                 positions: &mut positions[range.clone()],
                                 normals: &mut normals[range.clone()],
                                 valid: &mut valid[range.clone()],
                                 bridged: &mut bridged[range.clone()],
-                                quality: &mut quality[range],
+                                quality: &mut quality[range.clone()],
+                                outer: &mut outer[range.clone()],
+                                thickness: &mut thickness[range],
                             },
                         );
+                        counts = (counts.0 + v, counts.1 + b);
                     }
+                    pool.lock()
+                        .unwrap_or_else(|poisoned| poisoned.into_inner())
+                        .push(scratch);
+                    counts
                 },
-            );
+            )
+            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        self.scratch = pool
+            .into_inner()
+            .unwrap_or_else(|poisoned| poisoned.into_inner());
+        self.nodes_valid = valid_count;
+        self.nodes_bridged = bridged_count;
         Ok(())
     }
 }
@@ -585,35 +628,47 @@ impl Section<'_> {
     /// The section's nodes at the map's v_j: sample the section, keep the run of surface
     /// through φ = 0, measure arc length (on the neutral surface when asked), place the nodes
     /// and their surface normals.
-    fn fit(&self, nodes: &NodeGrid, scratch: &mut SectionScratch, out: SectionOut) {
+    /// Returns the valid and the bridged nodes of the row.
+    fn fit(
+        &self,
+        nodes: &NodeGrid,
+        scratch: &mut SectionScratch,
+        offset: &RowOffset,
+        out: SectionOut,
+    ) -> (usize, usize) {
         out.valid.fill(false);
+        out.thickness.fill(f32::NAN);
         if !self
             .grid
             .column_at(self.theta, &mut scratch.column, &mut scratch.column_d_theta)
         {
-            return;
+            return (0, 0);
         }
-        pad_column(&scratch.column, &mut scratch.padded);
-        pad_column(&scratch.column_d_theta, &mut scratch.padded_d_theta);
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
         let inv_cos_tilt = 1.0 / (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
-            return;
+            return (0, 0);
         }
         // Every sample inside the grid once: distance from the section centre (and its θ
         // derivative) and the meridian-plane point; NaN in holes.
-        scratch.curve.clear();
-        scratch.distance.clear();
-        scratch.distance_d_theta.clear();
-        for k in samples.first..samples.end {
+        let count = samples.end - samples.first;
+        scratch.curve.resize(count, [0.0; 2]);
+        scratch.distance.resize(count, 0.0);
+        scratch.distance_d_theta.resize(count, 0.0);
+        // Consecutive samples share a cell (SAMPLES_PER_CELL of them): its stencils once.
+        let (mut cell, mut p, mut q) = (usize::MAX, [0.0; 4], [0.0; 4]);
+        for (i, k) in (samples.first..samples.end).enumerate() {
             let c = samples.column[k];
-            let (p, q, w) = (
-                scratch.padded[c],
-                scratch.padded_d_theta[c],
-                samples.weights[k],
-            );
+            if c != cell {
+                (cell, p, q) = (
+                    c,
+                    stencil(&scratch.column, c),
+                    stencil(&scratch.column_d_theta, c),
+                );
+            }
+            let w = samples.weights[k];
             let d0 = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
             let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
             // The tilted plane meets the circle of the sample's radius a little off the
@@ -626,19 +681,19 @@ impl Section<'_> {
                 d0 + turn * d_theta
             };
             let rho = centre + d * samples.cos[k];
-            scratch.distance.push(d);
-            scratch.distance_d_theta.push(d_theta);
+            scratch.distance[i] = d;
+            scratch.distance_d_theta[i] = d_theta;
             // In-plane coordinates: the radial offset from the centreline point runs along
             // the tilted plane, 1/cos longer.
-            scratch.curve.push([
+            scratch.curve[i] = [
                 self.centre_rho - (self.centre_rho - rho) * inv_cos_tilt,
                 d * samples.sin[k],
-            ]);
+            ];
         }
         let base = samples.first;
         let ok = |k: usize| scratch.distance[k - base].is_finite();
         if !ok(zero) {
-            return;
+            return (0, 0);
         }
         let (mut lo, mut hi) = (zero, zero);
         while lo > base && ok(lo - 1) {
@@ -648,13 +703,13 @@ impl Section<'_> {
             hi += 1;
         }
         if hi == lo {
-            return;
+            return (0, 0);
         }
         let run = &scratch.curve[lo - base..=hi - base];
         cumulative_length(run, nodes.neutral_offset, &mut scratch.length);
         // v = 0 where the section crosses the centreline height (near φ = 0).
         let Some(v_zero) = crossing_length(run, &scratch.length, zero - lo, self.height) else {
-            return;
+            return (0, 0);
         };
         // The run's distances padded by one linearly extrapolated sample before and two after,
         // so every Catmull–Rom stencil below is a plain slice.
@@ -683,6 +738,7 @@ impl Section<'_> {
         let inv_step = 1.0 / samples.step;
         let cells = self.grid.cell_lookup();
         // Nodes in increasing v; one walk over the samples.
+        let (mut valid, mut bridged) = (0, 0);
         let mut seg = 1;
         for j in 0..nodes.columns {
             let v = nodes.v_start + j as f64 * nodes.dv + v_zero;
@@ -750,15 +806,46 @@ impl Section<'_> {
             );
             let n = x_theta.cross(&x_phi);
             let len = n.norm();
+            let Some(t) = offset.at(j) else {
+                continue;
+            };
             if len > 0.0 {
-                out.positions[j] = self.to_output.point(&position);
-                out.normals[j] = self.to_output.vector(&(n * len.recip()));
+                let (inner, normal) = (
+                    self.to_output.point(&position),
+                    self.to_output.vector(&(n * len.recip())),
+                );
+                out.positions[j] = inner;
+                out.normals[j] = normal;
+                out.outer[j] = inner + normal * t as f64;
+                out.thickness[j] = t;
                 out.valid[j] = true;
                 let (count, residual) = cells.stats(theta, samples.phi[ks] + delta);
                 out.bridged[j] = count == 0.0;
                 out.quality[j] = if count == 0.0 { f32::NAN } else { residual };
+                valid += 1;
+                bridged += (count == 0.0) as usize;
             }
         }
+        (valid, bridged)
+    }
+}
+
+/// Stations per parallel task of the section pass (of ~430 in a frame).
+const STATIONS_PER_TASK: usize = 8;
+
+/// One station's row of [`NodeOffset`].
+struct RowOffset<'a> {
+    /// The map's thickness at the row's nodes (empty: none).
+    thickness: &'a [f32],
+    constant: Option<f32>,
+}
+
+impl RowOffset<'_> {
+    /// The finite thickness at node `j`, if any.
+    #[inline(always)]
+    fn at(&self, j: usize) -> Option<f32> {
+        let t = self.constant.or_else(|| self.thickness.get(j).copied())?;
+        t.is_finite().then_some(t)
     }
 }
 
@@ -769,4 +856,6 @@ struct SectionOut<'a> {
     valid: &'a mut [bool],
     bridged: &'a mut [bool],
     quality: &'a mut [f32],
+    outer: &'a mut [Point],
+    thickness: &'a mut [f32],
 }

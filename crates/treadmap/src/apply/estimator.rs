@@ -6,7 +6,7 @@
 //! Buffers live in the estimator and are reused; after the first frame a map or constant
 //! estimate allocates nothing but the small per-frame tag lists.
 
-use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, TagAnchor};
+use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, NodeOffset, TagAnchor};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
@@ -19,7 +19,6 @@ use crate::geometry::{
     Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use rayon::prelude::*;
 use serde::Serialize;
 
 /// A row of the map counts towards the mean meridian profile when at least this share of
@@ -486,10 +485,14 @@ impl Estimator {
             &self.nodes,
             &self.anchors,
             &|u| heights.eval(u) + shift,
+            NodeOffset {
+                by_station: &self.thickness_by_station,
+                constant: self.constant.map(|c| c as f32),
+            },
         )?;
         summary.anchors = self.chart.anchors_used;
 
-        // 5. Offset by the thickness. The chart wrote its nodes in the camera frame; its
+        // 5. The chart wrote its nodes, offset by the thickness, in the camera frame; its
         // buffers become the frame's (swapped, not copied: the next frame's chart refills
         // the frame's old ones).
         std::mem::swap(&mut out.inner, &mut self.chart.positions);
@@ -497,44 +500,14 @@ impl Estimator {
         std::mem::swap(&mut out.valid, &mut self.chart.valid);
         std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
         std::mem::swap(&mut out.quality, &mut self.chart.quality);
-        let columns = self.nodes.columns;
+        std::mem::swap(&mut out.outer, &mut self.chart.outer);
+        std::mem::swap(&mut out.thickness, &mut self.chart.thickness);
         let n = out.inner.len();
         out.wheel_from_camera = wheel_from_camera;
         out.stations.clear();
         out.stations.extend_from_slice(&self.chart.station_index);
-        out.columns = columns;
-        out.outer.resize(n, Point::origin());
-        out.thickness.resize(n, f32::NAN);
-        let (constant, by_station) = (self.constant, &self.thickness_by_station);
-        let (valid, bridged) = out
-            .outer
-            .par_chunks_mut(columns)
-            .zip(out.thickness.par_chunks_mut(columns))
-            .zip(out.valid.par_chunks_mut(columns))
-            .zip(out.inner.par_chunks(columns))
-            .zip(out.normals.par_chunks(columns))
-            .zip(out.bridged.par_chunks(columns))
-            .zip(out.stations.par_iter())
-            .map(
-                |((((((outer, thickness), valid), inner), normals), bridged), &station)| {
-                    let map_row = &by_station[station * columns..(station + 1) * columns];
-                    let (mut n_valid, mut n_bridged) = (0usize, 0usize);
-                    for j in 0..columns {
-                        let t = constant.map_or(map_row[j], |c| c as f32);
-                        if !(valid[j] && t.is_finite()) {
-                            valid[j] = false;
-                            thickness[j] = f32::NAN;
-                            continue;
-                        }
-                        outer[j] = inner[j] + normals[j] * t as f64;
-                        thickness[j] = t;
-                        n_valid += 1;
-                        n_bridged += bridged[j] as usize;
-                    }
-                    (n_valid, n_bridged)
-                },
-            )
-            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+        out.columns = self.nodes.columns;
+        let (valid, bridged) = (self.chart.nodes_valid, self.chart.nodes_bridged);
         let holes = n - valid;
         summary.nodes = n;
         summary.nodes_valid = valid;

@@ -626,9 +626,15 @@ const REFINE_CHUNK: usize = 1024;
 /// 700 mm radius) and moves it by less than [`CONVERGED_MM`].
 const CONVERGED_RAD: f64 = 1e-7;
 const CONVERGED_MM: f64 = 1e-5;
+/// Two successive steps are extrapolated when they point this closely the same way (cosine)…
+const EXTRAPOLATE_MIN_COS: f64 = 0.95;
+/// … and the second is at most this share of the first (a ratio near 1 would jump far).
+const EXTRAPOLATE_MAX_RATIO: f64 = 0.8;
+/// Newton's step is taken when it is at most this many times the reweighted step.
+const NEWTON_MAX_GROWTH: f64 = 2.0;
 
 /// The surface refinement with its buffers, reused frame after frame (the per-frame hot path
-/// runs it on every frame: 8 000 points × ~10 Gauss–Newton iterations).
+/// runs it on every frame: 8 000 points × ~6 Newton iterations).
 #[derive(Clone, Debug, Default)]
 pub struct SurfaceRefiner {
     sample: Vec<Point>,
@@ -681,6 +687,9 @@ impl SurfaceRefiner {
         self.normal.resize(n, Vector::zeros());
         let mut iterations = 0;
         let mut last = (0.0, 0.0);
+        // The previous plain step, in mm at the profile's centreline radius, for extrapolation.
+        let lever = profile.centre_rho + profile.radius_at(0.0).unwrap_or(0.0);
+        let mut previous_step: Option<SVector<f64, 3>> = None;
         for it in 0..settings.max_iterations {
             iterations = it + 1;
             self.residuals(&pose, profile);
@@ -697,7 +706,9 @@ impl SurfaceRefiner {
             let mid = self.abs.len() / 2;
             let median = *self.abs.select_nth_unstable_by(mid, f64::total_cmp).1;
             let c = (settings.tukey_sigmas * MAD_TO_SIGMA * median).max(settings.min_tukey_mm);
-            let mut a = SMatrix::<f64, 3, 3>::zeros();
+            // The six distinct entries of the symmetric normal matrices: reweighted (w) and
+            // Newton's (ψ′).
+            let mut normal_sums = [[0.0f64; 6]; 2];
             let mut b = SVector::<f64, 3>::zeros();
             let (mut inliers, mut sum_sq) = (0usize, 0.0);
             for ((p, &e), nrm) in self.position.iter().zip(&self.residual).zip(&self.normal) {
@@ -712,9 +723,25 @@ impl SurfaceRefiner {
                 let pn = p.coords.cross(nrm);
                 // Parameters: rotation about x and y, translation along z.
                 let j = SVector::<f64, 3>::new(pn.x, pn.y, nrm.z);
-                a += j * j.transpose() * w;
+                let products = [
+                    j[0] * j[0],
+                    j[0] * j[1],
+                    j[0] * j[2],
+                    j[1] * j[1],
+                    j[1] * j[2],
+                    j[2] * j[2],
+                ];
+                let psi_prime = (1.0 - x * x) * (1.0 - 5.0 * x * x);
+                for (k, jj) in products.iter().enumerate() {
+                    normal_sums[0][k] += jj * w;
+                    normal_sums[1][k] += jj * psi_prime;
+                }
                 b -= j * (w * e);
             }
+            let symmetric = |s: &[f64; 6]| {
+                SMatrix::<f64, 3, 3>::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5])
+            };
+            let (a, a_newton) = (symmetric(&normal_sums[0]), symmetric(&normal_sums[1]));
             let fraction = inliers as f64 / n as f64;
             last = (fraction, (sum_sq / inliers.max(1) as f64).sqrt());
             if fraction < settings.min_inlier_fraction {
@@ -723,13 +750,49 @@ impl SurfaceRefiner {
                     ..unchanged
                 };
             }
-            let Some(delta) = a.cholesky().map(|ch| ch.solve(&b)) else {
+            let Some(reweighted) = a.cholesky().map(|ch| ch.solve(&b)) else {
                 return unchanged;
             };
-            let rotation = UnitQuaternion::from_scaled_axis(Vector::new(delta[0], delta[1], 0.0));
-            let update = Isometry3::from_parts(Translation3::new(0.0, 0.0, delta[2]), rotation);
+            // Newton's step (the weights' own change included: ψ′ instead of ψ/e) converges
+            // in about half the passes; where it is not a descent-like step (the Hessian of
+            // Tukey's loss is indefinite when many points sit near the cut-off) or it
+            // would jump much further, the reweighted step is taken instead.
+            let in_mm =
+                |d: &SVector<f64, 3>| SVector::<f64, 3>::new(d[0] * lever, d[1] * lever, d[2]);
+            let delta = a_newton
+                .cholesky()
+                .map(|ch| ch.solve(&b))
+                .filter(|n| in_mm(n).norm() <= NEWTON_MAX_GROWTH * in_mm(&reweighted).norm())
+                .unwrap_or(reweighted);
+            let converged =
+                delta[0].hypot(delta[1]) < CONVERGED_RAD && delta[2].abs() < CONVERGED_MM;
+            // The scale c follows the residuals' median, so even Newton's steps shrink only
+            // linearly, each ~0.1–0.3 of the last along one direction: two such steps give
+            // the ratio q, and the step is carried on to where the sequence would end
+            // (Aitken), δ/(1 − q). The fixed point is the plain iteration's; it is reached
+            // in fewer passes (agri plate:30, 300k points: 6 instead of 11).
+            let in_mm = in_mm(&delta);
+            let step = match previous_step.take() {
+                Some(before) if !converged => {
+                    let q = in_mm.dot(&before) / before.norm_squared().max(f64::MIN_POSITIVE);
+                    let aligned =
+                        in_mm.dot(&before) >= EXTRAPOLATE_MIN_COS * in_mm.norm() * before.norm();
+                    if aligned && q > 0.0 && q <= EXTRAPOLATE_MAX_RATIO {
+                        delta / (1.0 - q)
+                    } else {
+                        previous_step = Some(in_mm);
+                        delta
+                    }
+                }
+                _ => {
+                    previous_step = Some(in_mm);
+                    delta
+                }
+            };
+            let rotation = UnitQuaternion::from_scaled_axis(Vector::new(step[0], step[1], 0.0));
+            let update = Isometry3::from_parts(Translation3::new(0.0, 0.0, step[2]), rotation);
             pose = update * pose;
-            if delta[0].hypot(delta[1]) < CONVERGED_RAD && delta[2].abs() < CONVERGED_MM {
+            if converged {
                 break;
             }
         }

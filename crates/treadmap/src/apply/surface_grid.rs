@@ -189,7 +189,7 @@ pub struct CellLookup<'a> {
 impl CellLookup<'_> {
     /// Points in the cell holding (θ, φ) and their RMS residual from the smooth surface (mm;
     /// NaN without points).
-    #[inline]
+    #[inline(always)]
     pub fn stats(&self, theta: f64, phi: f64) -> (f32, f32) {
         let r = (theta - self.theta_start) * self.inv_theta_step;
         let c = (phi - self.phi_start) * self.inv_phi_step;

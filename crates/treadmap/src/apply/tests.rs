@@ -1,6 +1,6 @@
 //! The per-frame chart on analytic surfaces with known nodes.
 
-use super::deformed_chart::{DeformedChart, NodeGrid, TagAnchor};
+use super::deformed_chart::{DeformedChart, NodeGrid, NodeOffset, TagAnchor};
 use super::polar_profile::PolarProfile;
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
 use crate::geometry::Point;
@@ -77,6 +77,12 @@ fn anchors(range_deg: f64) -> Vec<TagAnchor> {
         .collect()
 }
 
+/// The nodes themselves, on the liner.
+const NO_OFFSET: NodeOffset = NodeOffset {
+    by_station: &[],
+    constant: Some(0.0),
+};
+
 #[test]
 fn undeformed_torus_nodes_are_found() {
     let profile = profile();
@@ -87,7 +93,7 @@ fn undeformed_torus_nodes_are_found() {
     let mut chart = DeformedChart::default();
     let nodes = nodes();
     chart
-        .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0)
+        .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
         .unwrap();
     let mut worst: f64 = 0.0;
     let mut worst_normal: f64 = 0.0;
@@ -138,7 +144,7 @@ fn timing_probe() {
     for _ in 0..n.min(3) {
         grid.fit(&points, &Isometry3::identity(), &profile, &settings);
         chart
-            .fit(&grid, &profile, &nodes, &anchors, &|_| 0.0)
+            .fit(&grid, &profile, &nodes, &anchors, &|_| 0.0, NO_OFFSET)
             .unwrap();
     }
     let t0 = std::time::Instant::now();
@@ -148,7 +154,7 @@ fn timing_probe() {
     let t1 = std::time::Instant::now();
     for _ in 0..n {
         chart
-            .fit(&grid, &profile, &nodes, &anchors, &|_| 0.0)
+            .fit(&grid, &profile, &nodes, &anchors, &|_| 0.0, NO_OFFSET)
             .unwrap();
     }
     let t2 = std::time::Instant::now();
