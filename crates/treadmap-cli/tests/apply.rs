@@ -379,3 +379,141 @@ fn bad_input_is_refused_with_no_output() {
     let run = bad_apply(&dir, "inner.xyz", "scrambled.csv", "f.ply");
     assert_clean_failure(&run, "scrambled.csv", "");
 }
+
+/// `--frames`: one map, many frames; the estimates are the single-frame command's, and a
+/// frame that fails stops the run with nothing written.
+#[test]
+fn a_frame_list_estimates_every_frame_with_one_map() {
+    let root = suite();
+    let dir = root.join("frames");
+    std::fs::create_dir_all(&dir).unwrap();
+    let tags = case_tag_lines(root);
+    std::fs::write(
+        dir.join("list.csv"),
+        "# two frames of the same case\ninner,tags,name\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,first\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,second\n",
+    )
+    .unwrap();
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--frames",
+            "list.csv",
+            "--out",
+            "estimates",
+        ],
+        &dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(run.stdout.contains("wrote 2 estimates"), "{}", run.stdout);
+    let single = apply(root, "map", "single.ply");
+    assert!(single.contains("wrote"), "{single}");
+    let vertices = |path: &Path| {
+        treadmap_io::read_scan(path)
+            .unwrap()
+            .mesh
+            .vertices
+            .positions
+    };
+    let expected = vertices(&root.join("single.ply"));
+    for name in ["first", "second"] {
+        assert_eq!(
+            vertices(&dir.join(format!("estimates/{name}.ply"))),
+            expected,
+            "{name}"
+        );
+    }
+    let table = std::fs::read_to_string(dir.join("estimates/frames.csv")).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert_eq!(rows.len(), 3, "{table}");
+    assert!(rows[0].starts_with("name,inner,vertices,"), "{table}");
+    assert!(rows[1].starts_with(&format!(
+        "first,../s/plate_30/inner.ply,{},",
+        expected.len()
+    )));
+
+    // The second frame sees two tags: the run stops naming its tags file and its line, and
+    // the output folder of the first run is as it was.
+    std::fs::write(
+        dir.join("two.csv"),
+        format!("id,x,y,z\n{}\n{}\n", tags[0], tags[1]),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("bad.csv"),
+        "inner,tags,name\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,first\n../s/plate_30/inner.ply,two.csv,second\n",
+    )
+    .unwrap();
+    let before = std::fs::read_dir(dir.join("estimates")).unwrap().count();
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--frames",
+            "bad.csv",
+            "--out",
+            "estimates",
+        ],
+        &dir,
+    );
+    assert_clean_failure(&run, "two.csv", "bad.csv line 3, frame 2 of 2");
+    assert_eq!(
+        std::fs::read_dir(dir.join("estimates")).unwrap().count(),
+        before
+    );
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--frames",
+            "bad.csv",
+            "--out",
+            "new",
+        ],
+        &dir,
+    );
+    assert_eq!(run.code, 1, "{}", run.stderr);
+    assert!(
+        !dir.join("new").exists(),
+        "a failed run left its output folder"
+    );
+
+    // --frames with --inner is a usage error; a list naming two frames alike is refused.
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--frames",
+            "list.csv",
+            "--inner",
+            "x.ply",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    std::fs::write(
+        dir.join("same.csv"),
+        "inner,tags\n../s/plate_30/inner.ply,../s/plate_30/tags.csv\n../s/plate_30/inner.ply,two.csv\n",
+    )
+    .unwrap();
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--frames",
+            "same.csv",
+            "--out",
+            "o",
+        ],
+        &dir,
+    );
+    assert_clean_failure(&run, "same.csv", "also line 2");
+    assert!(!dir.join("o").exists());
+}

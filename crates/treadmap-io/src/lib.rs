@@ -7,6 +7,7 @@ mod chunks;
 mod columns;
 pub mod curve;
 mod error;
+pub mod frames;
 pub mod image;
 pub mod map;
 pub mod obj;
@@ -244,6 +245,18 @@ pub fn read_tags(path: &Path) -> Result<TagSet, ReadError> {
     (|| {
         let (file, _) = open_input(path)?;
         tags::read_tags(BufReader::new(file))
+    })()
+    .map_err(|k| k.at(path))
+}
+
+/// Reads a list of camera frames (`inner,tags[,name]` CSV) for `treadmap apply --frames`;
+/// relative paths are taken from the list's folder.
+pub fn read_frame_list(path: &Path) -> Result<Vec<frames::FrameEntry>, ReadError> {
+    (|| {
+        let (file, _) = open_input(path)?;
+        // A list in the working folder has the parent "": its paths stay as written.
+        let folder = path.parent().unwrap_or(Path::new(""));
+        frames::read_frame_list(BufReader::new(file), folder)
     })()
     .map_err(|k| k.at(path))
 }

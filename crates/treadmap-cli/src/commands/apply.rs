@@ -6,7 +6,7 @@ use crate::paths::ensure_not_input;
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
-use treadmap::apply::{ApplyError, ApplySettings, Estimator, Method};
+use treadmap::apply::{ApplyError, ApplySettings, Estimator, FrameEstimate, Method};
 use treadmap::geometry::{pose_from_rows, pose_to_rows};
 use treadmap::units::LengthUnit;
 use treadmap_io::WriteOptions;
@@ -27,12 +27,19 @@ pub struct ApplyArgs {
     #[arg(long)]
     map: PathBuf,
     /// Measured inner surface of the loaded tyre: a point cloud (PLY, XYZ/CSV, …), mm.
-    #[arg(long)]
-    inner: PathBuf,
+    #[arg(long, required_unless_present = "frames", conflicts_with = "frames")]
+    inner: Option<PathBuf>,
     /// Tags seen in the measurement (`id,x,y,z` CSV, same frame as the cloud), mm.
-    #[arg(long)]
-    tags: PathBuf,
-    /// Output estimate (.ply keeps every field; .obj/.stl/.xyz keep what they can).
+    #[arg(long, required_unless_present = "frames", conflicts_with = "frames")]
+    tags: Option<PathBuf>,
+    /// Many frames with one map: a CSV list with the columns `inner` and `tags` (paths
+    /// relative to the list; an optional `name` column gives each estimate's file name,
+    /// default the cloud's). --out is then a folder: one PLY estimate per frame and
+    /// `frames.csv`, each frame's summary.
+    #[arg(long, conflicts_with = "json")]
+    frames: Option<PathBuf>,
+    /// Output estimate (.ply keeps every field; .obj/.stl/.xyz keep what they can); with
+    /// --frames, a folder.
     #[arg(long)]
     out: PathBuf,
     #[arg(long, value_enum, default_value_t = MethodArg::Map)]
@@ -112,31 +119,8 @@ fn section_turn(text: &str) -> Result<f64, String> {
     }
 }
 
-pub fn run(args: ApplyArgs) -> Result<()> {
-    // Everything that can be checked before reading a file.
-    let mut inputs = vec![
-        args.map.as_path(),
-        args.inner.as_path(),
-        args.tags.as_path(),
-    ];
-    if let Some(r) = &args.reference_outer {
-        inputs.push(r);
-    }
-    ensure_not_input(&args.out, &inputs)?;
-    if let Some(json) = &args.json {
-        ensure_not_input(json, &inputs)?;
-    }
-    if treadmap_io::ScanFormat::from_path(&args.out).is_none() {
-        bail!(
-            "{}: unknown output type (use .ply, .obj, .stl, .xyz, .csv or .txt)",
-            args.out.display()
-        );
-    }
-    if args.method == MethodArg::Shell && args.reference_outer.is_none() {
-        bail!(
-            "--method shell needs --reference-outer (the reference outer surface the map was baked with)"
-        );
-    }
+/// The settings the options ask for.
+fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
     let thickness = positive("thickness", args.thickness)?;
     let max_gap = positive("max-gap", args.max_gap)?;
     let smoothing = positive("smoothing", args.smoothing)?;
@@ -163,45 +147,89 @@ pub fn run(args: ApplyArgs) -> Result<()> {
     if let Some(pose) = &args.rig_pose {
         settings.rig_pose = Some(read_rig_pose(pose)?);
     }
+    Ok(settings)
+}
 
+/// The file an estimator error is about: the map, the reference outer, the tags or the cloud.
+fn error_on_file(e: ApplyError, args: &ApplyArgs, tags: &Path, inner: &Path) -> anyhow::Error {
+    let file = match &e {
+        ApplyError::MapWithoutSurface
+        | ApplyError::Profile(_)
+        | ApplyError::MapFrame
+        | ApplyError::MapWithoutTags
+        | ApplyError::NoConstant => &args.map,
+        ApplyError::Shell(_) => args.reference_outer.as_ref().unwrap_or(&args.map),
+        ApplyError::Registration(_) => tags,
+        _ => inner,
+    };
+    anyhow!("{}: {e}", file.display())
+}
+
+/// The map (and the reference outer, for the shell method) made ready for estimating.
+fn estimator(args: &ApplyArgs, settings: ApplySettings) -> Result<Estimator> {
     let map = treadmap_io::map::read_map(&args.map)?;
-    let cloud = read_scan_mm(&args.inner, args.units)?;
-    let tags = read_tags_mm(&args.tags, args.units)?;
     let outer = match (&args.reference_outer, args.method) {
         (Some(path), MethodArg::Shell) => Some(read_scan_mm(path, args.units)?),
         _ => None,
     };
-    let on_file = |e: ApplyError| -> anyhow::Error {
-        let file = match &e {
-            ApplyError::MapWithoutSurface
-            | ApplyError::Profile(_)
-            | ApplyError::MapFrame
-            | ApplyError::MapWithoutTags
-            | ApplyError::NoConstant => &args.map,
-            ApplyError::Shell(_) => args.reference_outer.as_ref().unwrap_or(&args.map),
-            ApplyError::Registration(_) => &args.tags,
-            _ => &args.inner,
-        };
-        anyhow!("{}: {e}", file.display())
-    };
-    let mut estimator = Estimator::new(&map, outer.as_ref(), settings).map_err(on_file)?;
+    // Errors of the map itself name no frame's files.
+    Estimator::new(&map, outer.as_ref(), settings)
+        .map_err(|e| error_on_file(e, args, &args.map, &args.map))
+}
+
+fn write_options(method: &str) -> WriteOptions {
+    WriteOptions {
+        comments: vec![format!(
+            "treadmap {} apply --method {method}: estimated outer surface, measurement frame, mm",
+            env!("CARGO_PKG_VERSION"),
+        )],
+        ..WriteOptions::default()
+    }
+}
+
+pub fn run(args: ApplyArgs) -> Result<()> {
+    if args.method == MethodArg::Shell && args.reference_outer.is_none() {
+        bail!(
+            "--method shell needs --reference-outer (the reference outer surface the map was baked with)"
+        );
+    }
+    match (&args.frames, &args.inner, &args.tags) {
+        (Some(list), _, _) => run_frames(&args, list),
+        (None, Some(inner), Some(tags)) => run_one(&args, inner, tags),
+        _ => bail!("give --inner and --tags, or --frames"),
+    }
+}
+
+/// One frame: `--inner`, `--tags` → `--out`.
+fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
+    // Everything that can be checked before reading a file.
+    let mut inputs = vec![args.map.as_path(), inner, tags_path];
+    if let Some(r) = &args.reference_outer {
+        inputs.push(r);
+    }
+    ensure_not_input(&args.out, &inputs)?;
+    if let Some(json) = &args.json {
+        ensure_not_input(json, &inputs)?;
+    }
+    if treadmap_io::ScanFormat::from_path(&args.out).is_none() {
+        bail!(
+            "{}: unknown output type (use .ply, .obj, .stl, .xyz, .csv or .txt)",
+            args.out.display()
+        );
+    }
+    let settings = settings(args)?;
+    let mut estimator = estimator(args, settings)?;
+    let cloud = read_scan_mm(inner, args.units)?;
+    let tags = read_tags_mm(tags_path, args.units)?;
     let estimate = estimator
         .estimate(cloud.positions(), &tags)
-        .map_err(on_file)?;
+        .map_err(|e| error_on_file(e, args, tags_path, inner))?;
     if estimate.mesh.vertices.is_empty() {
         bail!(
             "{}: no node of the map was found on the measured surface",
-            args.inner.display()
+            inner.display()
         );
     }
-    let options = WriteOptions {
-        comments: vec![format!(
-            "treadmap {} apply --method {}: estimated outer surface, measurement frame, mm",
-            env!("CARGO_PKG_VERSION"),
-            estimate.summary.method
-        )],
-        ..WriteOptions::default()
-    };
     let s = &estimate.summary;
     // Render the JSON before writing anything, so a failure leaves no output.
     let json = match &args.json {
@@ -211,7 +239,7 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         }))?),
         None => None,
     };
-    treadmap_io::write_scan(&args.out, &estimate.mesh, &options)?;
+    treadmap_io::write_scan(&args.out, &estimate.mesh, &write_options(&s.method))?;
     if let (Some(path), Some(json)) = (&args.json, json) {
         treadmap_io::write_bytes_atomically(path, json.as_bytes())?;
     }
@@ -226,6 +254,123 @@ pub fn run(args: ApplyArgs) -> Result<()> {
         println!("  {line}");
     }
     Ok(())
+}
+
+/// The per-frame summary table `--frames` writes.
+const FRAME_TABLE: &str = "frames.csv";
+
+/// Many frames with one estimator: `--frames LIST` → a folder of estimates and `frames.csv`.
+/// Everything is assembled in a hidden folder and moved into place when every frame has been
+/// estimated: a frame that fails stops the run and leaves the output folder as it was.
+fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
+    let frames = treadmap_io::read_frame_list(list)?;
+    let settings = settings(args)?;
+    // No estimate may replace an input (the output folder may hold the frames).
+    let estimate_path = |name: &str| args.out.join(format!("{name}.ply"));
+    let mut inputs: Vec<&Path> = vec![args.map.as_path(), list];
+    if let Some(r) = &args.reference_outer {
+        inputs.push(r);
+    }
+    for f in &frames {
+        inputs.push(&f.inner);
+        inputs.push(&f.tags);
+    }
+    ensure_not_input(&args.out.join(FRAME_TABLE), &inputs)?;
+    for f in &frames {
+        ensure_not_input(&estimate_path(&f.name), &inputs)?;
+    }
+    let mut estimator = estimator(args, settings)?;
+    let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
+    let bar = crate::commands::progress_bar(frames.len() as u64);
+    let mut table = String::from(
+        "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms\n",
+    );
+    let (mut estimating, mut meshing) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
+    let started = std::time::Instant::now();
+    let mut method = String::new();
+    let mut frame = FrameEstimate::default();
+    for (k, f) in frames.iter().enumerate() {
+        // The frame's own file first, then where the frame is in the list.
+        let at = || {
+            format!(
+                "{} line {}, frame {} of {}",
+                list.display(),
+                f.line,
+                k + 1,
+                frames.len()
+            )
+        };
+        let in_frame = |e: anyhow::Error| anyhow!("{e:#} ({})", at());
+        let cloud = read_scan_mm(&f.inner, args.units).map_err(in_frame)?;
+        let tags = read_tags_mm(&f.tags, args.units).map_err(in_frame)?;
+        let clock = std::time::Instant::now();
+        estimator
+            .estimate_into(cloud.positions(), &tags, &mut frame)
+            .map_err(|e| in_frame(error_on_file(e, args, &f.tags, &f.inner)))?;
+        let took = clock.elapsed();
+        estimating += took;
+        let clock = std::time::Instant::now();
+        let estimate = estimator.mesh_of(&frame);
+        meshing += clock.elapsed();
+        if estimate.mesh.vertices.is_empty() {
+            bail!(
+                "{}: no node of the map was found on the measured surface ({})",
+                f.inner.display(),
+                at()
+            );
+        }
+        let s = &estimate.summary;
+        method.clone_from(&s.method);
+        treadmap_io::write_scan(
+            &staged.path(&format!("{}.ply", f.name)),
+            &estimate.mesh,
+            &write_options(&s.method),
+        )?;
+        let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
+        table.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2}\n",
+            f.name,
+            csv_cell(&f.inner.display().to_string()),
+            estimate.mesh.vertices.len(),
+            s.nodes,
+            s.nodes_valid,
+            s.nodes_bridged,
+            s.nodes_holes,
+            s.points_used,
+            ids(&s.tags_used),
+            ids(&s.tags_rejected),
+            s.registration_rms_mm,
+            s.refinement_rms_mm,
+            took.as_secs_f64() * 1e3
+        ));
+        bar.inc(1);
+    }
+    treadmap_io::write_bytes_atomically(&staged.path(FRAME_TABLE), table.as_bytes())?;
+    staged.finish()?;
+    bar.finish_and_clear();
+    let n = frames.len() as f64;
+    println!(
+        "wrote {} estimates (method {method}) and {FRAME_TABLE} into {}",
+        frames.len(),
+        args.out.display()
+    );
+    println!(
+        "  {:.1} frames/s estimating ({:.2} ms a frame, then {:.2} ms meshing it), {:.1} frames/s with reading and writing",
+        n / estimating.as_secs_f64().max(f64::MIN_POSITIVE),
+        estimating.as_secs_f64() * 1e3 / n,
+        meshing.as_secs_f64() * 1e3 / n,
+        n / started.elapsed().as_secs_f64().max(f64::MIN_POSITIVE)
+    );
+    Ok(())
+}
+
+/// A CSV cell, quoted when it holds a separator or a quote.
+fn csv_cell(text: &str) -> String {
+    if text.contains([',', '"', '\n']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
 }
 
 /// The summary of an estimate as the lines `treadmap apply` prints (also the demo's notes).

@@ -17,14 +17,13 @@ mod verdict;
 use crate::commands::synth::{ScenarioList, parse_scenarios};
 use anyhow::{Context, Result, anyhow};
 use clap::Args;
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::ProgressBar;
 use results::{
     CaseTruth, DemoMethod, DemoResults, EstimateSummary, MapSummary, MethodResult, ScenarioResult,
     SectionResult, TruthContactResult,
 };
 use settings::{DemoSettings, PAPER_SCENARIOS};
 use staging::Staging;
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use timing::{Stage, StageTimes};
@@ -63,20 +62,11 @@ const DISTANCE_FIELD_MEASURED: &str = "distance_measured_mm";
 
 /// A progress bar on the terminal; nothing when quiet or not a terminal.
 fn progress(steps: u64, quiet: bool) -> ProgressBar {
-    let bar = ProgressBar::with_draw_target(
-        Some(steps),
-        if quiet || !std::io::stderr().is_terminal() {
-            ProgressDrawTarget::hidden()
-        } else {
-            ProgressDrawTarget::stderr()
-        },
-    );
-    if let Ok(style) =
-        ProgressStyle::with_template("{elapsed_precise} [{bar:32}] {pos}/{len} {wide_msg}")
-    {
-        bar.set_style(style.progress_chars("=> "));
+    if quiet {
+        ProgressBar::hidden()
+    } else {
+        super::progress_bar(steps)
     }
-    bar
 }
 
 fn command_line(args: &DemoArgs) -> String {

@@ -523,17 +523,24 @@ impl Estimator {
     pub fn estimate(&mut self, cloud: &[Point], tags: &TagSet) -> Result<Estimate, ApplyError> {
         let mut frame = FrameEstimate::default();
         self.estimate_into(cloud, tags, &mut frame)?;
+        Ok(self.mesh_of(&frame))
+    }
+
+    /// A frame's estimate as a mesh (the node grid, or the carried reference outer mesh for
+    /// the shell method). A loop over many frames keeps one [`FrameEstimate`] for
+    /// [`Estimator::estimate_into`] and meshes each: its buffers are not allocated again.
+    pub fn mesh_of(&self, frame: &FrameEstimate) -> Estimate {
         let mesh = match &self.shell {
-            Some(shell) => shell.deform(&frame, &self.map.info.grid),
-            None => node_mesh(&frame, &self.map.info.grid),
+            Some(shell) => shell.deform(frame, &self.map.info.grid),
+            None => node_mesh(frame, &self.map.info.grid),
         };
         let mut summary = frame.summary.clone();
         summary.vertices = mesh.vertices.len();
-        Ok(Estimate {
+        Estimate {
             mesh,
             summary,
             wheel_from_camera: frame.wheel_from_camera,
-        })
+        }
     }
 }
 

@@ -1,0 +1,135 @@
+//! A list of camera frames for `treadmap apply --frames`: a CSV table with the columns
+//! `inner` (the frame's cloud) and `tags` (the tags seen in it), optionally `name` (the
+//! estimate's file stem; default: the cloud's file stem). Paths are relative to the list's
+//! folder. A table is what MATLAB's `writetable` and pandas' `to_csv` write.
+
+use crate::columns::read_table;
+use crate::error::ReadErrorKind;
+use std::collections::HashMap;
+use std::io::BufRead;
+use std::path::{Path, PathBuf};
+
+/// One frame of the list.
+#[derive(Clone, Debug, PartialEq)]
+pub struct FrameEntry {
+    /// The estimate's file stem (unique in the list).
+    pub name: String,
+    pub inner: PathBuf,
+    pub tags: PathBuf,
+    /// Line of the list the frame is on, for messages.
+    pub line: usize,
+}
+
+/// Reads a frame list; relative paths are taken from `folder`.
+pub fn read_frame_list<R: BufRead>(
+    reader: R,
+    folder: &Path,
+) -> Result<Vec<FrameEntry>, ReadErrorKind> {
+    let table = read_table(reader)?;
+    let Some(header) = &table.header else {
+        return Err(ReadErrorKind::malformed(
+            "a frame list needs a header naming its columns inner and tags (and optionally name)",
+        ));
+    };
+    let find = |n: &str| header.iter().position(|c| c == n);
+    let (Some(inner), Some(tags)) = (find("inner"), find("tags")) else {
+        return Err(ReadErrorKind::line(
+            table.header_line,
+            "the header must name the columns inner and tags (and optionally name)",
+        ));
+    };
+    let name = find("name");
+    if table.rows.is_empty() {
+        return Err(ReadErrorKind::malformed("no frames in the list"));
+    }
+    let mut frames = Vec::with_capacity(table.rows.len());
+    let mut first_line: HashMap<String, usize> = HashMap::new();
+    for row in &table.rows {
+        let cell = |column: usize, what: &str| -> Result<&str, ReadErrorKind> {
+            match row.cells.get(column).map(|c| c.trim_matches('"')) {
+                Some(c) if !c.is_empty() => Ok(c),
+                _ => Err(ReadErrorKind::line(row.line, format!("has no {what}"))),
+            }
+        };
+        let inner_path = folder.join(cell(inner, "inner cloud")?);
+        let tags_path = folder.join(cell(tags, "tags file")?);
+        let stem = match name {
+            Some(column) => cell(column, "name")?.to_string(),
+            None => inner_path
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
+        };
+        if stem.is_empty()
+            || stem.starts_with('.')
+            || stem.contains(['/', '\\'])
+            || stem == "frames"
+        {
+            return Err(ReadErrorKind::line(
+                row.line,
+                format!("`{stem}` cannot name an estimate file (give a name column)"),
+            ));
+        }
+        if let Some(first) = first_line.insert(stem.clone(), row.line) {
+            return Err(ReadErrorKind::line(
+                row.line,
+                format!(
+                    "the estimate name `{stem}` is also line {first}'s (give a name column with unique names)"
+                ),
+            ));
+        }
+        frames.push(FrameEntry {
+            name: stem,
+            inner: inner_path,
+            tags: tags_path,
+            line: row.line,
+        });
+    }
+    Ok(frames)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn read(text: &str) -> Result<Vec<FrameEntry>, ReadErrorKind> {
+        read_frame_list(text.as_bytes(), Path::new("rig"))
+    }
+
+    #[test]
+    fn reads_paths_relative_to_the_list_and_names_from_the_clouds() {
+        let frames =
+            read("# two frames\ninner,tags\nf1/inner.ply,f1/tags.csv\nb.xyz,b.csv\n").unwrap();
+        assert_eq!(frames.len(), 2);
+        assert_eq!(frames[0].inner, Path::new("rig/f1/inner.ply"));
+        assert_eq!(frames[0].tags, Path::new("rig/f1/tags.csv"));
+        assert_eq!(frames[0].name, "inner");
+        assert_eq!(frames[1].name, "b");
+        assert_eq!(frames[1].line, 4);
+    }
+
+    #[test]
+    fn a_name_column_names_the_estimates() {
+        let frames =
+            read("tags,name,inner\nt1.csv,frame_001,c.ply\nt2.csv,frame_002,c2.ply\n").unwrap();
+        assert_eq!(frames[0].name, "frame_001");
+        assert_eq!(frames[1].inner, Path::new("rig/c2.ply"));
+    }
+
+    #[test]
+    fn bad_lists_are_refused_with_the_line() {
+        let message = |text: &str| read(text).unwrap_err().to_string();
+        // Without a header the first frame is read as one, and it names no column.
+        assert!(message("a.ply,a.csv\n").contains("must name the columns"));
+        assert!(message("1,2\n").contains("needs a header"));
+        assert!(message("cloud,tags\na.ply,a.csv\n").contains("must name the columns"));
+        assert!(message("inner,tags\n").contains("no frames"));
+        let clash = message("inner,tags\nf1/inner.ply,a.csv\nf2/inner.ply,b.csv\n");
+        assert!(
+            clash.contains("line 3") && clash.contains("`inner`"),
+            "{clash}"
+        );
+        assert!(message("inner,tags\na.ply\n").contains("has no tags file"));
+        assert!(message("inner,tags,name\na.ply,a.csv,frames\n").contains("cannot name"));
+    }
+}
