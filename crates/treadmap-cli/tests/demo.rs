@@ -245,10 +245,21 @@ fn table_text_has_a_row_per_case_and_method_whose_numbers_parse() {
         let contact = cells[cells.len() - 2];
         if scenario.starts_with("plate") {
             match cell_number(contact) {
-                Some(percent) => assert!(
-                    (percent - 100.0 * number(m, &["contact", "area_error"])).abs() < 0.1,
-                    "{row}"
-                ),
+                Some(percent) => {
+                    assert!(
+                        (percent - 100.0 * number(m, &["contact", "area_error"])).abs() < 0.1,
+                        "{row}"
+                    );
+                    // The figure is the real contact against truth.json's net area; the 2 mm
+                    // band against the true surface's is beside it in the JSON.
+                    let c = |key: &str| number(m, &["contact", key]);
+                    let real = (c("real_area_mm2") - c("truth_patch_area_mm2"))
+                        / c("truth_patch_area_mm2");
+                    let band =
+                        (c("band_area_mm2") - c("truth_band_area_mm2")) / c("truth_band_area_mm2");
+                    assert!((c("area_error") - real).abs() < 1e-9, "{row}");
+                    assert!((c("band_area_error") - band).abs() < 1e-9, "{row}");
+                }
                 None => assert!(
                     contact.starts_with("failed") && m["contact_error"].is_string(),
                     "{row}"

@@ -93,7 +93,8 @@ pub struct Coverage {
 /// The contact patch of an estimate (or of the truth) on the plate.
 #[derive(Clone, Debug)]
 pub struct ContactFigures {
-    /// Real contact (2σ band) net area (mm²); 0 when nothing is that close.
+    /// Real contact net area (mm²): the 2σ band, or for an estimate without compression the
+    /// top faces at or beyond the plate; 0 when nothing is that close.
     pub real_area_mm2: f64,
     pub band_area_mm2: f64,
     pub band_mm: f64,
@@ -114,15 +115,22 @@ pub struct ContactFigures {
 }
 
 impl ContactFigures {
-    /// Relative error of the net area in the tolerance band (the paper's 2 mm) against the
-    /// true surface's in the same band. An estimate cannot see the sub-mm difference between
-    /// rubber that touches and rubber 0.5 mm off, nor the 1–5 mm the rubber is compressed, so
-    /// the same band on both sides is the comparison that measures the estimate.
+    /// Relative error of the real contact against `truth.json`'s net area: what `contact`
+    /// reports as the rubber touching (for apply's estimates, which carry no compression, the
+    /// top faces at or beyond the plate), held against the contact the target names.
     pub fn area_error(&self) -> f64 {
+        (self.real_area_mm2 - self.truth_patch_area_mm2) / self.truth_patch_area_mm2
+    }
+
+    /// Relative error of the net area in the tolerance band (the paper's 2 mm) against the
+    /// true surface's in the same band: the same definition on both sides, which counts the
+    /// tread still lifting off within the band as well as the contact.
+    pub fn band_area_error(&self) -> f64 {
         (self.band_area_mm2 - self.truth_band_area_mm2) / self.truth_band_area_mm2
     }
 
-    /// Relative error of the real-contact area (2σ band) against the true contact.
+    /// Relative error of the real contact against the true contact over the camera's view
+    /// (the part of a long patch the estimate can see).
     pub fn real_area_error(&self) -> f64 {
         (self.real_area_mm2 - self.truth_area_mm2) / self.truth_area_mm2
     }

@@ -135,7 +135,7 @@ fn summary_charts(results: &DemoResults) -> Vec<Figure> {
         };
         figures.push(Figure::svg(
             area.to_svg(),
-            "Net area in the 2 mm band of each estimate against the true surface's in the same band (target ±5 % for 20–40 mm); the real-contact figures are in the table's cell titles.",
+            "Real contact of each estimate (its top faces at or beyond the plate found in it) against truth.json's net contact area (target ±5 % for 20–40 mm); the 2 mm band against the true surface's is in the table's cell titles.",
         ));
     }
     figures
@@ -310,16 +310,15 @@ fn scenario_section(s: &ScenarioResult) -> Section {
                     Figure::png(
                         png.clone(),
                         format!(
-                            "{}: plane found in the estimate; {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²); real contact (≤ {:.2} mm) {:.0} mm² ({:+.0} % vs the true contact's {:.0} mm² in the camera's view){}",
+                            "{}: plane found in the estimate; real contact {:.0} mm² ({:+.1} % vs truth.json's {:.0} mm²); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
                             m.method.name(),
+                            c.real_area_mm2,
+                            100.0 * c.area_error,
+                            c.truth_patch_area_mm2,
                             c.band_mm,
                             c.band_area_mm2,
-                            100.0 * c.area_error,
+                            100.0 * c.band_area_error,
                             c.truth_band_area_mm2,
-                            c.real_band_mm,
-                            c.real_area_mm2,
-                            100.0 * c.real_area_error,
-                            c.truth_area_mm2,
                             c.print_iou
                                 .map(|i| format!("; print IoU {i:.3}"))
                                 .unwrap_or_default()
@@ -505,7 +504,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Results table".into(),
             blocks: vec![
                 Block::Table(report_table(results)),
-                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: net area in the 2 mm band (the paper's), estimate against the true surface in the same band; the real-contact band (2σ of the estimate's own error) against the true contact is in each cell's title.".into()),
+                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it) against truth.json's net contact area; the 2 mm band (the paper's), estimate against the true surface in the same band, is in each cell's title.".into()),
             ],
         },
     ];

@@ -90,9 +90,11 @@ pub struct ContactResult {
     pub truth_patch_area_mm2: f64,
     /// The true surface's net area in the same band (mm²).
     pub truth_band_area_mm2: f64,
-    /// (band − truth's band) / truth's band: the same 2 mm band on both sides.
+    /// (real contact − truth.json's net area) / truth.json's: the table's contact figure.
     pub area_error: f64,
-    /// (real contact − true contact) / true contact.
+    /// (band − truth's band) / truth's band: the same 2 mm band on both sides.
+    pub band_area_error: f64,
+    /// (real contact − true contact in the camera's view) / the latter.
     pub real_area_error: f64,
     pub print_iou: Option<f64>,
 }
@@ -110,6 +112,7 @@ impl ContactResult {
             truth_patch_area_mm2: f.truth_patch_area_mm2,
             truth_band_area_mm2: f.truth_band_area_mm2,
             area_error: f.area_error(),
+            band_area_error: f.band_area_error(),
             real_area_error: f.real_area_error(),
             print_iou: f.print_iou,
         }

@@ -15,7 +15,7 @@ pub const HEADER: [&str; 10] = [
     "walls p95 / max",
     "≤2.5 mm (measured)",
     "RMS (measured)",
-    "contact area vs truth",
+    "contact area vs truth.json",
     "print IoU",
 ];
 
@@ -100,15 +100,15 @@ fn figures(scenario: &ScenarioResult, m: &MethodResult) -> Vec<Cell> {
                     mark(applies, c.area_error.abs() <= targets::CONTACT_AREA),
                 )
                 .titled(format!(
-                    "{} mm band {:.0} mm² vs the true surface's {:.0} mm²; real contact (≤ {:.2} mm) {:.0} mm² vs true contact {:.0} mm² in the camera's view ({:+.0} %; whole patch {:.0} mm²)",
+                    "real contact {:.0} mm² vs truth.json's {:.0} mm² (vs the true contact in the camera's view, {:.0} mm²: {:+.1} %); {} mm band {:.0} mm² vs the true surface's {:.0} mm² ({:+.1} %)",
+                    c.real_area_mm2,
+                    c.truth_patch_area_mm2,
+                    c.truth_area_mm2,
+                    100.0 * c.real_area_error,
                     c.band_mm,
                     c.band_area_mm2,
                     c.truth_band_area_mm2,
-                    c.real_band_mm,
-                    c.real_area_mm2,
-                    c.truth_area_mm2,
-                    100.0 * c.real_area_error,
-                    c.truth_patch_area_mm2
+                    100.0 * c.band_area_error,
                 )),
             );
             cells.push(match c.print_iou {
