@@ -380,6 +380,25 @@ fn bad_input_is_refused_with_no_output() {
     assert_clean_failure(&run, "scrambled.csv", "");
 }
 
+/// Writes a frame list `name` into `dir` and runs `apply --frames` on it into `out`.
+fn apply_frames(dir: &Path, name: &str, list: &str, out: &str, extra: &[&str]) -> common::Output {
+    std::fs::write(dir.join(name), list).unwrap();
+    let mut args = vec![
+        "apply",
+        "--map",
+        "../map.tif",
+        "--frames",
+        name,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    treadmap(&args, dir)
+}
+
+/// A frame list line of the suite's plate:30 case, seen from a folder inside the suite.
+const CASE_FRAME: &str = "../s/plate_30/inner.ply,../s/plate_30/tags.csv";
+
 /// `--frames`: one map, many frames; the estimates are the single-frame command's, and a
 /// frame that fails stops the run with nothing written.
 #[test]
@@ -388,23 +407,10 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
     let dir = root.join("frames");
     std::fs::create_dir_all(&dir).unwrap();
     let tags = case_tag_lines(root);
-    std::fs::write(
-        dir.join("list.csv"),
-        "# two frames of the same case\ninner,tags,name\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,first\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,second\n",
-    )
-    .unwrap();
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--frames",
-            "list.csv",
-            "--out",
-            "estimates",
-        ],
-        &dir,
+    let list = format!(
+        "# two frames of the same case\ninner,tags,name\n{CASE_FRAME},first\n{CASE_FRAME},second\n"
     );
+    let run = apply_frames(&dir, "list.csv", &list, "estimates", &[]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert!(run.stdout.contains("wrote 2 estimates"), "{}", run.stdout);
     let single = apply(root, "map", "single.ply");
@@ -440,41 +446,16 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
         format!("id,x,y,z\n{}\n{}\n", tags[0], tags[1]),
     )
     .unwrap();
-    std::fs::write(
-        dir.join("bad.csv"),
-        "inner,tags,name\n../s/plate_30/inner.ply,../s/plate_30/tags.csv,first\n../s/plate_30/inner.ply,two.csv,second\n",
-    )
-    .unwrap();
+    let bad =
+        format!("inner,tags,name\n{CASE_FRAME},first\n../s/plate_30/inner.ply,two.csv,second\n");
     let before = std::fs::read_dir(dir.join("estimates")).unwrap().count();
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--frames",
-            "bad.csv",
-            "--out",
-            "estimates",
-        ],
-        &dir,
-    );
+    let run = apply_frames(&dir, "bad.csv", &bad, "estimates", &[]);
     assert_clean_failure(&run, "two.csv", "bad.csv line 3, frame 2 of 2");
     assert_eq!(
         std::fs::read_dir(dir.join("estimates")).unwrap().count(),
         before
     );
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--frames",
-            "bad.csv",
-            "--out",
-            "new",
-        ],
-        &dir,
-    );
+    let run = apply_frames(&dir, "bad.csv", &bad, "new", &[]);
     assert_eq!(run.code, 1, "{}", run.stderr);
     assert!(
         !dir.join("new").exists(),
@@ -482,38 +463,10 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
     );
 
     // --frames with --inner is a usage error; a list naming two frames alike is refused.
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--frames",
-            "list.csv",
-            "--inner",
-            "x.ply",
-            "--out",
-            "o",
-        ],
-        &dir,
-    );
+    let run = apply_frames(&dir, "list.csv", &list, "o", &["--inner", "x.ply"]);
     assert_eq!(run.code, 2, "{}", run.stderr);
-    std::fs::write(
-        dir.join("same.csv"),
-        "inner,tags\n../s/plate_30/inner.ply,../s/plate_30/tags.csv\n../s/plate_30/inner.ply,two.csv\n",
-    )
-    .unwrap();
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--frames",
-            "same.csv",
-            "--out",
-            "o",
-        ],
-        &dir,
-    );
+    let same = format!("inner,tags\n{CASE_FRAME}\n../s/plate_30/inner.ply,two.csv\n");
+    let run = apply_frames(&dir, "same.csv", &same, "o", &[]);
     assert_clean_failure(&run, "same.csv", "also line 2");
     assert!(!dir.join("o").exists());
 }
