@@ -197,6 +197,8 @@ pub struct Estimator {
     grid: SurfaceGrid,
     chart: DeformedChart,
     anchors: Vec<TagAnchor>,
+    /// The buffers [`Estimator::estimate`] estimates into.
+    frame: FrameEstimate,
     refiner: SurfaceRefiner,
     /// The map's thickness with each station's column of nodes contiguous (the map itself
     /// is stored v-major), for the per-frame offset pass.
@@ -337,6 +339,7 @@ impl Estimator {
             grid: SurfaceGrid::default(),
             chart: DeformedChart::default(),
             anchors: Vec::new(),
+            frame: FrameEstimate::default(),
             refiner: SurfaceRefiner::default(),
             thickness_by_station: (0..grid.n_u)
                 .flat_map(|i| (0..grid.n_v).map(move |j| (i, j)))
@@ -520,10 +523,13 @@ impl Estimator {
 
     /// Estimates one frame as a triangle mesh in the camera frame, with per-vertex `u`, `v`,
     /// `thickness` (or `h` for the shell method), `quality`, `bridged` and normals.
+    /// The per-node buffers are the estimator's own, reused from call to call.
     pub fn estimate(&mut self, cloud: &[Point], tags: &TagSet) -> Result<Estimate, ApplyError> {
-        let mut frame = FrameEstimate::default();
-        self.estimate_into(cloud, tags, &mut frame)?;
-        Ok(self.mesh_of(&frame))
+        let mut frame = std::mem::take(&mut self.frame);
+        let estimated = self.estimate_into(cloud, tags, &mut frame);
+        let estimate = estimated.map(|()| self.mesh_of(&frame));
+        self.frame = frame;
+        estimate
     }
 
     /// A frame's estimate as a mesh (the node grid, or the carried reference outer mesh for
