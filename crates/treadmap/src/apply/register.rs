@@ -687,8 +687,9 @@ impl SurfaceRefiner {
         self.normal.resize(n, Vector::zeros());
         let mut iterations = 0;
         let mut last = (0.0, 0.0);
-        // The previous plain step, in mm at the profile's centreline radius, for extrapolation.
+        // Steps are compared in mm: rotations times the crown's distance from the axle.
         let lever = profile.centre_rho + profile.radius_at(0.0).unwrap_or(0.0);
+        // The last step not extrapolated, in mm.
         let mut previous_step: Option<SVector<f64, 3>> = None;
         for it in 0..settings.max_iterations {
             iterations = it + 1;
@@ -769,23 +770,24 @@ impl SurfaceRefiner {
             // The scale c follows the residuals' median, so even Newton's steps shrink only
             // linearly, each ~0.1–0.3 of the last along one direction: two such steps give
             // the ratio q, and the step is carried on to where the sequence would end
-            // (Aitken), δ/(1 − q). The fixed point is the plain iteration's; it is reached
-            // in fewer passes (agri plate:30, 300k points: 6 instead of 11).
-            let in_mm = in_mm(&delta);
+            // (Aitken), δ/(1 − q). It ends where the plain iteration does, within the
+            // iteration's own fuzz (the median and the cut-off move in jumps: 2e-5 rad), in
+            // fewer passes (agri plate:30, 300k points: 6 instead of 11).
+            let delta_mm = in_mm(&delta);
             let step = match previous_step.take() {
                 Some(before) if !converged => {
-                    let q = in_mm.dot(&before) / before.norm_squared().max(f64::MIN_POSITIVE);
-                    let aligned =
-                        in_mm.dot(&before) >= EXTRAPOLATE_MIN_COS * in_mm.norm() * before.norm();
+                    let q = delta_mm.dot(&before) / before.norm_squared().max(f64::MIN_POSITIVE);
+                    let aligned = delta_mm.dot(&before)
+                        >= EXTRAPOLATE_MIN_COS * delta_mm.norm() * before.norm();
                     if aligned && q > 0.0 && q <= EXTRAPOLATE_MAX_RATIO {
                         delta / (1.0 - q)
                     } else {
-                        previous_step = Some(in_mm);
+                        previous_step = Some(delta_mm);
                         delta
                     }
                 }
                 _ => {
-                    previous_step = Some(in_mm);
+                    previous_step = Some(delta_mm);
                     delta
                 }
             };
