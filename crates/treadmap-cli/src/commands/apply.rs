@@ -2,7 +2,7 @@
 //! map → the estimated deformed outer tread, as a PLY mesh in the measurement's frame.
 
 use crate::inputs::{read_scan_mm, read_tags_mm};
-use crate::paths::ensure_not_input;
+use crate::paths::{ensure_none_is_input, ensure_not_input};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -275,10 +275,10 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         inputs.push(&f.inner);
         inputs.push(&f.tags);
     }
-    ensure_not_input(&args.out.join(FRAME_TABLE), &inputs)?;
-    for f in &frames {
-        ensure_not_input(&estimate_path(&f.name), &inputs)?;
-    }
+    let outputs: Vec<PathBuf> = std::iter::once(args.out.join(FRAME_TABLE))
+        .chain(frames.iter().map(|f| estimate_path(&f.name)))
+        .collect();
+    ensure_none_is_input(outputs.iter().map(PathBuf::as_path), &inputs)?;
     let mut estimator = estimator(args, settings)?;
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
