@@ -187,6 +187,13 @@ fn write_options(method: &str) -> WriteOptions {
     }
 }
 
+/// The inputs every frame shares: the map, and the reference outer when given.
+fn shared_inputs(args: &ApplyArgs) -> Vec<&Path> {
+    std::iter::once(args.map.as_path())
+        .chain(args.reference_outer.as_deref())
+        .collect()
+}
+
 pub fn run(args: ApplyArgs) -> Result<()> {
     if args.method == MethodArg::Shell && args.reference_outer.is_none() {
         bail!(
@@ -203,10 +210,8 @@ pub fn run(args: ApplyArgs) -> Result<()> {
 /// One frame: `--inner`, `--tags` → `--out`.
 fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     // Everything that can be checked before reading a file.
-    let mut inputs = vec![args.map.as_path(), inner, tags_path];
-    if let Some(r) = &args.reference_outer {
-        inputs.push(r);
-    }
+    let mut inputs = shared_inputs(args);
+    inputs.extend([inner, tags_path]);
     ensure_not_input(&args.out, &inputs)?;
     if let Some(json) = &args.json {
         ensure_not_input(json, &inputs)?;
@@ -267,10 +272,8 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     let settings = settings(args)?;
     // No estimate may replace an input (the output folder may hold the frames).
     let estimate_path = |name: &str| args.out.join(format!("{name}.ply"));
-    let mut inputs: Vec<&Path> = vec![args.map.as_path(), list];
-    if let Some(r) = &args.reference_outer {
-        inputs.push(r);
-    }
+    let mut inputs = shared_inputs(args);
+    inputs.push(list);
     for f in &frames {
         inputs.push(&f.inner);
         inputs.push(&f.tags);
@@ -279,6 +282,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         .chain(frames.iter().map(|f| estimate_path(&f.name)))
         .collect();
     ensure_none_is_input(outputs.iter().map(PathBuf::as_path), &inputs)?;
+    let method = settings.method.name();
     let mut estimator = estimator(args, settings)?;
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
@@ -287,7 +291,6 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     );
     let (mut estimating, mut meshing) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
     let started = std::time::Instant::now();
-    let mut method = String::new();
     let mut frame = FrameEstimate::default();
     for (k, f) in frames.iter().enumerate() {
         // The frame's own file first, then where the frame is in the list.
@@ -320,11 +323,10 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
             );
         }
         let s = &estimate.summary;
-        method.clone_from(&s.method);
         treadmap_io::write_scan(
             &staged.path(&format!("{}.ply", f.name)),
             &estimate.mesh,
-            &write_options(&s.method),
+            &write_options(method),
         )?;
         let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
         table.push_str(&format!(
