@@ -38,13 +38,17 @@ fn reference(spec: TyreSpec, seed: u64) -> (TyreModel, Reference) {
 }
 
 fn bake_reference(r: &Reference) -> ThicknessMap {
+    bake_with(r, &BakeParams::default())
+}
+
+fn bake_with(r: &Reference, params: &BakeParams) -> ThicknessMap {
     bake(
         BakeInput {
             inner: &r.inner,
             outer: &r.outer,
             tags: &r.tags,
         },
-        &BakeParams::default(),
+        params,
     )
     .unwrap()
     .map
@@ -135,6 +139,39 @@ fn suv_map_matches_the_true_thickness() {
 }
 
 #[test]
+fn denoising_never_takes_the_map_further_from_the_true_thickness() {
+    // The coarse 5 mm meshes interpolate their noise over 5 mm, far beyond the fits' 3 mm:
+    // what is left to take out is little, but nothing may get worse (the fine case is in
+    // `bake::denoise`'s tests and BENCHMARKS.md).
+    let (model, r) = reference(TyreSpec::agri(), 11);
+    let denoised = bake_reference(&r);
+    let raw = bake_with(
+        &r,
+        &BakeParams {
+            denoise_radius_mm: None,
+            ..BakeParams::default()
+        },
+    );
+    let summary = denoised.info.denoise.expect("denoised");
+    assert!(raw.info.denoise.is_none());
+    let (raw_off, raw_wall, _) = compare(&model, &raw);
+    let (off, wall, _) = compare(&model, &denoised);
+    eprintln!(
+        "agri: {summary}; off walls RMS {:.4} → {:.4} mm, lug walls {:.4} → {:.4} mm",
+        raw_off.rms, off.rms, raw_wall.rms, wall.rms
+    );
+    assert!(summary.smoothed > 0);
+    assert!(off.rms <= raw_off.rms, "{} → {}", raw_off.rms, off.rms);
+    assert!(wall.rms <= raw_wall.rms, "{} → {}", raw_wall.rms, wall.rms);
+}
+
+/// Two thicknesses this close are the same (mm): single precision a few hundred mm from the
+/// origin, through the ray casts.
+const SAME_MM: f32 = 1e-3;
+/// The generator's default scan noise (mm).
+const SCAN_NOISE_MM: f32 = 0.2;
+
+#[test]
 fn agri_map_is_the_same_in_another_rigid_frame() {
     let (_, r) = reference(TyreSpec::agri(), 5);
     let a = bake_reference(&r);
@@ -151,13 +188,15 @@ fn agri_map_is_the_same_in_another_rigid_frame() {
         (a.info.grid.n_u, a.info.grid.n_v),
         (b.info.grid.n_u, b.info.grid.n_v)
     );
-    let worst = a
+    let differences: Vec<f32> = a
         .thickness
         .iter()
         .zip(&b.thickness)
         .filter(|(x, y)| x.is_finite() && y.is_finite())
         .map(|(x, y)| (x - y).abs())
-        .fold(0.0f32, f32::max);
+        .collect();
+    let worst = differences.iter().copied().fold(0.0f32, f32::max);
+    let apart = differences.iter().filter(|d| **d > SAME_MM).count();
     let status_diff = a
         .status
         .iter()
@@ -165,12 +204,17 @@ fn agri_map_is_the_same_in_another_rigid_frame() {
         .filter(|(x, y)| x != y)
         .count();
     eprintln!(
-        "agri in two frames: worst thickness difference {worst} mm, {status_diff} cells of {} differ in status, circumference {:.6} vs {:.6}",
+        "agri in two frames: worst thickness difference {worst} mm, {apart} cells of {} more than {SAME_MM} mm apart, {status_diff} cells of {} differ in status, circumference {:.6} vs {:.6}",
+        differences.len(),
         a.status.len(),
         a.info.grid.circumference,
         b.info.grid.circumference
     );
-    assert!(worst < 1e-3, "{worst}");
+    // The rays' hits agree to single precision. Denoising's robust fits can settle either way
+    // where a node sits right at a lug's edge (its neighbours half face, half fillet), so
+    // a few nodes in 10 000 land apart there, never by more than the scan's noise.
+    assert!(apart * 1_000 < differences.len(), "{apart}");
+    assert!(worst < SCAN_NOISE_MM, "{worst}");
     assert!(status_diff * 10_000 < a.status.len(), "{status_diff}");
     for (ta, tb) in a.info.tags.iter().zip(&b.info.tags) {
         assert!((ta.u - tb.u).abs() < 1e-4 && (ta.v - tb.v).abs() < 1e-4);

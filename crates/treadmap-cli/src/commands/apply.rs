@@ -258,6 +258,9 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     for line in summary_lines(s) {
         println!("  {line}");
     }
+    if let Some(denoise) = estimator.shell_denoise() {
+        println!("  reference outer heights: {denoise}");
+    }
     Ok(())
 }
 

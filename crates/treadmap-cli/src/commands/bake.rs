@@ -59,6 +59,12 @@ pub struct BakeArgs {
     /// clean mesh, 70 × the first fit's median residual up to 8 mm for a scan).
     #[arg(long, value_parser = spacing)]
     smoothing: Option<f64>,
+    /// Radius (mm) of the robust local fits that take the scan's noise out of the map
+    /// (default 3), or `off` to keep every thickness as the rays measured it. The noise is
+    /// estimated from the map itself; the fits stop at lug edges and walls, and a clean scan
+    /// is left as it is.
+    #[arg(long, value_parser = parse_denoise)]
+    denoise: Option<Denoise>,
     /// Preview picture (default: the map's name with .png).
     #[arg(long)]
     preview: Option<PathBuf>,
@@ -153,8 +159,37 @@ fn validate(args: &BakeArgs) -> Result<BakeConfig> {
         params.noise_adaptive_smoothing = false;
     }
     params.max_thickness_mm = args.max_thickness;
+    match args.denoise {
+        Some(Denoise::Off) => params.denoise_radius_mm = None,
+        Some(Denoise::Radius(r)) => params.denoise_radius_mm = Some(r),
+        None => {}
+    }
     Ok(BakeConfig { params, preview })
 }
+
+#[derive(Clone, Copy, Debug)]
+enum Denoise {
+    Off,
+    Radius(f64),
+}
+
+fn parse_denoise(s: &str) -> Result<Denoise, String> {
+    if s.eq_ignore_ascii_case("off") {
+        return Ok(Denoise::Off);
+    }
+    match s.parse::<f64>() {
+        Ok(r) if r.is_finite() && (MIN_DENOISE_RADIUS_MM..=MAX_DENOISE_RADIUS_MM).contains(&r) => {
+            Ok(Denoise::Radius(r))
+        }
+        _ => Err(format!(
+            "expected `off` or a radius of {MIN_DENOISE_RADIUS_MM}–{MAX_DENOISE_RADIUS_MM} mm, got `{s}`"
+        )),
+    }
+}
+
+/// A fit needs a dozen nodes of the 1 mm grid; beyond 20 mm it would reach across lugs.
+const MIN_DENOISE_RADIUS_MM: f64 = 1.5;
+const MAX_DENOISE_RADIUS_MM: f64 = 20.0;
 
 fn source(role: &str, path: &Path) -> Result<SourceFile> {
     let digest = treadmap_io::map::sha256_file(path)
@@ -239,6 +274,9 @@ pub fn run(args: BakeArgs) -> Result<()> {
         "  thickness {:.2} … {:.2} mm (mean {:.2}); {} measured, {} filled, {} cut beyond the beads",
         s.min_mm, s.max_mm, s.mean_mm, s.measured, s.filled, s.cut
     );
+    if let Some(denoise) = &map.info.denoise {
+        println!("  {denoise}");
+    }
     if let Some(preview) = &config.preview {
         println!("  preview {}", preview.display());
     }

@@ -346,6 +346,13 @@ fn map_text(file: &Path, format: &str, m: &MapInfo, out: &mut String) {
         thousands(s.cut)
     ));
     out.push_str(&format!(
+        "  denoise      {}\n",
+        m.denoise.map_or_else(
+            || "none (every hit as measured)".to_string(),
+            |d| d.to_string()
+        )
+    ));
+    out.push_str(&format!(
         "  tags         {} ({} used)\n",
         m.tags.len(),
         m.tags.iter().filter(|t| t.used).count()

@@ -352,6 +352,12 @@ impl Estimator {
         &self.settings
     }
 
+    /// What was done about the reference scan's noise in the shell method's heights (`None`
+    /// for the other methods, and when the map was baked without denoising).
+    pub fn shell_denoise(&self) -> Option<&crate::bake::DenoiseSummary> {
+        self.shell.as_ref().and_then(ShellCoordinates::denoise)
+    }
+
     pub fn map(&self) -> &ThicknessMap {
         &self.map
     }

@@ -2,10 +2,12 @@
 //! coordinates over the reference inner surface — the grid cell (i, j), the position (s, t)
 //! inside it and the height h along the interpolated normal — and carried through each
 //! frame's deformation: X' = P'(s, t) + h · N'(s, t) over the deformed nodes. Lug walls and
-//! edges stay as sharp as the reference mesh, which a per-node scalar map cannot do.
+//! edges stay as sharp as the reference mesh, which a per-node scalar map cannot do. The
+//! heights are denoised the way the bake denoised the map (see `bake::denoise`): the mesh
+//! carries the reference scan's noise on every vertex.
 
 use super::estimator::FrameEstimate;
-use crate::bake::ThicknessMap;
+use crate::bake::{DenoiseSummary, ThicknessMap, denoise_scattered};
 use crate::chart::ChartGrid;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -43,6 +45,8 @@ pub struct ShellCoordinates {
     h: Vec<f32>,
     /// Faces of the outer mesh between kept vertices (indices into the kept vertices).
     faces: Vec<[u32; 3]>,
+    /// What was done about the reference scan's noise in the heights.
+    denoise: Option<DenoiseSummary>,
 }
 
 /// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
@@ -255,7 +259,39 @@ impl ShellCoordinates {
                 k.iter().all(|&x| x != u32::MAX).then_some(k)
             })
             .collect();
-        Ok(ShellCoordinates { cell, st, h, faces })
+        // The heights carry the reference scan's noise as the map's thickness did before the
+        // bake took it out: take it out the same way, over the chart.
+        let denoise = map.info.denoise.and_then(|d| {
+            let chart: Vec<[f64; 2]> = cell
+                .iter()
+                .zip(&st)
+                .map(|([i, j], [s, t])| {
+                    [
+                        grid.u(*i as usize) + *s as f64 * grid.du,
+                        grid.v(*j as usize) + *t as f64 * grid.dv,
+                    ]
+                })
+                .collect();
+            let mut heights: Vec<f64> = h.iter().map(|&x| x as f64).collect();
+            let summary = denoise_scattered(&chart, &mut heights, d.radius_mm)?;
+            for (out, new) in h.iter_mut().zip(&heights) {
+                *out = *new as f32;
+            }
+            Some(summary)
+        });
+        Ok(ShellCoordinates {
+            cell,
+            st,
+            h,
+            faces,
+            denoise,
+        })
+    }
+
+    /// What was done about the reference scan's noise in the heights: the same as the bake
+    /// did to the map (`None` when the map was baked without).
+    pub fn denoise(&self) -> Option<&DenoiseSummary> {
+        self.denoise.as_ref()
     }
 
     pub fn len(&self) -> usize {

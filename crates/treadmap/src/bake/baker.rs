@@ -1,6 +1,7 @@
 //! Baking: frame from the tags, chart on the inner surface, a ray from every node along its
 //! normal to the outer mesh, holes filled, bead ends cut.
 
+use super::denoise::{DENOISE_RADIUS_MM, NodeField, denoise_map};
 use super::holes::fill_holes;
 use super::map::{
     CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, ThicknessMap,
@@ -118,6 +119,9 @@ pub struct BakeParams {
     /// Refit the sections with a smoothing length that follows the scan's noise, as
     /// measured by the first fit's residuals (see [`adaptive_smoothing_mm`]).
     pub noise_adaptive_smoothing: bool,
+    /// Take the scan's noise out of the measured thickness (see [`denoise_map`]), with local
+    /// fits of this radius (mm); `None` keeps every hit as measured.
+    pub denoise_radius_mm: Option<f64>,
 }
 
 /// Smoothing length per mm of scan noise. The map is read along the node normals 20–45 mm
@@ -143,6 +147,7 @@ impl Default for BakeParams {
             frame: FrameParams::default(),
             max_thickness_mm: None,
             noise_adaptive_smoothing: true,
+            denoise_radius_mm: Some(DENOISE_RADIUS_MM),
         }
     }
 }
@@ -387,6 +392,19 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             measured[k] = true;
         }
     }
+    let denoise = params.denoise_radius_mm.and_then(|radius| {
+        denoise_map(
+            &mut NodeField {
+                values: &mut values,
+                measured: &measured,
+                n_u: grid.n_u,
+                n_v: grid.n_v,
+                du: grid.du,
+                dv: grid.dv,
+            },
+            radius,
+        )
+    });
     let limits = bead_limits(&measured, grid.n_u, grid.n_v).ok_or(BakeError::OuterMissed {
         percent: 0.0,
         max_mm: max_thickness,
@@ -452,6 +470,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         tags: chart.tags.clone(),
         sources: Vec::new(),
         stats,
+        denoise,
     };
     Ok(BakeResult {
         map: ThicknessMap {

@@ -80,6 +80,10 @@ pub struct MapInfo {
     pub tags: Vec<TagChartPosition>,
     pub sources: Vec<SourceFile>,
     pub stats: MapStats,
+    /// What was done about the scan's noise (`None`: nothing; maps baked before it existed
+    /// read as `None`).
+    #[serde(default)]
+    pub denoise: Option<super::DenoiseSummary>,
 }
 
 /// A baked map: thickness per node (mm, NaN where cut) and what each cell is.

@@ -2,6 +2,7 @@
 //! distance along its normal from the inner to the outer surface.
 
 mod baker;
+mod denoise;
 mod holes;
 mod map;
 pub mod raycast;
@@ -12,6 +13,7 @@ pub use baker::{
     BakeError, BakeInput, BakeInputRole, BakeParams, BakeResult, DEFAULT_MAX_THICKNESS_FRACTION,
     bake, map_stats,
 };
+pub use denoise::{DENOISE_RADIUS_MM, DenoiseSummary, NodeField, denoise_map, denoise_scattered};
 pub use holes::fill_holes;
 pub use map::{
     CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, SourceFile, ThicknessMap,

@@ -1,0 +1,818 @@
+//! The scan's noise taken out of the baked map.
+//!
+//! A photogrammetry scan of the outer tread carries noise of 0.1–0.3 mm on every vertex, and
+//! each ray hit of the bake reads it (about 0.6 of the scan's σ: a hit interpolates three
+//! vertices). On the lug tops that noise is all of the estimate's roughness: on the synthetic
+//! agri plates with the default 0.2 mm scan noise the estimate's top faces are rough by
+//! σ 0.11 mm, against 0.002 mm from a noise-free scan. Contact can then tell a lug's top face
+//! from its rounded edge only to within √(2·r·2σ) ≈ 1.2 mm (r = 3 mm), and that fringe is
+//! 10–15 % of the contact area.
+//!
+//! The tread is smooth between its edges (faces, fillets, walls), so every measured node is
+//! replaced by a robust local quadratic fit over the measured nodes within a radius:
+//! quadratic, so that a fillet or the crown's curvature is not flattened; Tukey-weighted on
+//! the residuals in units of the map's own noise, so that nodes beyond a wall or an edge,
+//! which one quadratic cannot follow, drop out of the fit; and never moved by more than the
+//! noise explains, so that where the fit fails (a sharp edge, a steep wall) a node keeps its
+//! measured value. The noise is estimated from the map itself (the median residual of plain
+//! fits at the node they are centred on), so a clean scan is left as it is.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::{SMatrix, SVector};
+use rayon::prelude::*;
+
+/// Radius of the local plane fits (mm): small against a lug's top face (20–40 mm), large
+/// enough to hold 29 nodes of 1 mm.
+pub const DENOISE_RADIUS_MM: f64 = 3.0;
+/// Radius of the local quadratic fits, as a share of [`DENOISE_RADIUS_MM`]: where the tread
+/// curves (a fillet of 3 mm starting off a flat face), a quadratic over 3 mm moved the first
+/// mm of the fillet by −0.05 mm; over 2 mm by a third of that.
+const QUADRATIC_SHARE: f64 = 2.0 / 3.0;
+/// Tukey's biweight constant (95 % efficiency for Gaussian noise), in units of σ.
+const TUKEY_C: f64 = 4.685;
+/// Reweighting rounds of each fit.
+const IRLS_ROUNDS: usize = 4;
+/// Neighbours further from the node's own value than this many σ do not start in its fit:
+/// the other side of a wall or an edge, not noise.
+const START_SIGMAS: f64 = 8.0;
+/// Largest change of a node where the tread curves, in σ: a quadratic that would move it
+/// further is following something other than the noise (an edge it cannot take), and the
+/// node keeps its value.
+const MAX_CHANGE_SIGMAS: f64 = 3.0;
+/// Total weight (nodes) from which a fit is fully trusted: six coefficients need a margin.
+const FULL_FIT_WEIGHT: f64 = 12.0;
+/// Below this noise (mm) the map is left as it is: a clean scan, nothing to take out.
+const MIN_NOISE_MM: f64 = 0.005;
+/// The noise is estimated at every this many nodes along u and along v …
+const NOISE_STRIDE: usize = 3;
+/// … as this quantile of the fits' residual RMS (a quarter of the map's windows must lie
+/// on smooth tread) …
+const NOISE_QUANTILE: f64 = 0.25;
+/// … which is this many standard deviations of a normal.
+const NOISE_QUANTILE_Z: f64 = -0.674_5;
+/// Least share of a window measured for its fit to count in the noise estimate.
+const NOISE_MIN_WINDOW_SHARE: f64 = 0.75;
+/// Coefficients of a quadratic in two variables.
+const QUADRATIC_TERMS: usize = 6;
+/// The plane-against-quadratic statistic (χ² with 3 degrees of freedom on flat tread) up to
+/// which a node takes the plane (its 95 % point), and from which the quadratic (99.9 %).
+const PLANE_SURE: f64 = 7.81;
+const CURVED_SURE: f64 = 16.27;
+
+type Matrix6 = SMatrix<f64, 6, 6>;
+type Vector6 = SVector<f64, 6>;
+
+/// What denoising did to a map.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DenoiseSummary {
+    /// The map's noise before (1σ, mm), from the residuals of plain local fits.
+    pub noise_mm: f64,
+    /// Radius of the local fits (mm).
+    pub radius_mm: f64,
+    /// Measured nodes given the fitted value, of those the ones on flat tread (a plane's
+    /// value), and the nodes that kept their own.
+    pub smoothed: usize,
+    pub planar: usize,
+    pub kept: usize,
+    /// RMS of the changes (mm).
+    pub rms_change_mm: f64,
+}
+
+impl std::fmt::Display for DenoiseSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.smoothed == 0 {
+            return write!(
+                f,
+                "scan noise {:.3} mm: clean, nothing taken out",
+                self.noise_mm
+            );
+        }
+        write!(
+            f,
+            "scan noise {:.3} mm taken out (fits over {} mm): {} values smoothed, {} of them on \
+             flat tread (RMS change {:.3} mm); {} at edges and walls kept as measured",
+            self.noise_mm,
+            self.radius_mm,
+            self.smoothed,
+            self.planar,
+            self.rms_change_mm,
+            self.kept
+        )
+    }
+}
+
+/// A node grid to denoise: `values` row-major, `n_v` rows of `n_u` (u periodic), spacings
+/// in mm; only `measured` nodes are read or changed.
+pub struct NodeField<'a> {
+    pub values: &'a mut [f64],
+    pub measured: &'a [bool],
+    pub n_u: usize,
+    pub n_v: usize,
+    pub du: f64,
+    pub dv: f64,
+}
+
+/// One neighbour offset of the fit window: grid steps and its quadratic design row (in units
+/// of the radius, for conditioning).
+#[derive(Clone, Copy, Debug)]
+struct Offset {
+    di: i64,
+    dj: i64,
+    row: Vector6,
+    /// Inside the quadratic fits' radius.
+    narrow: bool,
+}
+
+fn design_row(x: f64, y: f64) -> Vector6 {
+    Vector6::new(1.0, x, y, x * x, x * y, y * y)
+}
+
+fn tukey(r: f64, c: f64) -> f64 {
+    let t = r / c;
+    if t.abs() >= 1.0 {
+        0.0
+    } else {
+        let s = 1.0 - t * t;
+        s * s
+    }
+}
+
+/// The window's offsets (the centre included); `narrow` marks those within `narrow_radius`.
+fn window(du: f64, dv: f64, radius: f64, narrow_radius: f64) -> Vec<Offset> {
+    let (ri, rj) = ((radius / du).floor() as i64, (radius / dv).floor() as i64);
+    let mut offsets = Vec::new();
+    for dj in -rj..=rj {
+        for di in -ri..=ri {
+            let (x, y) = (di as f64 * du, dj as f64 * dv);
+            if x * x + y * y <= radius * radius * (1.0 + 1e-9) {
+                offsets.push(Offset {
+                    di,
+                    dj,
+                    row: design_row(x / radius, y / radius),
+                    narrow: x * x + y * y <= narrow_radius * narrow_radius * (1.0 + 1e-9),
+                });
+            }
+        }
+    }
+    offsets
+}
+
+/// The weighted least squares quadratic through `samples` (design row, value, weight): its
+/// level (constant coefficient), coefficients and how far its total weight can be trusted;
+/// `None` when it is not determined.
+fn weighted_level(samples: &[Sample]) -> Option<(f64, Vector6, f64)> {
+    let mut normal = Matrix6::zeros();
+    let mut rhs = Vector6::zeros();
+    let mut total = 0.0;
+    for (row, z, w) in samples {
+        if *w > 0.0 {
+            normal.syger(*w, row, row, 1.0);
+            rhs.axpy(w * z, row, 1.0);
+            total += w;
+        }
+    }
+    if total <= QUADRATIC_TERMS as f64 {
+        return None;
+    }
+    let coefficients = normal.cholesky()?.solve(&rhs);
+    Some((coefficients[0], coefficients, fit_confidence(total)))
+}
+
+/// Trust in a fit of total weight `total`: none at six (as many as its coefficients), full
+/// from [`FULL_FIT_WEIGHT`], smoothly between, so that a node's value does not jump when a
+/// neighbour's weight crosses a threshold.
+fn fit_confidence(total: f64) -> f64 {
+    let none = QUADRATIC_TERMS as f64;
+    smoothstep((total - none) / (FULL_FIT_WEIGHT - none))
+}
+
+/// `3x² − 2x³` on [0, 1], clamped.
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// The weighted plane through `samples` (weights as they are): its level, and how much worse
+/// than `quadratic` it fits — the drop of the weighted residual sum of squares from plane to
+/// quadratic in σ², χ² with 3 degrees of freedom where the surface is planar.
+fn plane_against_quadratic(
+    samples: &[Sample],
+    quadratic: &Vector6,
+    sigma: f64,
+) -> Option<(f64, f64)> {
+    let mut normal = nalgebra::Matrix3::<f64>::zeros();
+    let mut rhs = nalgebra::Vector3::<f64>::zeros();
+    for (row, z, w) in samples {
+        let r3 = row.fixed_rows::<3>(0);
+        normal.syger(*w, &r3, &r3, 1.0);
+        rhs.axpy(w * z, &r3, 1.0);
+    }
+    let plane = normal.cholesky()?.solve(&rhs);
+    let (mut rss_plane, mut rss_quadratic) = (0.0, 0.0);
+    for (row, z, w) in samples {
+        rss_plane += w * (z - row.fixed_rows::<3>(0).dot(&plane)).powi(2);
+        rss_quadratic += w * (z - row.dot(quadratic)).powi(2);
+    }
+    Some((plane[0], (rss_plane - rss_quadratic) / (sigma * sigma)))
+}
+
+/// Share of the plane's level in a node's new value, from the plane-against-quadratic
+/// statistic: all of it up to [`PLANE_SURE`], none from [`CURVED_SURE`], smoothly between.
+/// Smoothly, so that the value does not jump with a tiny change of the data (the same scan in
+/// another frame moved nodes by 0.03 mm with a hard test).
+fn plane_share(statistic: f64) -> f64 {
+    smoothstep((CURVED_SURE - statistic) / (CURVED_SURE - PLANE_SURE))
+}
+
+/// Share of a quadratic's change that is taken: all of it up to `MAX_CHANGE_SIGMAS − 1` σ,
+/// none from `MAX_CHANGE_SIGMAS` σ, linearly between (continuous for the same reason).
+fn change_share(change: f64, sigma: f64) -> f64 {
+    (MAX_CHANGE_SIGMAS - change.abs() / sigma).clamp(0.0, 1.0)
+}
+
+/// How a node's new value came about.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NodeFit {
+    /// Mostly a plane's level: flat tread.
+    Planar,
+    /// Mostly a quadratic's: curved tread.
+    Curved,
+    /// Unchanged.
+    Kept,
+}
+
+/// A measured neighbour in a fit: design row, value relative to the node's own, and whether
+/// it is inside the quadratic fits' radius.
+#[derive(Clone, Copy, Debug)]
+struct Neighbour {
+    row: Vector6,
+    value: f64,
+    narrow: bool,
+}
+
+/// Weighted fit sample: design row, value, weight.
+type Sample = (Vector6, f64, f64);
+
+/// Robust quadratic through `samples` (weights overwritten): a start without the values
+/// beyond [`START_SIGMAS`] of the node's own, then Tukey reweighting on the residuals.
+fn robust_quadratic(samples: &mut [Sample], sigma: f64) -> Option<(f64, Vector6, f64)> {
+    for s in samples.iter_mut() {
+        s.2 = tukey(s.1, START_SIGMAS * sigma);
+    }
+    let mut fit = weighted_level(samples)?;
+    for _ in 0..IRLS_ROUNDS {
+        for s in samples.iter_mut() {
+            s.2 = tukey(s.1 - s.0.dot(&fit.1), TUKEY_C * sigma);
+        }
+        fit = weighted_level(samples)?;
+    }
+    Some(fit)
+}
+
+impl NodeField<'_> {
+    /// Measured neighbours of node (i, j) in `offsets`: design row and value relative to the
+    /// node's own.
+    fn neighbours(&self, i: usize, j: usize, offsets: &[Offset], out: &mut Vec<Neighbour>) {
+        out.clear();
+        let centre = self.values[j * self.n_u + i];
+        for o in offsets {
+            let jj = j as i64 + o.dj;
+            if jj < 0 || jj >= self.n_v as i64 {
+                continue;
+            }
+            let ii = (i as i64 + o.di).rem_euclid(self.n_u as i64) as usize;
+            let k = jj as usize * self.n_u + ii;
+            if self.measured[k] && self.values[k].is_finite() {
+                out.push(Neighbour {
+                    row: o.row,
+                    value: self.values[k] - centre,
+                    narrow: o.narrow,
+                });
+            }
+        }
+    }
+}
+
+/// The map's noise (1σ, mm), from plain quadratic fits over whole windows of `offsets` at
+/// every [`NOISE_STRIDE`]-th node each way (windows at least [`NOISE_MIN_WINDOW_SHARE`]
+/// measured; see [`noise_of_spreads`]). `None` without such a window.
+fn estimate_noise(field: &NodeField, offsets: &[Offset]) -> Option<f64> {
+    let spreads: Vec<f64> = (0..field.n_v)
+        .into_par_iter()
+        .step_by(NOISE_STRIDE)
+        .flat_map_iter(|j| {
+            let mut near = Vec::with_capacity(offsets.len());
+            let mut found = Vec::new();
+            for i in (0..field.n_u).step_by(NOISE_STRIDE) {
+                let k = j * field.n_u + i;
+                if !field.measured[k] || !field.values[k].is_finite() {
+                    continue;
+                }
+                field.neighbours(i, j, offsets, &mut near);
+                if (near.len() as f64) >= NOISE_MIN_WINDOW_SHARE * offsets.len() as f64 {
+                    found.extend(window_spread(&near));
+                }
+            }
+            found
+        })
+        .collect();
+    noise_of_spreads(spreads)
+}
+
+/// A plain quadratic's residual RMS over one window (`RSS / (N − 6)`), scaled so that its
+/// [`NOISE_QUANTILE`] quantile over many windows of noise σ is σ.
+fn window_spread(near: &[Neighbour]) -> Option<f64> {
+    let samples: Vec<Sample> = near.iter().map(|n| (n.row, n.value, 1.0)).collect();
+    let (_, quadratic, _) = weighted_level(&samples)?;
+    let rss: f64 = samples
+        .iter()
+        .map(|(row, z, _)| (z - row.dot(&quadratic)).powi(2))
+        .sum();
+    let dof = (samples.len() - QUADRATIC_TERMS) as f64;
+    Some((rss / dof).sqrt() / chi_quantile_share(dof, NOISE_QUANTILE_Z))
+}
+
+/// The noise from the windows' spreads: their [`NOISE_QUANTILE`] quantile. All of a window's
+/// residuals count, not only the centre's: a scan's noise is correlated over about a mesh
+/// edge, and the centre's residual alone would see only its finest part (0.07 mm of 0.14 on
+/// the synthetic agri map). The low quantile keeps the windows that cross an edge or a wall,
+/// which a quadratic cannot follow, out of it.
+fn noise_of_spreads(mut spreads: Vec<f64>) -> Option<f64> {
+    if spreads.is_empty() {
+        return None;
+    }
+    let at = ((NOISE_QUANTILE * spreads.len() as f64) as usize).min(spreads.len() - 1);
+    spreads.select_nth_unstable_by(at, f64::total_cmp);
+    Some(spreads[at])
+}
+
+/// Buffers of one worker's fits.
+#[derive(Default)]
+struct FitScratch {
+    near: Vec<Neighbour>,
+    wide: Vec<Sample>,
+    narrow: Vec<Sample>,
+}
+
+/// The change of one node's value from its neighbours `near` (relative values, see the
+/// module docs), and how it came about.
+fn refit(near: &[Neighbour], sigma: f64, scratch: &mut FitScratch) -> (f64, NodeFit) {
+    let FitScratch { wide, narrow, .. } = scratch;
+    wide.clear();
+    wide.extend(near.iter().map(|n| (n.row, n.value, 1.0)));
+    let Some((wide_level, quadratic, trust)) = robust_quadratic(wide, sigma) else {
+        return (0.0, NodeFit::Kept);
+    };
+    // Where the tread is flat (a lug's top face, a groove floor), a plane has half the
+    // quadratic's noise; it is taken unless the curvature is real, and then the node's own
+    // value is noise however far off it lies.
+    let (plane, statistic) =
+        plane_against_quadratic(wide, &quadratic, sigma).unwrap_or((0.0, f64::INFINITY));
+    let share = plane_share(statistic);
+    // Where it curves, the quadratic over the narrower window follows it closer, as far as
+    // the noise explains.
+    let curved = if share < 1.0 {
+        narrow.clear();
+        narrow.extend(
+            near.iter()
+                .filter(|n| n.narrow)
+                .map(|n| (n.row, n.value, 1.0)),
+        );
+        let level = robust_quadratic(narrow, sigma)
+            .map_or(wide_level, |(level, _, narrow_trust)| {
+                narrow_trust * level + (1.0 - narrow_trust) * wide_level
+            });
+        level * change_share(level, sigma)
+    } else {
+        0.0
+    };
+    // Relative to the node's own value: the levels are changes.
+    let change = trust * (share * plane + (1.0 - share) * curved);
+    let fit = if share >= 0.5 {
+        NodeFit::Planar
+    } else if change != 0.0 {
+        NodeFit::Curved
+    } else {
+        NodeFit::Kept
+    };
+    (change, fit)
+}
+
+/// Applies per-value `changes` and sums them up.
+fn apply_changes(
+    values: &mut [f64],
+    changes: impl Iterator<Item = (usize, (f64, NodeFit))>,
+    measured: usize,
+    noise_mm: f64,
+    radius_mm: f64,
+) -> DenoiseSummary {
+    let (mut planar, mut curved, mut sum_sq) = (0usize, 0usize, 0.0);
+    for (k, (delta, fit)) in changes {
+        match fit {
+            NodeFit::Planar => planar += 1,
+            NodeFit::Curved => curved += 1,
+            NodeFit::Kept => continue,
+        }
+        values[k] += delta;
+        sum_sq += delta * delta;
+    }
+    let smoothed = planar + curved;
+    DenoiseSummary {
+        noise_mm,
+        radius_mm,
+        smoothed,
+        planar,
+        kept: measured - smoothed,
+        rms_change_mm: if smoothed > 0 {
+            (sum_sq / smoothed as f64).sqrt()
+        } else {
+            0.0
+        },
+    }
+}
+
+/// `√(χ²_ν(q) / ν)`: the q-quantile of a residual RMS with ν degrees of freedom in units of
+/// σ (Wilson–Hilferty; `z` the standard normal's q-quantile).
+fn chi_quantile_share(dof: f64, z: f64) -> f64 {
+    let a = 2.0 / (9.0 * dof);
+    (1.0 - a + z * a.sqrt()).powi(3).sqrt()
+}
+
+/// Takes the scan's noise out of the measured nodes of `field` (see the module docs), with
+/// fits of `radius_mm`. `None` when no node has enough measured neighbours to tell the noise
+/// from.
+pub fn denoise_map(field: &mut NodeField, radius_mm: f64) -> Option<DenoiseSummary> {
+    let offsets = window(field.du, field.dv, radius_mm, QUADRATIC_SHARE * radius_mm);
+    let sigma = estimate_noise(field, &offsets)?;
+    let measured_count = field
+        .measured
+        .iter()
+        .zip(field.values.iter())
+        .filter(|(m, v)| **m && v.is_finite())
+        .count();
+    if sigma < MIN_NOISE_MM {
+        return Some(DenoiseSummary {
+            noise_mm: sigma,
+            radius_mm,
+            smoothed: 0,
+            planar: 0,
+            kept: measured_count,
+            rms_change_mm: 0.0,
+        });
+    }
+    let reader: &NodeField = field;
+    let changes: Vec<Vec<(f64, NodeFit)>> = (0..reader.n_v)
+        .into_par_iter()
+        .map_init(FitScratch::default, |scratch, j| {
+            (0..reader.n_u)
+                .map(|i| {
+                    let k = j * reader.n_u + i;
+                    if !reader.measured[k] || !reader.values[k].is_finite() {
+                        return (0.0, NodeFit::Kept);
+                    }
+                    let mut near = std::mem::take(&mut scratch.near);
+                    reader.neighbours(i, j, &offsets, &mut near);
+                    let change = refit(&near, sigma, scratch);
+                    scratch.near = near;
+                    change
+                })
+                .collect()
+        })
+        .collect();
+    Some(apply_changes(
+        field.values,
+        changes.into_iter().flatten().enumerate(),
+        measured_count,
+        sigma,
+        radius_mm,
+    ))
+}
+
+/// Takes the scan's noise out of scattered `values` at chart positions `positions` (mm; the
+/// reference outer mesh's heights in shell coordinates, say), as [`denoise_map`] does for the
+/// node grid, with fits of `radius_mm`. `None` with too few points to tell the noise from.
+pub fn denoise_scattered(
+    positions: &[[f64; 2]],
+    values: &mut [f64],
+    radius_mm: f64,
+) -> Option<DenoiseSummary> {
+    let usable: Vec<usize> = (0..values.len())
+        .filter(|&k| values[k].is_finite() && positions[k].iter().all(|c| c.is_finite()))
+        .collect();
+    let entries: Vec<[f64; 2]> = usable.iter().map(|&k| positions[k]).collect();
+    let tree: ImmutableKdTree<f64, 2> = ImmutableKdTree::new_from_slice(&entries).ok()?;
+    let narrow_radius = QUADRATIC_SHARE * radius_mm;
+    let reader: &[f64] = values;
+    let neighbours = |k: usize, out: &mut Vec<Neighbour>| {
+        out.clear();
+        let [x, y] = positions[k];
+        let found = tree
+            .query(&[x, y])
+            .within::<SquaredEuclidean<f64>>(radius_mm * radius_mm)
+            .unsorted()
+            .execute();
+        out.extend(found.iter().map(|n| {
+            let other = usable[n.item as usize];
+            let [ox, oy] = positions[other];
+            let (dx, dy) = (ox - x, oy - y);
+            Neighbour {
+                row: design_row(dx / radius_mm, dy / radius_mm),
+                value: reader[other] - reader[k],
+                narrow: dx * dx + dy * dy <= narrow_radius * narrow_radius,
+            }
+        }));
+    };
+    // The noise from windows as full as most are: walls, steep in the chart, crowd points
+    // into a window, and a window with many of them is no measure of the noise.
+    let sampled: Vec<(usize, Option<f64>)> = usable
+        .par_iter()
+        .step_by(NOISE_STRIDE * NOISE_STRIDE)
+        .map_init(Vec::new, |near, &k| {
+            neighbours(k, near);
+            (near.len(), window_spread(near))
+        })
+        .collect();
+    let mut counts: Vec<usize> = sampled.iter().map(|s| s.0).collect();
+    if counts.is_empty() {
+        return None;
+    }
+    let mid = counts.len() / 2;
+    let typical = *counts.select_nth_unstable(mid).1 as f64;
+    let spreads: Vec<f64> = sampled
+        .iter()
+        .filter(|(count, _)| {
+            let count = *count as f64;
+            count >= NOISE_MIN_WINDOW_SHARE * typical && count <= typical / NOISE_MIN_WINDOW_SHARE
+        })
+        .filter_map(|s| s.1)
+        .collect();
+    let sigma = noise_of_spreads(spreads)?;
+    if sigma < MIN_NOISE_MM {
+        return Some(DenoiseSummary {
+            noise_mm: sigma,
+            radius_mm,
+            smoothed: 0,
+            planar: 0,
+            kept: usable.len(),
+            rms_change_mm: 0.0,
+        });
+    }
+    let changes: Vec<(usize, (f64, NodeFit))> = usable
+        .par_iter()
+        .map_init(FitScratch::default, |scratch, &k| {
+            let mut near = std::mem::take(&mut scratch.near);
+            neighbours(k, &mut near);
+            let change = refit(&near, sigma, scratch);
+            scratch.near = near;
+            (k, change)
+        })
+        .collect();
+    Some(apply_changes(
+        values,
+        changes.into_iter(),
+        usable.len(),
+        sigma,
+        radius_mm,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// A lug across the grid: flat top 40 mm thick over |x| ≤ 10 mm, rounded into the wall
+    /// with radius 3 mm, a wall dropping 28 mm over 7 mm, groove floor 12 mm (x across u).
+    fn lug(x: f64) -> f64 {
+        const TOP: f64 = 40.0;
+        const HALF_TOP: f64 = 10.0;
+        const R: f64 = 3.0;
+        let d = x.abs() - HALF_TOP;
+        if d <= 0.0 {
+            TOP
+        } else if d <= R * std::f64::consts::FRAC_1_SQRT_2 {
+            TOP - (R - (R * R - d * d).sqrt())
+        } else {
+            // 45° tangent from the fillet, then steep to the floor.
+            let d0 = R * std::f64::consts::FRAC_1_SQRT_2;
+            let z0 = TOP - (R - (R * R - d0 * d0).sqrt());
+            let z = z0 - (d - d0) * 4.0;
+            z.max(12.0)
+        }
+    }
+
+    fn grid(n_u: usize, n_v: usize, noise: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, 1.0).unwrap();
+        let truth: Vec<f64> = (0..n_u * n_v)
+            .map(|k| {
+                let (i, j) = (k % n_u, k / n_u);
+                // A gentle crown along v, and the lug across u.
+                lug(i as f64 - 30.0) - 0.001 * (j as f64 - 20.0).powi(2)
+            })
+            .collect();
+        let noisy = truth
+            .iter()
+            .map(|t| t + noise * normal.sample(&mut rng))
+            .collect();
+        (truth, noisy)
+    }
+
+    fn rms(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
+        let (s, n) = a
+            .iter()
+            .zip(b)
+            .enumerate()
+            .filter(|(k, _)| keep(*k))
+            .fold((0.0, 0), |(s, n), (_, (x, y))| (s + (x - y).powi(2), n + 1));
+        (s / n as f64).sqrt()
+    }
+
+    #[test]
+    fn noise_on_a_lug_is_taken_out_without_moving_its_edges() {
+        let (n_u, n_v) = (60, 40);
+        let noise = 0.12;
+        let (truth, mut values) = grid(n_u, n_v, noise, 7);
+        let before = values.clone();
+        let measured = vec![true; n_u * n_v];
+        let mut field = NodeField {
+            values: &mut values,
+            measured: &measured,
+            n_u,
+            n_v,
+            du: 1.0,
+            dv: 1.0,
+        };
+        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        assert!(
+            (summary.noise_mm - noise).abs() < 0.15 * noise,
+            "{summary:?}"
+        );
+        // Away from the rows the window cuts (the top and bottom two).
+        let inner_rows = |k: usize| (3..n_v - 3).contains(&(k / n_u));
+        let x_of = |k: usize| (k % n_u) as f64 - 30.0;
+        let on_top = |k: usize| inner_rows(k) && x_of(k).abs() <= 10.0;
+        let on_fillet = |k: usize| inner_rows(k) && (10.0..12.0).contains(&x_of(k).abs());
+        let top_before = rms(&before, &truth, on_top);
+        let top_after = rms(&values, &truth, on_top);
+        assert!(top_after < 0.4 * top_before, "{top_before} → {top_after}");
+        // The fillet, where a plain smoother rounds the edge, stays at least as good.
+        let fillet_before = rms(&before, &truth, on_fillet);
+        let fillet_after = rms(&values, &truth, on_fillet);
+        assert!(
+            fillet_after < fillet_before,
+            "{fillet_before} → {fillet_after}"
+        );
+        // Its mean does not move: the face's edge is where it was (bias well under the noise).
+        let bias = |keep: &dyn Fn(usize) -> bool| {
+            let (s, n) = (0..truth.len())
+                .filter(|&k| keep(k))
+                .fold((0.0, 0), |(s, n), k| (s + values[k] - truth[k], n + 1));
+            s / n as f64
+        };
+        for d in [9.0, 10.0, 11.0] {
+            let b = bias(&|k| inner_rows(k) && x_of(k).abs() == d);
+            assert!(b.abs() < 0.03, "bias {b} at {d} mm from the centre");
+        }
+    }
+
+    #[test]
+    fn a_scans_correlated_noise_is_taken_out_too() {
+        // A scan's noise sits on its vertices (here every 1.35 mm) and each ray hit
+        // interpolates it, so neighbouring 1 mm nodes share it.
+        const VERTEX_SPACING: f64 = 1.35;
+        let (n_u, n_v) = (60, 40);
+        let (truth, _) = grid(n_u, n_v, 0.0, 0);
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let normal = Normal::new(0.0, 0.2).unwrap();
+        let (lu, lv) = (
+            (n_u as f64 / VERTEX_SPACING) as usize + 2,
+            (n_v as f64 / VERTEX_SPACING) as usize + 2,
+        );
+        let lattice: Vec<f64> = (0..lu * lv).map(|_| normal.sample(&mut rng)).collect();
+        let mut values: Vec<f64> = (0..n_u * n_v)
+            .map(|k| {
+                let (x, y) = (
+                    (k % n_u) as f64 / VERTEX_SPACING,
+                    (k / n_u) as f64 / VERTEX_SPACING,
+                );
+                let (a, b) = (x.floor() as usize, y.floor() as usize);
+                let (s, t) = (x.fract(), y.fract());
+                let at = |i: usize, j: usize| lattice[j * lu + i];
+                truth[k]
+                    + at(a, b) * (1.0 - s) * (1.0 - t)
+                    + at(a + 1, b) * s * (1.0 - t)
+                    + at(a, b + 1) * (1.0 - s) * t
+                    + at(a + 1, b + 1) * s * t
+            })
+            .collect();
+        let before = values.clone();
+        let measured = vec![true; n_u * n_v];
+        let mut field = NodeField {
+            values: &mut values,
+            measured: &measured,
+            n_u,
+            n_v,
+            du: 1.0,
+            dv: 1.0,
+        };
+        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        let inner_rows = |k: usize| (3..n_v - 3).contains(&(k / n_u));
+        let on_top = |k: usize| inner_rows(k) && ((k % n_u) as f64 - 30.0).abs() <= 10.0;
+        let top_before = rms(&before, &truth, on_top);
+        let top_after = rms(&values, &truth, on_top);
+        // The noise is the map's marginal one, not only its finest part.
+        assert!(
+            (summary.noise_mm - top_before).abs() < 0.25 * top_before,
+            "{summary:?} vs {top_before}"
+        );
+        assert!(top_after < 0.6 * top_before, "{top_before} → {top_after}");
+    }
+
+    #[test]
+    fn scattered_values_are_denoised_like_the_grid() {
+        // The lug sampled at jittered points (a mesh's vertices), about one per 1.2 mm².
+        let mut rng = ChaCha8Rng::seed_from_u64(23);
+        let noise = Normal::new(0.0, 0.12).unwrap();
+        let (mut positions, mut truth) = (Vec::new(), Vec::new());
+        for j in 0..36 {
+            for i in 0..55 {
+                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                positions.push([x, y]);
+                truth.push(lug(x - 30.0));
+            }
+        }
+        let mut values: Vec<f64> = truth.iter().map(|t| t + noise.sample(&mut rng)).collect();
+        let before = values.clone();
+        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM).unwrap();
+        assert!((summary.noise_mm - 0.12).abs() < 0.03, "{summary:?}");
+        let inside = |k: usize| {
+            let [x, y] = positions[k];
+            (4.0..36.0).contains(&y) && (x - 30.0).abs() <= 10.0 && (4.0..56.0).contains(&x)
+        };
+        let top_before = rms(&before, &truth, inside);
+        let top_after = rms(&values, &truth, inside);
+        assert!(top_after < 0.45 * top_before, "{top_before} → {top_after}");
+        // The walls keep their shape: nothing there moves by more than the noise explains.
+        let on_wall = |k: usize| {
+            let d = (positions[k][0] - 30.0).abs();
+            (12.5..18.0).contains(&d)
+        };
+        let wall_after = rms(&values, &truth, on_wall);
+        let wall_before = rms(&before, &truth, on_wall);
+        assert!(
+            wall_after <= wall_before * 1.05,
+            "{wall_before} → {wall_after}"
+        );
+    }
+
+    #[test]
+    fn a_clean_map_is_left_as_it_is() {
+        let (n_u, n_v) = (60, 40);
+        let (truth, mut values) = grid(n_u, n_v, 0.0, 1);
+        let measured = vec![true; n_u * n_v];
+        let mut field = NodeField {
+            values: &mut values,
+            measured: &measured,
+            n_u,
+            n_v,
+            du: 1.0,
+            dv: 1.0,
+        };
+        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        assert_eq!(summary.smoothed, 0, "{summary:?}");
+        assert_eq!(values, truth);
+    }
+
+    #[test]
+    fn unmeasured_nodes_are_neither_read_nor_changed() {
+        let (n_u, n_v) = (60, 40);
+        let (_, mut values) = grid(n_u, n_v, 0.12, 3);
+        let measured: Vec<bool> = (0..n_u * n_v).map(|k| k % 7 != 0).collect();
+        for k in (0..n_u * n_v).filter(|k| k % 7 == 0) {
+            values[k] = 1e6;
+        }
+        let before = values.clone();
+        let mut field = NodeField {
+            values: &mut values,
+            measured: &measured,
+            n_u,
+            n_v,
+            du: 1.0,
+            dv: 1.0,
+        };
+        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        assert!(summary.smoothed > 0);
+        for k in (0..n_u * n_v).filter(|k| k % 7 == 0) {
+            assert_eq!(values[k], before[k]);
+        }
+        assert!(
+            values
+                .iter()
+                .all(|v| v.is_finite() && *v < 1e3 || *v == 1e6)
+        );
+    }
+}
