@@ -24,9 +24,10 @@ use rayon::prelude::*;
 /// Radius of the local plane fits (mm): small against a lug's top face (20–40 mm), large
 /// enough to hold 29 nodes of 1 mm.
 pub const DENOISE_RADIUS_MM: f64 = 3.0;
-/// Radius of the local quadratic fits, as a share of [`DENOISE_RADIUS_MM`]: where the tread
-/// curves (a fillet of 3 mm starting off a flat face), a quadratic over 3 mm moved the first
-/// mm of the fillet by −0.05 mm; over 2 mm by a third of that.
+/// Radius of the local quadratic fits, as a share of the plane fits' radius: where the tread
+/// curves (the test lug's 3 mm fillet starting off its flat face), a quadratic over 3 mm
+/// moved the fillet's first mm by −0.05 mm on average; over 2 mm, with the plane over 3 mm on
+/// the face, by under 0.002 mm.
 const QUADRATIC_SHARE: f64 = 2.0 / 3.0;
 /// Tukey's biweight constant (95 % efficiency for Gaussian noise), in units of σ.
 const TUKEY_C: f64 = 4.685;
@@ -37,7 +38,7 @@ const IRLS_ROUNDS: usize = 4;
 const START_SIGMAS: f64 = 8.0;
 /// Largest change of a node where the tread curves, in σ: a quadratic that would move it
 /// further is following something other than the noise (an edge it cannot take), and the
-/// node keeps its value.
+/// node keeps its value (changes up to one σ less are taken whole, linearly between).
 const MAX_CHANGE_SIGMAS: f64 = 3.0;
 /// Total weight (nodes) from which a fit is fully trusted: six coefficients need a margin.
 const FULL_FIT_WEIGHT: f64 = 12.0;
@@ -76,6 +77,20 @@ pub struct DenoiseSummary {
     pub kept: usize,
     /// RMS of the changes (mm).
     pub rms_change_mm: f64,
+}
+
+impl DenoiseSummary {
+    /// A clean scan's: nothing changed of `values` values.
+    fn clean(noise_mm: f64, radius_mm: f64, values: usize) -> DenoiseSummary {
+        DenoiseSummary {
+            noise_mm,
+            radius_mm,
+            smoothed: 0,
+            planar: 0,
+            kept: values,
+            rms_change_mm: 0.0,
+        }
+    }
 }
 
 impl std::fmt::Display for DenoiseSummary {
@@ -451,14 +466,7 @@ pub fn denoise_map(field: &mut NodeField, radius_mm: f64) -> Option<DenoiseSumma
         .filter(|(m, v)| **m && v.is_finite())
         .count();
     if sigma < MIN_NOISE_MM {
-        return Some(DenoiseSummary {
-            noise_mm: sigma,
-            radius_mm,
-            smoothed: 0,
-            planar: 0,
-            kept: measured_count,
-            rms_change_mm: 0.0,
-        });
+        return Some(DenoiseSummary::clean(sigma, radius_mm, measured_count));
     }
     let reader: &NodeField = field;
     let changes: Vec<Vec<(f64, NodeFit)>> = (0..reader.n_v)
@@ -548,14 +556,7 @@ pub fn denoise_scattered(
         .collect();
     let sigma = noise_of_spreads(spreads)?;
     if sigma < MIN_NOISE_MM {
-        return Some(DenoiseSummary {
-            noise_mm: sigma,
-            radius_mm,
-            smoothed: 0,
-            planar: 0,
-            kept: usable.len(),
-            rms_change_mm: 0.0,
-        });
+        return Some(DenoiseSummary::clean(sigma, radius_mm, usable.len()));
     }
     let changes: Vec<(usize, (f64, NodeFit))> = usable
         .par_iter()
@@ -620,6 +621,24 @@ mod tests {
         (truth, noisy)
     }
 
+    /// Denoises a 1 mm grid with the default radius.
+    fn denoise_grid(
+        values: &mut [f64],
+        measured: &[bool],
+        n_u: usize,
+        n_v: usize,
+    ) -> DenoiseSummary {
+        let mut field = NodeField {
+            values,
+            measured,
+            n_u,
+            n_v,
+            du: 1.0,
+            dv: 1.0,
+        };
+        denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap()
+    }
+
     fn rms(a: &[f64], b: &[f64], keep: impl Fn(usize) -> bool) -> f64 {
         let (s, n) = a
             .iter()
@@ -637,15 +656,7 @@ mod tests {
         let (truth, mut values) = grid(n_u, n_v, noise, 7);
         let before = values.clone();
         let measured = vec![true; n_u * n_v];
-        let mut field = NodeField {
-            values: &mut values,
-            measured: &measured,
-            n_u,
-            n_v,
-            du: 1.0,
-            dv: 1.0,
-        };
-        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        let summary = denoise_grid(&mut values, &measured, n_u, n_v);
         assert!(
             (summary.noise_mm - noise).abs() < 0.15 * noise,
             "{summary:?}"
@@ -710,15 +721,7 @@ mod tests {
             .collect();
         let before = values.clone();
         let measured = vec![true; n_u * n_v];
-        let mut field = NodeField {
-            values: &mut values,
-            measured: &measured,
-            n_u,
-            n_v,
-            du: 1.0,
-            dv: 1.0,
-        };
-        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        let summary = denoise_grid(&mut values, &measured, n_u, n_v);
         let inner_rows = |k: usize| (3..n_v - 3).contains(&(k / n_u));
         let on_top = |k: usize| inner_rows(k) && ((k % n_u) as f64 - 30.0).abs() <= 10.0;
         let top_before = rms(&before, &truth, on_top);
@@ -774,15 +777,7 @@ mod tests {
         let (n_u, n_v) = (60, 40);
         let (truth, mut values) = grid(n_u, n_v, 0.0, 1);
         let measured = vec![true; n_u * n_v];
-        let mut field = NodeField {
-            values: &mut values,
-            measured: &measured,
-            n_u,
-            n_v,
-            du: 1.0,
-            dv: 1.0,
-        };
-        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        let summary = denoise_grid(&mut values, &measured, n_u, n_v);
         assert_eq!(summary.smoothed, 0, "{summary:?}");
         assert_eq!(values, truth);
     }
@@ -796,15 +791,7 @@ mod tests {
             values[k] = 1e6;
         }
         let before = values.clone();
-        let mut field = NodeField {
-            values: &mut values,
-            measured: &measured,
-            n_u,
-            n_v,
-            du: 1.0,
-            dv: 1.0,
-        };
-        let summary = denoise_map(&mut field, DENOISE_RADIUS_MM).unwrap();
+        let summary = denoise_grid(&mut values, &measured, n_u, n_v);
         assert!(summary.smoothed > 0);
         for k in (0..n_u * n_v).filter(|k| k % 7 == 0) {
             assert_eq!(values[k], before[k]);
