@@ -244,6 +244,7 @@ fn map_summary(
         thickness_min_mm: s.min_mm,
         thickness_max_mm: s.max_mm,
         thickness_mean_mm: s.mean_mm,
+        denoise: baked.map.info.denoise,
         filled: s.filled,
         cut: s.cut,
         frame_rms_mm: baked.frame.rms_mm,

@@ -539,6 +539,13 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
                         m.thickness_min_mm, m.thickness_max_mm, m.thickness_mean_mm
                     ),
                 ),
+                (
+                    "denoise".into(),
+                    m.denoise.map_or_else(
+                        || "kept in the map (baked with --denoise off)".to_string(),
+                        |d| d.to_string(),
+                    ),
+                ),
             ]),
             Block::Figures(vec![
                 Figure::png(

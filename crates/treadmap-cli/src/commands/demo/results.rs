@@ -273,6 +273,8 @@ pub struct MapSummary {
     pub thickness_min_mm: f64,
     pub thickness_max_mm: f64,
     pub thickness_mean_mm: f64,
+    /// What the bake did about the reference scan's noise.
+    pub denoise: Option<treadmap::bake::DenoiseSummary>,
     pub filled: usize,
     pub cut: usize,
     pub frame_rms_mm: f64,
