@@ -27,7 +27,7 @@ pub const DENOISE_RADIUS_MM: f64 = 3.0;
 /// Radius of the local quadratic fits, as a share of the plane fits' radius: where the tread
 /// curves (the test lug's 3 mm fillet starting off its flat face), a quadratic over 3 mm
 /// moved the fillet's first mm by −0.05 mm on average; over 2 mm, with the plane over 3 mm on
-/// the face, by under 0.002 mm.
+/// the face, by −0.02 mm.
 const QUADRATIC_SHARE: f64 = 2.0 / 3.0;
 /// Tukey's biweight constant (95 % efficiency for Gaussian noise), in units of σ.
 const TUKEY_C: f64 = 4.685;
