@@ -260,7 +260,7 @@ impl ShellCoordinates {
             })
             .collect();
         // The heights carry the reference scan's noise as the map's thickness did before the
-        // bake took it out: take it out the same way, over the chart.
+        // bake took it out: take it out the same way, over the chart (periodic in u).
         let denoise = map.info.denoise.and_then(|d| {
             let chart: Vec<[f64; 2]> = cell
                 .iter()
@@ -273,7 +273,8 @@ impl ShellCoordinates {
                 })
                 .collect();
             let mut heights: Vec<f64> = h.iter().map(|&x| x as f64).collect();
-            let summary = denoise_scattered(&chart, &mut heights, d.radius_mm)?;
+            let summary =
+                denoise_scattered(&chart, &mut heights, d.radius_mm, Some(grid.circumference))?;
             for (out, new) in h.iter_mut().zip(&heights) {
                 *out = *new as f32;
             }

@@ -498,34 +498,57 @@ pub fn denoise_map(field: &mut NodeField, radius_mm: f64) -> Option<DenoiseSumma
 
 /// Takes the scan's noise out of scattered `values` at chart positions `positions` (mm; the
 /// reference outer mesh's heights in shell coordinates, say), as [`denoise_map`] does for the
-/// node grid, with fits of `radius_mm`. `None` with too few points to tell the noise from.
+/// node grid, with fits of `radius_mm`. With `period_x` the first coordinate wraps (the chart's
+/// u around the tyre), so a point by the seam is fitted with its neighbours across it. `None`
+/// with too few points to tell the noise from.
 pub fn denoise_scattered(
     positions: &[[f64; 2]],
     values: &mut [f64],
     radius_mm: f64,
+    period_x: Option<f64>,
 ) -> Option<DenoiseSummary> {
     let usable: Vec<usize> = (0..values.len())
         .filter(|&k| values[k].is_finite() && positions[k].iter().all(|c| c.is_finite()))
         .collect();
-    let entries: Vec<[f64; 2]> = usable.iter().map(|&k| positions[k]).collect();
+    // The tree holds every usable point and, with a period, the images across the seam of
+    // those within a radius of it; `owner` names the point each entry stands for.
+    let period_x = period_x.filter(|p| p.is_finite() && *p > 2.0 * radius_mm);
+    let wrapped = |k: usize| {
+        let [x, y] = positions[k];
+        [period_x.map_or(x, |p| x.rem_euclid(p)), y]
+    };
+    let mut entries: Vec<[f64; 2]> = usable.iter().map(|&k| wrapped(k)).collect();
+    let mut owner = usable.clone();
+    if let Some(period) = period_x {
+        for &k in &usable {
+            let [x, y] = wrapped(k);
+            if x < radius_mm {
+                entries.push([x + period, y]);
+                owner.push(k);
+            }
+            if x > period - radius_mm {
+                entries.push([x - period, y]);
+                owner.push(k);
+            }
+        }
+    }
     let tree: ImmutableKdTree<f64, 2> = ImmutableKdTree::new_from_slice(&entries).ok()?;
     let narrow_radius = QUADRATIC_SHARE * radius_mm;
     let reader: &[f64] = values;
     let neighbours = |k: usize, out: &mut Vec<Neighbour>| {
         out.clear();
-        let [x, y] = positions[k];
+        let [x, y] = wrapped(k);
         let found = tree
             .query(&[x, y])
             .within::<SquaredEuclidean<f64>>(radius_mm * radius_mm)
             .unsorted()
             .execute();
         out.extend(found.iter().map(|n| {
-            let other = usable[n.item as usize];
-            let [ox, oy] = positions[other];
+            let [ox, oy] = entries[n.item as usize];
             let (dx, dy) = (ox - x, oy - y);
             Neighbour {
                 row: design_row(dx / radius_mm, dy / radius_mm),
-                value: reader[other] - reader[k],
+                value: reader[owner[n.item as usize]] - reader[k],
                 narrow: dx * dx + dy * dy <= narrow_radius * narrow_radius,
             }
         }));
@@ -750,7 +773,7 @@ mod tests {
         }
         let mut values: Vec<f64> = truth.iter().map(|t| t + noise.sample(&mut rng)).collect();
         let before = values.clone();
-        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM).unwrap();
+        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM, None).unwrap();
         assert!((summary.noise_mm - 0.12).abs() < 0.03, "{summary:?}");
         let inside = |k: usize| {
             let [x, y] = positions[k];
@@ -770,6 +793,51 @@ mod tests {
             wall_after <= wall_before * 1.05,
             "{wall_before} → {wall_after}"
         );
+    }
+
+    #[test]
+    fn a_periodic_chart_has_no_seam() {
+        // A ring of jittered points, 66 mm round, a lug straddling the seam at u = 0: cut at
+        // u = 0 or half way round, the fits see the same neighbours and give the same values.
+        const PERIOD: f64 = 66.0;
+        let mut rng = ChaCha8Rng::seed_from_u64(29);
+        let noise = Normal::new(0.0, 0.12).unwrap();
+        let mut positions = Vec::new();
+        let mut values = Vec::new();
+        for j in 0..30 {
+            for i in 0..60 {
+                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let across_seam = if x > PERIOD / 2.0 { x - PERIOD } else { x };
+                positions.push([x, y]);
+                values.push(lug(across_seam) + noise.sample(&mut rng));
+            }
+        }
+        let shifted: Vec<[f64; 2]> = positions
+            .iter()
+            .map(|[x, y]| [(x + PERIOD / 2.0).rem_euclid(PERIOD), *y])
+            .collect();
+        let denoised = |positions: &[[f64; 2]], period: Option<f64>| {
+            let mut out = values.clone();
+            denoise_scattered(positions, &mut out, DENOISE_RADIUS_MM, period).unwrap();
+            out
+        };
+        let at_seam = denoised(&positions, Some(PERIOD));
+        let half_way = denoised(&shifted, Some(PERIOD));
+        let worst = at_seam
+            .iter()
+            .zip(&half_way)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-6, "the seam shows: {worst} mm");
+        // Without the period the points by the seam are fitted from one side only.
+        let cut = denoised(&positions, None);
+        let worst_cut = cut
+            .iter()
+            .zip(&half_way)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst_cut > 1e-3, "{worst_cut}");
     }
 
     #[test]
