@@ -31,7 +31,7 @@ pub use frame::{AxesSource, PlaneFrame};
 pub use lift_off::{LiftOff, TREAD_TOP_CELL_MM, TREAD_TOP_MAX_SLOPE, measure_lift_off};
 pub use plane::{
     MAX_BEYOND_FRACTION, Penetration, Plane, PlaneFit, SideCounts, fit_contact_plane,
-    orient_given_plane, penetration_rms,
+    level_found_plane_by_area, orient_given_plane, penetration_rms,
 };
 pub use print::{
     MIN_PRINT_CONTRAST, PRINT_SPECK_MM2, PrintComparison, PrintMask, PrintScan, compare_print,
@@ -188,22 +188,29 @@ pub fn measure_contact(
         Some(plane) => orient_given_plane(positions, plane, tolerance)?,
         None => fit_contact_plane(positions, tolerance, MIN_REAL_BAND_MM)?,
     };
-    let plane = plane_fit.plane;
-    let clearance: Vec<f64> = positions
-        .par_iter()
-        .map(|p| plane.signed_distance(p))
-        .collect();
 
+    // A point cloud is triangulated in the plane; only the plane's normal matters for that,
+    // so the level may still move afterwards.
     let triangulated = estimate.faces.is_empty();
     let owned;
     let mesh = if triangulated {
-        let frame = PlaneFrame::with_any_axes(&plane, positions[0]);
+        let frame = PlaneFrame::with_any_axes(&plane_fit.plane, positions[0]);
         let faces = triangulate_in_plane(positions, &frame)?;
         owned = TriangleMesh::new(estimate.vertices.clone(), faces);
         &owned
     } else {
         estimate
     };
+    let plane_fit = if plane_fit.fitted {
+        level_found_plane_by_area(mesh, plane_fit, tolerance, MIN_REAL_BAND_MM)?
+    } else {
+        plane_fit
+    };
+    let plane = plane_fit.plane;
+    let clearance: Vec<f64> = positions
+        .par_iter()
+        .map(|p| plane.signed_distance(p))
+        .collect();
 
     let mut uncertainty = match options.sigma_mm {
         _ if options.uncompressed => Uncertainty {

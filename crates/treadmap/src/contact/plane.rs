@@ -3,7 +3,7 @@
 //! refinement onto the level of the real contact).
 
 use super::error::ContactError;
-use crate::geometry::{Point, Vector};
+use crate::geometry::{Point, TriangleMesh, Vector};
 use nalgebra::{Matrix3, SymmetricEigen};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -511,6 +511,125 @@ fn refine_to_contact_level(
         }
     }
     (plane, MAX_REFINEMENT_ITERATIONS)
+}
+
+/// A found plane moved onto the contact level as the obstacle sees the surface (by area, see
+/// `relevel_by_area`), its normal kept. For a point cloud, `mesh` is its triangulation in the
+/// plane.
+pub fn level_found_plane_by_area(
+    mesh: &TriangleMesh,
+    fit: PlaneFit,
+    tolerance: f64,
+    min_band_mm: f64,
+) -> Result<PlaneFit, ContactError> {
+    let positions = mesh.positions();
+    let areas = vertex_areas_seen_along(mesh, &fit.plane.normal);
+    let (plane, iterations) = relevel_by_area(positions, &areas, fit.plane, tolerance, min_band_mm);
+    let sides = SideCounts::of(positions, &plane, tolerance);
+    if !sides.is_supporting_at_contact() {
+        return Err(sides.cutting_error(tolerance));
+    }
+    Ok(fit_summary(
+        positions,
+        plane,
+        tolerance,
+        fit.fitted,
+        fit.refinement_iterations + iterations,
+    ))
+}
+
+/// Per-vertex area of a mesh as an obstacle with this normal sees it: a third of the
+/// projected area of every triangle round the vertex (mm²). A steep lug wall, however densely
+/// meshed, weighs almost nothing; a top face weighs its footprint.
+fn vertex_areas_seen_along(mesh: &TriangleMesh, normal: &Vector) -> Vec<f64> {
+    let positions = mesh.positions();
+    let mut areas = vec![0.0; positions.len()];
+    for face in &mesh.faces {
+        let [a, b, c] = face.map(|i| positions[i as usize]);
+        let third = (b - a).cross(&(c - a)).dot(normal).abs() / 6.0;
+        for i in face {
+            areas[*i as usize] += third;
+        }
+    }
+    areas
+}
+
+/// Moves a found plane, normal held, onto the contact level measured by area rather than by
+/// vertex: the trimmed mode of `refine_to_contact_level` with each vertex weighted by its
+/// `areas` (`vertex_areas_seen_along`). Returns the plane and the iterations taken.
+///
+/// Why: a vertex count weighs the surface by how densely it was meshed. An estimate carried
+/// through from a full-resolution outer mesh (`apply --method shell`) has most of its vertices
+/// on the lug walls, and the rounded wall tops within a few σ of the plane pull a vertex-count
+/// level towards the tyre: on the synthetic agri plates of 20–40 mm, 0.16–0.25 mm off the true
+/// level against 0.01–0.19 mm for the map method's even grid; by area, 0.01–0.05 mm for both.
+fn relevel_by_area(
+    positions: &[Point],
+    areas: &[f64],
+    start: Plane,
+    tolerance: f64,
+    min_band_mm: f64,
+) -> (Plane, usize) {
+    // Heights along the fixed normal, once: the iterations only move the offset.
+    let heights: Vec<(f64, f64)> = positions
+        .par_iter()
+        .zip(areas)
+        .filter(|(p, a)| **a > 0.0 && p.coords.iter().all(|c| c.is_finite()))
+        .map(|(p, &a)| (start.normal.dot(&p.coords), a))
+        .collect();
+    let mut plane = start;
+    for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
+        let offset = plane.offset;
+        let below = weighted_sums(&heights, offset, |c| (-tolerance..0.0).contains(&c));
+        let sigma = if below.weight > 0.0 {
+            (below.weighted_square / below.weight).sqrt()
+        } else {
+            0.0
+        };
+        let window = (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance);
+        let band = weighted_sums(&heights, offset, |c| c.abs() <= window);
+        if band.weight <= 0.0 {
+            return (plane, iteration - 1);
+        }
+        // The band's weighted mean clearance moves onto the plane.
+        let moved = band.weighted_clearance / band.weight;
+        plane.offset -= moved;
+        if moved.abs() < REFINEMENT_CONVERGED_MM {
+            return (plane, iteration);
+        }
+    }
+    (plane, MAX_REFINEMENT_ITERATIONS)
+}
+
+/// Σw, Σw·c and Σw·c² over the clearances c = height + offset that `keep` selects.
+#[derive(Clone, Copy, Default)]
+struct WeightedSums {
+    weight: f64,
+    weighted_clearance: f64,
+    weighted_square: f64,
+}
+
+fn weighted_sums(
+    heights: &[(f64, f64)],
+    offset: f64,
+    keep: impl Fn(f64) -> bool + Sync,
+) -> WeightedSums {
+    heights
+        .par_iter()
+        .fold(WeightedSums::default, |mut s, &(h, w)| {
+            let c = h + offset;
+            if keep(c) {
+                s.weight += w;
+                s.weighted_clearance += w * c;
+                s.weighted_square += w * c * c;
+            }
+            s
+        })
+        .reduce(WeightedSums::default, |a, b| WeightedSums {
+            weight: a.weight + b.weight,
+            weighted_clearance: a.weighted_clearance + b.weighted_clearance,
+            weighted_square: a.weighted_square + b.weighted_square,
+        })
 }
 
 /// The spread of the estimate below the plane within the tolerance.

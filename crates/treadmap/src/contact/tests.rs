@@ -2,7 +2,7 @@
 
 use super::analytic::{PressedTread, PrintRendering, scan_footprint, scan_print};
 use super::*;
-use crate::geometry::{Point, Vector};
+use crate::geometry::{Point, PointCloud, Vector};
 use nalgebra::Isometry3;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -528,5 +528,87 @@ fn a_print_with_no_ink_near_the_footprint_is_refused() {
             Err(PrintError::NoInkNearFootprint { regions: 1, .. })
         ),
         "{result:?}"
+    );
+}
+
+/// `mesh` with every triangle steeper than 45° to the plate split in four, `times` over (the
+/// new vertices are not shared between neighbours: the surface is the same, meshed more
+/// densely on its walls, as a full-resolution outer mesh is).
+fn walls_meshed_densely(mesh: &TriangleMesh, plate_normal: &Vector, times: usize) -> TriangleMesh {
+    let mut positions = mesh.positions().to_vec();
+    let mut faces = mesh.faces.clone();
+    for _ in 0..times {
+        let mut next = Vec::with_capacity(faces.len() * 2);
+        for face in faces {
+            let [a, b, c] = face.map(|i| positions[i as usize]);
+            let normal = (b - a).cross(&(c - a));
+            if normal.dot(plate_normal).abs() >= normal.norm() * 0.5_f64.sqrt() {
+                next.push(face);
+                continue;
+            }
+            let first = positions.len() as u32;
+            positions.extend([
+                Point::from((a.coords + b.coords) / 2.0),
+                Point::from((b.coords + c.coords) / 2.0),
+                Point::from((c.coords + a.coords) / 2.0),
+            ]);
+            let [ab, bc, ca] = [first, first + 1, first + 2];
+            let [i, j, k] = face;
+            next.extend([[i, ab, ca], [ab, j, bc], [ca, bc, k], [ab, bc, ca]]);
+        }
+        faces = next;
+    }
+    TriangleMesh::new(PointCloud::from_positions(positions), faces)
+}
+
+#[test]
+fn the_found_level_does_not_depend_on_how_densely_the_walls_are_meshed() {
+    // Blocks with rounded top edges, pressed flat, with estimation noise: the rounded wall
+    // tops lie within the level window. Counting vertices, the walls' share of them decides
+    // the level; counting area as the obstacle sees it, it does not.
+    let tread = PressedTread {
+        edge_radius: 3.0,
+        ..small_tread(20.0)
+    };
+    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+    let truth = Plane::from_coefficients(coefficients).unwrap();
+    let dense = walls_meshed_densely(&mesh, &truth.normal, 3);
+    assert!(dense.positions().len() > 2 * mesh.positions().len());
+    let (coarse, dense) = (with_noise(mesh, 0.15, 11), with_noise(dense, 0.15, 12));
+    let centre = Point::from(camera_pose().translation.vector);
+    let level = |plane: &Plane| plane.signed_distance(&centre);
+    let by_vertex = |m: &TriangleMesh| {
+        level(
+            &fit_contact_plane(m.positions(), 2.0, MIN_REAL_BAND_MM)
+                .unwrap()
+                .plane,
+        )
+    };
+    let by_area = |m: &TriangleMesh| {
+        level(
+            &measure_contact(
+                m,
+                &ContactOptions {
+                    uncompressed: true,
+                    ..ContactOptions::default()
+                },
+            )
+            .unwrap()
+            .plane_fit
+            .plane,
+        )
+    };
+    let (vertex_coarse, vertex_dense) = (by_vertex(&coarse), by_vertex(&dense));
+    let (area_coarse, area_dense) = (by_area(&coarse), by_area(&dense));
+    let levels = format!(
+        "level at the contact centre, by vertex {vertex_coarse:+.4} / {vertex_dense:+.4} mm, \
+         by area {area_coarse:+.4} / {area_dense:+.4} mm (coarse / dense walls)"
+    );
+    // Measured: by vertex −0.016 / −1.886 mm, by area −0.016 / −0.017 mm.
+    assert!((vertex_dense - vertex_coarse).abs() > 0.5, "{levels}");
+    assert!((area_dense - area_coarse).abs() < 0.01, "{levels}");
+    assert!(
+        area_coarse.abs() < 0.05 && area_dense.abs() < 0.05,
+        "{levels}"
     );
 }
