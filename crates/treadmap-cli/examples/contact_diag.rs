@@ -11,6 +11,7 @@
 //! CASE_DIR is a `treadmap synth` case (`truth.json`, `outer_truth.ply`). `unloaded` measures
 //! the exact unloaded surface: `outer_truth.ply` with every vertex moved beyond the plate by
 //! its `compression`. PLANE: `true` (the plate), `auto` (the one `contact` finds),
+//! `axle:X,Y,Z` (the one `contact --axle X,Y,Z` finds, parallel to the wheel's axle),
 //! `true-normal` (the true normal at the found plane's level under the true contact),
 //! `true-level` (the found normal through the true contact), or `onesidedW` (the found plane
 //! turned about its contact's centre to the orientation of the area-weighted least squares on
@@ -84,9 +85,18 @@ fn main() -> Result<()> {
         uncompressed: true,
         ..ContactOptions::default()
     };
+    let mut axle = None;
     let plane = match args[3].as_str() {
         "true" => Some(true_plane),
         "auto" => None,
+        given if given.starts_with("axle:") => {
+            let a: Vec<f64> = given["axle:".len()..]
+                .split(',')
+                .map(|v| v.parse().context("axle:X,Y,Z"))
+                .collect::<Result<_>>()?;
+            axle = Some(Vector3::new(a[0], a[1], a[2]).normalize());
+            None
+        }
         turn if turn.starts_with("onesided") => {
             // The found plane turned, about the foot of its contact's centre, to the
             // orientation of the one-sided area-weighted fit.
@@ -116,7 +126,13 @@ fn main() -> Result<()> {
             })
         }
     };
-    let patch = measure_contact(&estimate, &uncompressed(plane))?;
+    let patch = measure_contact(
+        &estimate,
+        &ContactOptions {
+            parallel_to_axle: axle,
+            ..uncompressed(plane)
+        },
+    )?;
     let unloaded = measure_contact(&unloaded_mesh, &uncompressed(Some(true_plane)))?;
     let d = Diagnosis::new(&truth_patch, &patch, &unloaded);
     d.plane(&true_plane, &centre);

@@ -410,3 +410,84 @@ fn outputs_never_overwrite_inputs() {
     );
     assert!(!dir.path().join("c.json").exists());
 }
+
+#[test]
+fn the_axle_keeps_the_found_plane_parallel_to_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, plane) = tread(15.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    // The tread's y runs across it, along the axle.
+    let axle = camera_from_tread().rotation * Vector3::y();
+    // The pose apply --json writes: wheel_from_camera, whose +z is the axle.
+    let wheel_from_camera = nalgebra::Rotation3::rotation_between(&axle, &Vector3::z())
+        .unwrap()
+        .to_homogeneous();
+    let rows: Vec<Vec<f64>> = (0..4)
+        .map(|r| (0..4).map(|c| wheel_from_camera[(r, c)]).collect())
+        .collect();
+    std::fs::write(
+        dir.path().join("apply.json"),
+        serde_json::json!({ "summary": {}, "wheel_from_camera": rows }).to_string(),
+    )
+    .unwrap();
+    let given = format!("{},{},{}", axle.x, axle.y, axle.z);
+    for (argument, json) in [
+        (given.as_str(), "numbers.json"),
+        ("apply.json", "file.json"),
+    ] {
+        let out = treadmap(
+            &[
+                "contact",
+                "--estimate",
+                "estimate.ply",
+                "--json",
+                json,
+                "--axle",
+                argument,
+            ],
+            dir.path(),
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        assert!(
+            out.stdout.contains("found, parallel to the axle"),
+            "{}",
+            out.stdout
+        );
+        let report = read_json(dir.path(), json);
+        let found: Vec<f64> = serde_json::from_value(report["plane"].clone()).unwrap();
+        let normal = Vector3::new(found[0], found[1], found[2]);
+        assert!(normal.dot(&axle).abs() < 1e-9, "{found:?} across {axle:?}");
+        let dot: f64 = (0..3).map(|i| found[i] * plane[i]).sum();
+        assert!(dot > 1.0 - 1e-9, "{found:?} vs {plane:?}");
+        let reported: Vec<f64> =
+            serde_json::from_value(report["plane_fit"]["parallel_to_axle"].clone()).unwrap();
+        assert!((Vector3::new(reported[0], reported[1], reported[2]) - axle).norm() < 1e-9);
+    }
+
+    // No direction, a list that is not three numbers, and a given plane as well: usage errors.
+    for extra in [
+        vec!["--axle", "0,0,0"],
+        vec!["--axle", "1,2"],
+        vec!["--axle", &given, "--plane", "0,0,1,-5"],
+    ] {
+        let mut args = vec!["contact", "--estimate", "estimate.ply", "--json", "u.json"];
+        args.extend(extra.iter().copied());
+        let out = treadmap(&args, dir.path());
+        assert_eq!(out.code, 2, "{extra:?}: {}", out.stderr);
+        assert!(!dir.path().join("u.json").exists());
+    }
+    // A file that is missing, or is not apply's JSON.
+    assert_fails_cleanly(
+        dir.path(),
+        &["--axle", "missing.json"],
+        "missing.json",
+        "No such file",
+    );
+    std::fs::write(dir.path().join("other.json"), "{\"plane\": [0, 0, 1, 0]}").unwrap();
+    assert_fails_cleanly(
+        dir.path(),
+        &["--axle", "other.json"],
+        "other.json",
+        "no `wheel_from_camera`",
+    );
+}

@@ -6,6 +6,7 @@
 use crate::paths::ensure_not_input;
 use anyhow::{Context, Result, bail};
 use clap::Args;
+use nalgebra::Vector3;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 use treadmap::contact::{
@@ -27,6 +28,12 @@ pub struct ContactArgs {
     /// the estimate's frame, either orientation.
     #[arg(long, default_value = "auto", allow_hyphen_values = true, value_parser = parse_plane)]
     plane: PlaneArg,
+    /// With `--plane auto`: the obstacle is parallel to the wheel's axle (a plate or the ground
+    /// under a wheel without camber), which fixes the plane's tilt across the tread. The axle
+    /// as X,Y,Z in the estimate's frame, or the JSON `treadmap apply --json` wrote for this
+    /// estimate (its `wheel_from_camera`).
+    #[arg(long, allow_hyphen_values = true, value_parser = parse_axle)]
+    axle: Option<AxleArg>,
     /// Surface within this distance of the obstacle counts as contact (mm; the paper's band).
     #[arg(long, default_value_t = contact::DEFAULT_TOLERANCE_MM, value_parser = positive_mm)]
     tolerance: f64,
@@ -67,6 +74,12 @@ enum PlaneArg {
     Given([f64; 4]),
 }
 
+#[derive(Clone, Debug)]
+enum AxleArg {
+    Given(Vector3<f64>),
+    FromApply(PathBuf),
+}
+
 #[derive(Clone, Copy, Debug)]
 enum SigmaArg {
     Auto,
@@ -88,6 +101,46 @@ fn parse_plane(s: &str) -> Result<PlaneArg, String> {
     Plane::from_coefficients(coefficients)
         .ok_or_else(|| format!("`{s}` has no normal (A, B, C must be finite and not all 0)"))?;
     Ok(PlaneArg::Given(coefficients))
+}
+
+fn parse_axle(s: &str) -> Result<AxleArg, String> {
+    let numbers: Option<Vec<f64>> = s.split(',').map(|v| v.trim().parse().ok()).collect();
+    match numbers {
+        Some(v) if v.len() == 3 => {
+            let axle = Vector3::new(v[0], v[1], v[2]);
+            if axle.iter().all(|c| c.is_finite()) && axle.norm() > 0.0 {
+                Ok(AxleArg::Given(axle / axle.norm()))
+            } else {
+                Err(format!("`{s}` is not a direction (finite, not all 0)"))
+            }
+        }
+        _ if s.contains(',') => Err(format!(
+            "`{s}` is not three numbers X,Y,Z or the JSON of treadmap apply --json"
+        )),
+        _ => Ok(AxleArg::FromApply(PathBuf::from(s))),
+    }
+}
+
+/// The axle in the camera (estimate) frame from `apply --json`: the wheel frame's +z.
+fn axle_from_apply_json(path: &Path) -> Result<Vector3<f64>> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path).with_context(|| name.to_string())?;
+    let json: serde_json::Value =
+        serde_json::from_str(&text).with_context(|| format!("{name}: not JSON"))?;
+    let rows: [[f64; 4]; 4] = serde_json::from_value(json["wheel_from_camera"].clone())
+        .map_err(|_| {
+            anyhow::anyhow!(
+                "{name}: no `wheel_from_camera` (4 rows of 4 numbers); is this the JSON of treadmap apply --json?"
+            )
+        })?;
+    // The rotation's rows are the wheel axes seen from the camera; the axle is the third.
+    let axle = Vector3::new(rows[2][0], rows[2][1], rows[2][2]);
+    if !axle.iter().all(|c| c.is_finite()) || (axle.norm() - 1.0).abs() > 1e-3 {
+        bail!(
+            "{name}: `wheel_from_camera` is not a rigid pose (its third row is not a unit vector)"
+        );
+    }
+    Ok(axle.normalize())
 }
 
 fn parse_sigma(s: &str) -> Result<SigmaArg, String> {
@@ -159,6 +212,8 @@ struct PlaneFitJson {
     beyond_fraction: f64,
     max_penetration_mm: f64,
     refinement_iterations: usize,
+    /// The axle a found plane was kept parallel to (`--axle`), estimate frame.
+    parallel_to_axle: Option<[f64; 3]>,
 }
 
 #[derive(Serialize)]
@@ -256,10 +311,27 @@ struct LoadedPrint {
 }
 
 pub fn run(args: ContactArgs) -> Result<()> {
-    let inputs: Vec<&Path> = [Some(args.estimate.as_path()), args.print.as_deref()]
-        .into_iter()
-        .flatten()
-        .collect();
+    if let (PlaneArg::Given(_), Some(_)) = (&args.plane, &args.axle) {
+        let mut command = ContactArgs::augment_args(clap::Command::new("treadmap contact"));
+        command
+            .error(
+                clap::error::ErrorKind::ArgumentConflict,
+                "--axle constrains the plane --plane auto finds; a given --plane A,B,C,D is used as it is",
+            )
+            .exit();
+    }
+    let apply_json = match &args.axle {
+        Some(AxleArg::FromApply(path)) => Some(path.as_path()),
+        _ => None,
+    };
+    let inputs: Vec<&Path> = [
+        Some(args.estimate.as_path()),
+        args.print.as_deref(),
+        apply_json,
+    ]
+    .into_iter()
+    .flatten()
+    .collect();
     let outputs: Vec<&Path> = [
         Some(args.json.as_path()),
         args.image.as_deref(),
@@ -286,6 +358,11 @@ pub fn run(args: ContactArgs) -> Result<()> {
         }
     }
 
+    let axle = match &args.axle {
+        Some(AxleArg::Given(axle)) => Some(*axle),
+        Some(AxleArg::FromApply(path)) => Some(axle_from_apply_json(path)?),
+        None => None,
+    };
     let scan = treadmap_io::read_scan(&args.estimate)?;
     let print = match (&args.print, args.print_dpi) {
         (Some(path), Some(dpi)) => {
@@ -307,6 +384,7 @@ pub fn run(args: ContactArgs) -> Result<()> {
             PlaneArg::Auto => None,
             PlaneArg::Given(c) => Plane::from_coefficients(c),
         },
+        parallel_to_axle: axle,
         tolerance_mm: args.tolerance,
         sigma_mm: match args.sigma {
             SigmaArg::Auto => None,
@@ -331,6 +409,7 @@ pub fn run(args: ContactArgs) -> Result<()> {
         &args,
         &scan.mesh,
         &patch,
+        options.parallel_to_axle,
         print.as_ref().zip(comparison.as_ref()),
     );
     let json = serde_json::to_string_pretty(&report)? + "\n";
@@ -373,6 +452,7 @@ fn report(
     args: &ContactArgs,
     mesh: &treadmap::TriangleMesh,
     patch: &ContactPatch,
+    axle: Option<Vector3<f64>>,
     print: Option<(&LoadedPrint, &PrintComparison)>,
 ) -> Report {
     let fit = &patch.plane_fit;
@@ -391,6 +471,7 @@ fn report(
             beyond_fraction: fit.beyond_fraction,
             max_penetration_mm: fit.max_penetration_mm,
             refinement_iterations: fit.refinement_iterations,
+            parallel_to_axle: fit.fitted.then(|| axle.map(|a| a.into())).flatten(),
         },
         tolerance_mm: args.tolerance,
         tolerance_band: FootprintJson::of(band),
@@ -672,7 +753,11 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
     let [a, b, c, d] = fit.plane.coefficients();
     println!(
         "plane ({}): {a:.6} x + {b:.6} y + {c:.6} z + {d:.3} = 0; {} vertices within {} mm (RMS {:.3} mm)",
-        if fit.fitted { "found" } else { "given" },
+        match (fit.fitted, args.axle.is_some()) {
+            (true, true) => "found, parallel to the axle",
+            (true, false) => "found",
+            (false, _) => "given",
+        },
         fit.inliers,
         args.tolerance,
         fit.inlier_rms_mm

@@ -43,7 +43,7 @@ pub use raster::{
 pub use top_face::{TOP_FACE_RADIUS_MM, TopFace, top_face_contact};
 pub use triangulate::{MAX_EDGE_FACTOR, triangulate_in_plane};
 
-use crate::geometry::TriangleMesh;
+use crate::geometry::{TriangleMesh, Vector};
 use rayon::prelude::*;
 
 /// The paper's band (mm).
@@ -71,6 +71,9 @@ const BAND_TABLE_MAX_ENTRIES: usize = 50;
 pub struct ContactOptions {
     /// The obstacle, in the estimate's frame, either orientation; `None`: find it.
     pub plane: Option<Plane>,
+    /// The wheel's axle in the estimate's frame, when the obstacle is known to be parallel to
+    /// it (no camber): a found plane is then kept parallel to it. Not used with `plane`.
+    pub parallel_to_axle: Option<Vector>,
     /// The tolerance band (mm).
     pub tolerance_mm: f64,
     /// The estimate's uncertainty at the contact (mm, 1σ); `None`: estimate it.
@@ -90,6 +93,7 @@ impl Default for ContactOptions {
     fn default() -> Self {
         ContactOptions {
             plane: None,
+            parallel_to_axle: None,
             tolerance_mm: DEFAULT_TOLERANCE_MM,
             sigma_mm: None,
             uncompressed: false,
@@ -186,7 +190,12 @@ pub fn measure_contact(
     let tolerance = options.tolerance_mm;
     let plane_fit = match options.plane {
         Some(plane) => orient_given_plane(positions, plane, tolerance)?,
-        None => fit_contact_plane(positions, tolerance, MIN_REAL_BAND_MM)?,
+        None => fit_contact_plane(
+            positions,
+            tolerance,
+            MIN_REAL_BAND_MM,
+            options.parallel_to_axle.as_ref(),
+        )?,
     };
 
     // A point cloud is triangulated in the plane; only the plane's normal matters for that,

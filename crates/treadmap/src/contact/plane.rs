@@ -155,6 +155,48 @@ impl Moments {
         Some((values, vectors))
     }
 
+    /// The least-squares plane, or with `parallel_to` the least-squares plane among those
+    /// parallel to that direction (the normal held perpendicular to it).
+    fn plane_parallel_to(&self, parallel_to: Option<&Vector>) -> Option<Plane> {
+        let Some(axle) = parallel_to else {
+            return self.plane();
+        };
+        if self.count < 3 {
+            return None;
+        }
+        let n = self.count as f64;
+        let mean = self.sum / n;
+        let covariance = self.outer / n - mean * mean.transpose();
+        // The spread in the plane perpendicular to the axle, on an orthonormal basis of it:
+        // the normal is its direction of least spread.
+        let (e1, e2) = perpendicular_basis(axle);
+        let entry = |a: &Vector, b: &Vector| a.dot(&(covariance * b));
+        let spread = nalgebra::Matrix2::new(
+            entry(&e1, &e1),
+            entry(&e1, &e2),
+            entry(&e2, &e1),
+            entry(&e2, &e2),
+        );
+        let eigen = SymmetricEigen::new(spread);
+        let (least, most) = if eigen.eigenvalues[0] <= eigen.eigenvalues[1] {
+            (0, 1)
+        } else {
+            (1, 0)
+        };
+        // Points all on one line across the axle leave the normal undefined.
+        if eigen.eigenvalues[most] <= 0.0
+            || eigen.eigenvalues[least] >= eigen.eigenvalues[most] * (1.0 - f64::EPSILON)
+        {
+            return None;
+        }
+        let column = eigen.eigenvectors.column(least);
+        let normal = (e1 * column[0] + e2 * column[1]).normalize();
+        Some(Plane {
+            normal,
+            offset: -normal.dot(&self.centroid()),
+        })
+    }
+
     fn plane(&self) -> Option<Plane> {
         let (values, vectors) = self.principal_axes()?;
         // A line (or a point) has two vanishing spreads: no plane.
@@ -167,6 +209,26 @@ impl Moments {
             offset: -normal.dot(&self.centroid()),
         })
     }
+}
+
+/// Two unit vectors perpendicular to `axis` and to each other.
+fn perpendicular_basis(axis: &Vector) -> (Vector, Vector) {
+    let axis = axis.normalize();
+    // Start from the coordinate axis least aligned with `axis`.
+    let start = [Vector::x(), Vector::y(), Vector::z()]
+        .into_iter()
+        .min_by(|a, b| a.dot(&axis).abs().total_cmp(&b.dot(&axis).abs()))
+        .expect("three axes");
+    let e1 = (start - axis * start.dot(&axis)).normalize();
+    (e1, axis.cross(&e1))
+}
+
+/// `direction` with its component along `axle` taken out, normalised; `None` when nothing is
+/// left (the direction is the axle's).
+fn perpendicular_to(direction: &Vector, axle: &Vector) -> Option<Vector> {
+    let rest = direction - axle * direction.dot(axle);
+    let length = rest.norm();
+    (length > 1e-6 * direction.norm()).then(|| rest / length)
 }
 
 /// A small fraction of an estimate may lie beyond the obstacle by more than the tolerance
@@ -355,11 +417,19 @@ const RANSAC_SEED: u64 = 0x7472_6561_646d_6170;
 /// tyre the least-spread axis points at the obstacle); for each, RANSAC samples the outermost
 /// quarter of the estimate along it, so a contact that is a few percent of the estimate is
 /// still found quickly.
+///
+/// `parallel_to`: the wheel's axle in the estimate's frame, when the obstacle is known to be
+/// parallel to it (a plate or the ground under a wheel without camber); every candidate and
+/// fit then keeps its normal perpendicular to the axle, which takes the plane's tilt across
+/// the tread out of what the estimate has to decide.
 pub fn fit_contact_plane(
     positions: &[Point],
     tolerance: f64,
     min_band_mm: f64,
+    parallel_to: Option<&Vector>,
 ) -> Result<PlaneFit, ContactError> {
+    let axle = parallel_to.map(|a| a.normalize());
+    let axle = axle.as_ref();
     let stride = positions.len().div_ceil(MAX_SAMPLE_POINTS).max(1);
     let sample: Vec<Point> = positions.iter().step_by(stride).copied().collect();
     let axes = Moments::of(sample.iter())
@@ -373,11 +443,14 @@ pub fn fit_contact_plane(
         MIN_PLANE_INLIERS.max((MIN_PLANE_INLIER_FRACTION * sample.len() as f64).ceil() as usize);
     let mut best: Option<(usize, Plane)> = None;
     for axis in axes {
+        let Some(axis) = axle.map_or(Some(axis), |a| perpendicular_to(&axis, a)) else {
+            continue;
+        };
         for outward in [axis, -axis] {
             let mut outward = outward;
             for _ in 0..POOL_ROUNDS {
                 let Some((inliers, plane)) =
-                    ransac_from_outside(&sample, &outward, tolerance, &mut rng)
+                    ransac_from_outside(&sample, &outward, tolerance, axle, &mut rng)
                 else {
                     break;
                 };
@@ -402,10 +475,10 @@ pub fn fit_contact_plane(
     let band_plane = Moments::of_selected(positions, |p| {
         ransac_plane.signed_distance(p).abs() <= tolerance
     })
-    .plane()
+    .plane_parallel_to(axle)
     .map_or(ransac_plane, |p| p.facing(&ransac_plane.normal));
     let (plane, iterations) =
-        refine_to_contact_level(positions, band_plane, tolerance, min_band_mm);
+        refine_to_contact_level(positions, band_plane, tolerance, min_band_mm, axle);
     let sides = SideCounts::of(positions, &plane, tolerance);
     if !sides.is_supporting_at_contact() {
         return Err(sides.cutting_error(tolerance));
@@ -419,6 +492,7 @@ fn ransac_from_outside(
     sample: &[Point],
     outward: &Vector,
     tolerance: f64,
+    axle: Option<&Vector>,
     rng: &mut ChaCha8Rng,
 ) -> Option<(usize, Plane)> {
     let mut heights: Vec<(f64, usize)> = sample
@@ -445,6 +519,15 @@ fn ransac_from_outside(
         if length <= 1e-9 * ((b - a).norm_squared() + (c - a).norm_squared()).max(1e-12) {
             continue;
         }
+        // Parallel to the axle: the triple's plane turned about the line through `a`
+        // across it.
+        let normal = match axle {
+            Some(axle) => match perpendicular_to(&normal, axle) {
+                Some(n) => n * length,
+                None => continue,
+            },
+            None => normal,
+        };
         // The normal points towards the tyre, away from the outward direction.
         let mut normal = normal / length;
         if normal.dot(outward) > 0.0 {
@@ -492,13 +575,15 @@ fn refine_to_contact_level(
     start: Plane,
     tolerance: f64,
     min_band_mm: f64,
+    axle: Option<&Vector>,
 ) -> (Plane, usize) {
     let mut plane = start;
     for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
         let sigma = penetration_rms(positions, &plane, tolerance).rms_mm;
         let window = (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance);
         let Some(next) =
-            Moments::of_selected(positions, |p| plane.signed_distance(p).abs() <= window).plane()
+            Moments::of_selected(positions, |p| plane.signed_distance(p).abs() <= window)
+                .plane_parallel_to(axle)
         else {
             return (plane, iteration - 1);
         };
@@ -733,7 +818,7 @@ mod tests {
     fn finds_the_plate_under_a_pressed_cap() {
         for noise in [0.0, 0.3] {
             let (points, truth) = pressed_cap(noise);
-            let fit = fit_contact_plane(&points, 2.0, 0.01).unwrap();
+            let fit = fit_contact_plane(&points, 2.0, 0.01, None).unwrap();
             let angle = fit.plane.normal.dot(&truth.normal).clamp(-1.0, 1.0).acos();
             assert!(angle < 2e-3, "noise {noise}: normal off by {angle} rad");
             // Offset measured at the contact centre.
@@ -756,6 +841,27 @@ mod tests {
     }
 
     #[test]
+    fn a_plane_parallel_to_an_axle() {
+        // Points on z = 0.1 y: the plane itself contains x; among the planes containing y
+        // the best is z = const.
+        let points = grid(20, 1.0, |_, y| 0.1 * y);
+        let moments = Moments::of(points.iter());
+        let along_x = moments.plane_parallel_to(Some(&Vector::x())).unwrap();
+        let free = moments.plane().unwrap();
+        assert!((along_x.normal.dot(&free.normal).abs() - 1.0).abs() < 1e-12);
+        let along_y = moments.plane_parallel_to(Some(&Vector::y())).unwrap();
+        assert!(along_y.normal.z.abs() > 1.0 - 1e-12, "{:?}", along_y.normal);
+
+        // The found plate under a noisy cap, with its axle: parallel to it, and on the plate.
+        let (points, truth) = pressed_cap(0.3);
+        let pose_x = truth.normal.cross(&Vector::z()).normalize();
+        let fit = fit_contact_plane(&points, 2.0, 0.01, Some(&pose_x)).unwrap();
+        assert!(fit.plane.normal.dot(&pose_x).abs() < 1e-12);
+        let angle = fit.plane.normal.dot(&truth.normal).clamp(-1.0, 1.0).acos();
+        assert!(angle < 2e-3, "normal off by {angle} rad");
+    }
+
+    #[test]
     fn refinement_removes_the_lift_off_bias() {
         // Exact data: the band plane is pulled up by the rim of the cap, the refined one is not.
         let (points, truth) = pressed_cap(0.0);
@@ -763,7 +869,7 @@ mod tests {
             .plane()
             .unwrap()
             .facing(&truth.normal);
-        let (refined, _) = refine_to_contact_level(&points, band, 2.0, 0.01);
+        let (refined, _) = refine_to_contact_level(&points, band, 2.0, 0.01, None);
         let origin_gap = |plane: &Plane| {
             let centre = points
                 .iter()
@@ -822,7 +928,7 @@ mod tests {
             })
             .collect();
         assert!(matches!(
-            fit_contact_plane(&points, 2.0, 0.01),
+            fit_contact_plane(&points, 2.0, 0.01, None),
             Err(ContactError::NoPlaneFound { .. })
         ));
     }
