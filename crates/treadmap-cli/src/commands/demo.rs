@@ -290,11 +290,7 @@ fn run_case(
             estimators.estimate(method, &case.inner_cloud, &case.tags)
         });
         let seconds = started.elapsed().as_secs_f64();
-        let estimate::AppliedEstimate {
-            mesh,
-            notes,
-            axle_in_camera,
-        } = match estimate {
+        let (mesh, notes) = match estimate {
             Ok(e) => e,
             Err(e) => {
                 failures.push((method, format!("{e:#}")));
@@ -311,7 +307,7 @@ fn run_case(
             &surfaces,
             &mesh,
             method.name(),
-            truth_contact.as_ref().map(|t| (t, &axle_in_camera)),
+            truth_contact.as_ref(),
             settings,
             times,
         );

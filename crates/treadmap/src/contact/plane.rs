@@ -646,8 +646,8 @@ fn vertex_areas_seen_along(mesh: &TriangleMesh, normal: &Vector) -> Vec<f64> {
 /// Why: a vertex count weighs the surface by how densely it was meshed. An estimate carried
 /// through from a full-resolution outer mesh (`apply --method shell`) has most of its vertices
 /// on the lug walls, and the rounded wall tops within a few σ of the plane pull a vertex-count
-/// level towards the tyre: on the synthetic agri plates of 20–40 mm, 0.16–0.25 mm off the true
-/// level against 0.01–0.19 mm for the map method's even grid; by area, 0.01–0.05 mm for both.
+/// level towards the tyre: on the synthetic agri plates of 20–40 mm, 0.22–0.30 mm off the true
+/// level against 0.03–0.14 mm for the map method's even grid; by area, within 0.1 mm for both.
 fn relevel_by_area(
     positions: &[Point],
     areas: &[f64],

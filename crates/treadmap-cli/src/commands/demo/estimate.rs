@@ -6,7 +6,7 @@ use crate::commands::apply::summary_lines;
 use anyhow::{Result, anyhow};
 use treadmap::apply::{ApplySettings, Estimate, Estimator, Method};
 use treadmap::bake::ThicknessMap;
-use treadmap::{PointCloud, TagSet, TriangleMesh, Vector};
+use treadmap::{PointCloud, TagSet, TriangleMesh};
 
 pub struct Estimators {
     estimators: Vec<(DemoMethod, Estimator)>,
@@ -50,25 +50,20 @@ impl Estimators {
         self.estimators.iter().map(|(m, _)| *m).collect()
     }
 
-    /// The estimate (camera frame, with `u`, `v` fields), apply's notes and the wheel's axle.
+    /// The estimate (camera frame, with `u`, `v` fields) and apply's notes.
     pub fn estimate(
         &mut self,
         method: DemoMethod,
         cloud: &PointCloud,
         tags: &TagSet,
-    ) -> Result<AppliedEstimate> {
+    ) -> Result<(TriangleMesh, Vec<String>)> {
         let estimator = self
             .estimators
             .iter_mut()
             .find(|(m, _)| *m == method)
             .map(|(_, e)| e)
             .ok_or_else(|| anyhow!("no {} estimator", method.name()))?;
-        let Estimate {
-            mesh,
-            summary,
-            wheel_from_camera,
-            ..
-        } = estimator
+        let Estimate { mesh, summary, .. } = estimator
             .estimate(&cloud.positions, tags)
             .map_err(|e| anyhow!("{} estimate: {e}", method.name()))?;
         if mesh.faces.is_empty() {
@@ -77,21 +72,6 @@ impl Estimators {
                 method.name()
             ));
         }
-        Ok(AppliedEstimate {
-            mesh,
-            notes: summary_lines(&summary),
-            // The wheel frame's axle is its +z.
-            axle_in_camera: wheel_from_camera.rotation.inverse() * Vector::z(),
-        })
+        Ok((mesh, summary_lines(&summary)))
     }
-}
-
-/// One estimate as the demo uses it.
-pub struct AppliedEstimate {
-    pub mesh: TriangleMesh,
-    /// apply's summary lines.
-    pub notes: Vec<String>,
-    /// The wheel's axle in the camera frame, from the registration: the plate is parallel to
-    /// it (no camber), which the contact measurement uses.
-    pub axle_in_camera: Vector,
 }

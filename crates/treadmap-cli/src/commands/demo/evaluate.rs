@@ -18,7 +18,7 @@ use treadmap::contact::{
     threshold_print,
 };
 use treadmap::spatial::{MeshSurface, MeshTopology, Orientation};
-use treadmap::{Point, TriangleMesh, Vector};
+use treadmap::{Point, TriangleMesh};
 use treadmap_io::image::{ColourScale, Heatmap, RgbImage, encode_png, render_heatmap};
 use treadmap_synth::generate::Case;
 use treadmap_synth::obstacle::ObstacleDescription;
@@ -111,9 +111,6 @@ pub struct ContactFigures {
     pub truth_band_area_mm2: f64,
     /// IoU with the print of the true contact (after aligning the print).
     pub print_iou: Option<f64>,
-    /// How the plane was had: given (the truth's plate), found parallel to the registered
-    /// axle, or found without it when no plane parallel to it has the estimate on one side.
-    pub plane: String,
     pub footprint_png: Vec<u8>,
 }
 
@@ -242,7 +239,7 @@ pub fn evaluate(
     surfaces: &CaseSurfaces,
     estimate: &TriangleMesh,
     label: &str,
-    truth_contact: Option<(&TruthContact, &Vector)>,
+    truth_contact: Option<&TruthContact>,
     settings: &DemoSettings,
     times: &mut StageTimes,
 ) -> Result<Evaluation> {
@@ -283,10 +280,10 @@ pub fn evaluate(
         )?;
         Ok(encode_png(&picture))
     })?;
-    let contact = truth_contact.map(|(truth_contact, axle)| {
+    let contact = truth_contact.map(|truth_contact| {
         times
             .time(Stage::Contact, || {
-                estimate_contact(estimate, truth_contact, axle, settings)
+                estimate_contact(estimate, truth_contact, settings)
             })
             .map_err(|e| format!("{e:#}"))
     });
@@ -420,12 +417,7 @@ pub fn truth_contact(case: &Case, settings: &DemoSettings) -> Result<Option<Trut
     for (pixel, &l) in picture.pixels.chunks_mut(3).zip(&scan.luminance) {
         pixel.fill((l * 255.0).round() as u8);
     }
-    let figures = figures(
-        &patch,
-        case.truth.contact.net_area_mm2,
-        None,
-        "the plate's, given".into(),
-    )?;
+    let figures = figures(&patch, case.truth.contact.net_area_mm2, None)?;
     Ok(Some(TruthContact {
         figures,
         print,
@@ -434,12 +426,7 @@ pub fn truth_contact(case: &Case, settings: &DemoSettings) -> Result<Option<Trut
     }))
 }
 
-fn figures(
-    patch: &ContactPatch,
-    truth_area: f64,
-    iou: Option<f64>,
-    plane: String,
-) -> Result<ContactFigures> {
+fn figures(patch: &ContactPatch, truth_area: f64, iou: Option<f64>) -> Result<ContactFigures> {
     let picture = crate::commands::contact::footprint_picture(patch, None)?;
     let real = patch.real_contact.as_ref();
     Ok(ContactFigures {
@@ -453,47 +440,33 @@ fn figures(
         truth_patch_area_mm2: truth_area,
         truth_band_area_mm2: patch.tolerance_band.net_area_mm2,
         print_iou: iou,
-        plane,
         footprint_png: encode_png(&picture),
     })
 }
 
-/// The estimate's contact patch (plane found in the estimate parallel to the registered axle,
-/// as a user of a plate rig would: `contact --axle APPLY.json`), its print IoU.
+/// The estimate's contact patch (plane found in the estimate, as a user would), its print IoU.
 fn estimate_contact(
     estimate: &TriangleMesh,
     truth: &TruthContact,
-    axle: &Vector,
     settings: &DemoSettings,
 ) -> Result<ContactFigures> {
     // apply's estimates carry no compression: what touched lies at or beyond the plate.
-    let options = |parallel_to_axle| ContactOptions {
-        tolerance_mm: settings.contact_tolerance_mm,
-        parallel_to_axle,
-        uncompressed: true,
-        ..ContactOptions::default()
-    };
-    // A crude estimate (the constant baseline) may have no plane parallel to the axle with
-    // it on one side; it is then measured on the plane found without the axle, and says so.
-    let (patch, plane) = match contact::measure_contact(estimate, &options(Some(*axle))) {
-        Ok(patch) => (patch, "found, parallel to the registered axle".to_string()),
-        Err(constrained) => {
-            let patch = contact::measure_contact(estimate, &options(None)).with_context(|| {
-                format!("contact patch (without the axle; parallel to it: {constrained})")
-            })?;
-            (
-                patch,
-                format!("found without the axle (parallel to it: {constrained})"),
-            )
-        }
-    };
+    let patch = contact::measure_contact(
+        estimate,
+        &ContactOptions {
+            tolerance_mm: settings.contact_tolerance_mm,
+            uncompressed: true,
+            ..ContactOptions::default()
+        },
+    )
+    .context("contact patch")?;
     let band = contact_mask(&patch.raster, patch.tolerance_band.band_mm);
     let iou = compare_print(&truth.print, &patch.raster, &patch.real_contact_mask, &band)
         .ok()
         .map(|c| c.iou);
     // Held against the true contact over the camera's view (the truth mesh covers the view;
     // `truth.json` the whole patch, which a long patch overruns).
-    let mut f = figures(&patch, truth.figures.real_area_mm2, iou, plane)?;
+    let mut f = figures(&patch, truth.figures.real_area_mm2, iou)?;
     f.truth_patch_area_mm2 = truth.figures.truth_patch_area_mm2;
     f.truth_band_area_mm2 = truth.figures.band_area_mm2;
     Ok(f)

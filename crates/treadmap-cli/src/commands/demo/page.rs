@@ -310,9 +310,8 @@ fn scenario_section(s: &ScenarioResult) -> Section {
                     Figure::png(
                         png.clone(),
                         format!(
-                            "{}: plane {}; real contact {:.0} mm² ({:+.1} % vs truth.json's {:.0} mm²); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
+                            "{}: plane found in the estimate; real contact {:.0} mm² ({:+.1} % vs truth.json's {:.0} mm²); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
                             m.method.name(),
-                            c.plane,
                             c.real_area_mm2,
                             100.0 * c.area_error,
                             c.truth_patch_area_mm2,

@@ -97,8 +97,6 @@ pub struct ContactResult {
     /// (real contact − true contact in the camera's view) / the latter.
     pub real_area_error: f64,
     pub print_iou: Option<f64>,
-    /// How the plane was had (given, or found parallel to the registered axle or not).
-    pub plane: String,
 }
 
 impl ContactResult {
@@ -117,7 +115,6 @@ impl ContactResult {
             band_area_error: f.band_area_error(),
             real_area_error: f.real_area_error(),
             print_iou: f.print_iou,
-            plane: f.plane.clone(),
         }
     }
 }

@@ -171,7 +171,7 @@ impl DemoSettings {
             (
                 "contact".into(),
                 format!(
-                    "plane found in the estimate, parallel to the wheel's axle as apply registered it (a plate rig without camber: contact --axle); {} mm band and the real-contact band (2σ); print rendered from the true contact at {} dpi",
+                    "plane found in the estimate; {} mm band and the real-contact band (2σ); print rendered from the true contact at {} dpi",
                     self.contact_tolerance_mm, self.print_dpi
                 ),
             ),
