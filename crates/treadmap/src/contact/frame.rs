@@ -15,6 +15,18 @@ pub enum AxesSource {
     Principal,
 }
 
+/// Two unit vectors perpendicular to the unit vector `n` and to each other, right-handed with
+/// it (x × y = n).
+pub(super) fn axes_perpendicular_to(n: &Vector) -> (Vector, Vector) {
+    let helper = if n.x.abs() < 0.9 {
+        Vector::x()
+    } else {
+        Vector::y()
+    };
+    let x_axis = (helper - n * n.dot(&helper)).normalize();
+    (x_axis, n.cross(&x_axis))
+}
+
 /// An orthonormal frame on the obstacle plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PlaneFrame {
@@ -32,16 +44,11 @@ impl PlaneFrame {
     /// not matter.
     pub fn with_any_axes(plane: &Plane, origin: Point) -> PlaneFrame {
         let n = plane.normal;
-        let helper = if n.x.abs() < 0.9 {
-            Vector::x()
-        } else {
-            Vector::y()
-        };
-        let x_axis = (helper - n * n.dot(&helper)).normalize();
+        let (x_axis, y_axis) = axes_perpendicular_to(&n);
         PlaneFrame {
             origin: plane.project(&origin),
             x_axis,
-            y_axis: n.cross(&x_axis),
+            y_axis,
             normal: n,
             axes: AxesSource::Principal,
         }

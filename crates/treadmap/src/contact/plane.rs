@@ -3,6 +3,7 @@
 //! refinement onto the level of the real contact).
 
 use super::error::ContactError;
+use super::frame::axes_perpendicular_to;
 use crate::geometry::{Point, TriangleMesh, Vector};
 use nalgebra::{Matrix3, SymmetricEigen};
 use rand::{Rng, SeedableRng};
@@ -139,15 +140,19 @@ impl Moments {
         self.origin + self.sum / self.count as f64
     }
 
-    /// Eigen-decomposition of the covariance, eigenvalues ascending.
-    fn principal_axes(&self) -> Option<([f64; 3], [Vector; 3])> {
+    /// The covariance of the points; `None` for fewer than three.
+    fn covariance(&self) -> Option<Matrix3<f64>> {
         if self.count < 3 {
             return None;
         }
         let n = self.count as f64;
         let mean = self.sum / n;
-        let covariance = self.outer / n - mean * mean.transpose();
-        let eigen = SymmetricEigen::new(covariance);
+        Some(self.outer / n - mean * mean.transpose())
+    }
+
+    /// Eigen-decomposition of the covariance, eigenvalues ascending.
+    fn principal_axes(&self) -> Option<([f64; 3], [Vector; 3])> {
+        let eigen = SymmetricEigen::new(self.covariance()?);
         let mut order = [0usize, 1, 2];
         order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
         let values = order.map(|i| eigen.eigenvalues[i]);
@@ -161,15 +166,10 @@ impl Moments {
         let Some(axle) = parallel_to else {
             return self.plane();
         };
-        if self.count < 3 {
-            return None;
-        }
-        let n = self.count as f64;
-        let mean = self.sum / n;
-        let covariance = self.outer / n - mean * mean.transpose();
+        let covariance = self.covariance()?;
         // The spread in the plane perpendicular to the axle, on an orthonormal basis of it:
         // the normal is its direction of least spread.
-        let (e1, e2) = perpendicular_basis(axle);
+        let (e1, e2) = axes_perpendicular_to(&axle.normalize());
         let entry = |a: &Vector, b: &Vector| a.dot(&(covariance * b));
         let spread = nalgebra::Matrix2::new(
             entry(&e1, &e1),
@@ -209,18 +209,6 @@ impl Moments {
             offset: -normal.dot(&self.centroid()),
         })
     }
-}
-
-/// Two unit vectors perpendicular to `axis` and to each other.
-fn perpendicular_basis(axis: &Vector) -> (Vector, Vector) {
-    let axis = axis.normalize();
-    // Start from the coordinate axis least aligned with `axis`.
-    let start = [Vector::x(), Vector::y(), Vector::z()]
-        .into_iter()
-        .min_by(|a, b| a.dot(&axis).abs().total_cmp(&b.dot(&axis).abs()))
-        .expect("three axes");
-    let e1 = (start - axis * start.dot(&axis)).normalize();
-    (e1, axis.cross(&e1))
 }
 
 /// `direction` with its component along `axle` taken out, normalised; `None` when nothing is
