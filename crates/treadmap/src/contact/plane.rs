@@ -317,14 +317,15 @@ pub struct PlaneFit {
     pub refinement_iterations: usize,
 }
 
+/// `sides`: the estimate's `SideCounts` for `plane`, already counted by the caller's check.
 fn fit_summary(
     positions: &[Point],
     plane: Plane,
+    sides: &SideCounts,
     tolerance: f64,
     fitted: bool,
     iterations: usize,
 ) -> PlaneFit {
-    let sides = SideCounts::of(positions, &plane, tolerance);
     let (count, sum_sq) = positions
         .par_iter()
         .map(|p| plane.signed_distance(p))
@@ -370,7 +371,7 @@ pub fn orient_given_plane(
             tolerance_mm: tolerance,
         });
     }
-    Ok(fit_summary(positions, plane, tolerance, false, 0))
+    Ok(fit_summary(positions, plane, &sides, tolerance, false, 0))
 }
 
 /// Points scored in each RANSAC trial: enough to rank planes, few enough to be cheap.
@@ -471,7 +472,9 @@ pub fn fit_contact_plane(
     if !sides.is_supporting_at_contact() {
         return Err(sides.cutting_error(tolerance));
     }
-    Ok(fit_summary(positions, plane, tolerance, true, iterations))
+    Ok(fit_summary(
+        positions, plane, &sides, tolerance, true, iterations,
+    ))
 }
 
 /// RANSAC over the outermost part of `sample` along `outward`: the supporting plane with the
@@ -605,6 +608,7 @@ pub fn level_found_plane_by_area(
     Ok(fit_summary(
         positions,
         plane,
+        &sides,
         tolerance,
         fit.fitted,
         fit.refinement_iterations + iterations,
@@ -643,11 +647,12 @@ fn relevel_by_area(
     tolerance: f64,
     min_band_mm: f64,
 ) -> (Plane, usize) {
-    // Heights along the fixed normal, once: the iterations only move the offset.
+    // Heights along the fixed normal, once: the iterations only move the offset. A vertex
+    // that is not finite has NaN area and drops out with those that bound no area.
     let heights: Vec<(f64, f64)> = positions
         .par_iter()
         .zip(areas)
-        .filter(|(p, a)| **a > 0.0 && p.coords.iter().all(|c| c.is_finite()))
+        .filter(|(_, a)| **a > 0.0)
         .map(|(p, &a)| (start.normal.dot(&p.coords), a))
         .collect();
     let mut plane = start;
