@@ -13,6 +13,7 @@ use treadmap::contact::{
     self, ClearanceRaster, ContactOptions, ContactPatch, Footprint, Plane, PrintComparison,
     PrintMask,
 };
+use treadmap::geometry::pose_from_rows;
 use treadmap::{ScalarField, ScalarType};
 use treadmap_io::image::{ColourScale, Heatmap, RgbImage, render_heatmap};
 
@@ -133,14 +134,12 @@ fn axle_from_apply_json(path: &Path) -> Result<Vector3<f64>> {
                 "{name}: no `wheel_from_camera` (4 rows of 4 numbers); is this the JSON of treadmap apply --json?"
             )
         })?;
-    // The rotation's rows are the wheel axes seen from the camera; the axle is the third.
-    let axle = Vector3::new(rows[2][0], rows[2][1], rows[2][2]);
-    if !axle.iter().all(|c| c.is_finite()) || (axle.norm() - 1.0).abs() > 1e-3 {
-        bail!(
-            "{name}: `wheel_from_camera` is not a rigid pose (its third row is not a unit vector)"
-        );
-    }
-    Ok(axle.normalize())
+    let wheel_from_camera = pose_from_rows(&rows).ok_or_else(|| {
+        anyhow::anyhow!(
+            "{name}: `wheel_from_camera` is not a rigid transform (the rotation must be orthonormal, the last row 0 0 0 1)"
+        )
+    })?;
+    Ok(wheel_from_camera.rotation.inverse() * Vector3::z())
 }
 
 fn parse_sigma(s: &str) -> Result<SigmaArg, String> {
