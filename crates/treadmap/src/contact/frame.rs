@@ -2,7 +2,7 @@
 //! y across it (increasing `v`), origin under the contact; mm.
 
 use super::plane::Plane;
-use crate::geometry::{Point, TriangleMesh, Vector};
+use crate::geometry::{Point, TriangleMesh, Vector, plane_basis};
 use serde::Serialize;
 
 /// Where the in-plane axes came from.
@@ -13,18 +13,6 @@ pub enum AxesSource {
     Chart,
     /// No usable `u`/`v` fields: x along the longest spread of the surface near the plane.
     Principal,
-}
-
-/// Two unit vectors perpendicular to the unit vector `n` and to each other, right-handed with
-/// it (x × y = n).
-pub(super) fn axes_perpendicular_to(n: &Vector) -> (Vector, Vector) {
-    let helper = if n.x.abs() < 0.9 {
-        Vector::x()
-    } else {
-        Vector::y()
-    };
-    let x_axis = (helper - n * n.dot(&helper)).normalize();
-    (x_axis, n.cross(&x_axis))
 }
 
 /// An orthonormal frame on the obstacle plane.
@@ -44,7 +32,7 @@ impl PlaneFrame {
     /// not matter.
     pub fn with_any_axes(plane: &Plane, origin: Point) -> PlaneFrame {
         let n = plane.normal;
-        let (x_axis, y_axis) = axes_perpendicular_to(&n);
+        let (x_axis, y_axis) = plane_basis(&n);
         PlaneFrame {
             origin: plane.project(&origin),
             x_axis,

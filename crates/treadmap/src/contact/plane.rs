@@ -3,8 +3,7 @@
 //! refinement onto the level of the real contact).
 
 use super::error::ContactError;
-use super::frame::axes_perpendicular_to;
-use crate::geometry::{Point, TriangleMesh, Vector};
+use crate::geometry::{Point, TriangleMesh, Vector, plane_basis};
 use nalgebra::{Matrix3, SymmetricEigen};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -169,7 +168,7 @@ impl Moments {
         let covariance = self.covariance()?;
         // The spread in the plane perpendicular to the axle, on an orthonormal basis of it:
         // the normal is its direction of least spread.
-        let (e1, e2) = axes_perpendicular_to(&axle.normalize());
+        let (e1, e2) = plane_basis(&axle.normalize());
         let entry = |a: &Vector, b: &Vector| a.dot(&(covariance * b));
         let spread = nalgebra::Matrix2::new(
             entry(&e1, &e1),

@@ -7,7 +7,7 @@
 //! position and is reported as rejected.
 
 use super::circle::fit_circle_2d;
-use crate::geometry::{Point, TagSet, Vector};
+use crate::geometry::{Point, TagSet, Vector, plane_basis};
 use nalgebra::{Isometry3, Matrix3, Point2, Rotation3, Translation3, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
@@ -163,17 +163,6 @@ fn fit_plane(points: &[Point], used: &[bool]) -> PlaneFit {
         normal,
         spread,
     }
-}
-
-/// A right-handed basis (x, y) of the plane with normal `z`.
-fn plane_basis(z: &Vector) -> (Vector, Vector) {
-    let helper = if z.x.abs() < 0.9 {
-        Vector::x()
-    } else {
-        Vector::y()
-    };
-    let x = (helper - z * z.dot(&helper)).normalize();
-    (x, z.cross(&x))
 }
 
 /// The tag that breaks the order of `ids` (read around the circle in the direction most of

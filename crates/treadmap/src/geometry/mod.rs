@@ -27,3 +27,15 @@ pub use tags::{Tag, TagSet, TagSetError};
 pub type Point = nalgebra::Point3<f64>;
 /// A direction or displacement in millimetres.
 pub type Vector = nalgebra::Vector3<f64>;
+
+/// A right-handed basis (x, y) of the plane with unit normal `n` (x × y = n), for work where
+/// the axes' direction in the plane does not matter.
+pub fn plane_basis(n: &Vector) -> (Vector, Vector) {
+    let helper = if n.x.abs() < 0.9 {
+        Vector::x()
+    } else {
+        Vector::y()
+    };
+    let x = (helper - n * n.dot(&helper)).normalize();
+    (x, n.cross(&x))
+}
