@@ -219,6 +219,10 @@ struct SectionScratch {
     curve: Vec<[f64; 2]>,
     distance: Vec<f64>,
     distance_d_theta: Vec<f64>,
+    /// Per sample: the distance before the section's turn (what a hole is bridged in).
+    untilted: Vec<f64>,
+    /// Per sample: inside a hole the run was carried over (no node is placed there).
+    hole: Vec<bool>,
     padded_distance: Vec<f64>,
     padded_distance_d_theta: Vec<f64>,
     length: Vec<f64>,
@@ -625,6 +629,110 @@ impl OutputTransform {
 }
 
 impl Section<'_> {
+    /// The distance from the section centre after the section's turn, and the sample's point
+    /// in the section plane, from the meridian's distance `d0` and its θ derivative at sample
+    /// `k`.
+    #[inline(always)]
+    fn sample_point(&self, k: usize, d0: f64, d_theta: f64, inv_cos_tilt: f64) -> (f64, [f64; 2]) {
+        let samples = self.phi_samples;
+        // The tilted plane meets the circle of the sample's radius a little off the
+        // meridian: first order in that turn.
+        let d = if self.tilt == 0.0 {
+            d0
+        } else {
+            let rho0 = self.profile.centre_rho + d0 * samples.cos[k];
+            let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
+            d0 + turn * d_theta
+        };
+        let rho = self.profile.centre_rho + d * samples.cos[k];
+        // In-plane coordinates: the radial offset from the centreline point runs along the
+        // tilted plane, 1/cos longer.
+        (
+            d,
+            [
+                self.centre_rho - (self.centre_rho - rho) * inv_cos_tilt,
+                d * samples.sin[k],
+            ],
+        )
+    }
+
+    /// The run of samples (indices into the scratch's samples, inclusive) that holds the
+    /// centreline sample `zero`: surface on both sides, carried over holes of up to
+    /// [`MAX_SECTION_HOLE_MM`] between surface (the samples in them bridged and marked in
+    /// `scratch.hole`). `None` when the centreline sample is in a hole that cannot be crossed.
+    ///
+    /// Without the bridges a hole in the cloud took every node beyond it along the section
+    /// with it, and a hole on the centreline the whole section.
+    fn surface_run(
+        &self,
+        scratch: &mut SectionScratch,
+        zero: usize,
+        inv_cos_tilt: f64,
+    ) -> Option<(usize, usize)> {
+        let count = scratch.distance.len();
+        scratch.hole.clear();
+        scratch.hole.resize(count, false);
+        let surface = |s: &SectionScratch, i: usize| s.distance[i].is_finite();
+        let before = |s: &SectionScratch, i: usize| (0..i).rev().find(|&k| surface(s, k));
+        let after = |s: &SectionScratch, i: usize| (i + 1..count).find(|&k| surface(s, k));
+        let (mut lo, mut hi) = (zero, zero);
+        if !surface(scratch, zero) {
+            let (a, b) = (before(scratch, zero)?, after(scratch, zero)?);
+            if !self.bridge(scratch, a, b, inv_cos_tilt) {
+                return None;
+            }
+            (lo, hi) = (a, b);
+        }
+        loop {
+            while lo > 0 && surface(scratch, lo - 1) {
+                lo -= 1;
+            }
+            match before(scratch, lo) {
+                Some(a) if self.bridge(scratch, a, lo, inv_cos_tilt) => lo = a,
+                _ => break,
+            }
+        }
+        loop {
+            while hi + 1 < count && surface(scratch, hi + 1) {
+                hi += 1;
+            }
+            match after(scratch, hi) {
+                Some(b) if self.bridge(scratch, hi, b, inv_cos_tilt) => hi = b,
+                _ => break,
+            }
+        }
+        Some((lo, hi))
+    }
+
+    /// Bridges the hole between surface samples `a` < `b` for the arc length: the offset from
+    /// the reference profile and its θ derivative linear between them, as the centreline's
+    /// holes are. `false` (nothing changed) when the hole spans more than
+    /// [`MAX_SECTION_HOLE_MM`].
+    fn bridge(&self, scratch: &mut SectionScratch, a: usize, b: usize, inv_cos_tilt: f64) -> bool {
+        let (pa, pb) = (scratch.curve[a], scratch.curve[b]);
+        if (pb[0] - pa[0]).hypot(pb[1] - pa[1]) > MAX_SECTION_HOLE_MM {
+            return false;
+        }
+        let samples = self.phi_samples;
+        let first = samples.first;
+        let offset = |s: &SectionScratch, i: usize| s.untilted[i] - samples.radius[first + i];
+        let (wa, wb) = (offset(scratch, a), offset(scratch, b));
+        let (qa, qb) = (scratch.distance_d_theta[a], scratch.distance_d_theta[b]);
+        for i in a + 1..b {
+            let t = (i - a) as f64 / (b - a) as f64;
+            let k = first + i;
+            let d0 = samples.radius[k] + wa + (wb - wa) * t;
+            let d_theta = qa + (qb - qa) * t;
+            let (d, point) = self.sample_point(k, d0, d_theta, inv_cos_tilt);
+            scratch.distance[i] = d;
+            scratch.untilted[i] = d0;
+            scratch.distance_d_theta[i] = d_theta;
+            scratch.curve[i] = point;
+            scratch.hole[i] = true;
+        }
+        true
+    }
+
     /// The section's nodes at the map's v_j: sample the section, keep the run of surface
     /// through φ = 0, measure arc length (on the neutral surface when asked), place the nodes
     /// and their surface normals.
@@ -656,6 +764,7 @@ impl Section<'_> {
         let count = samples.end - samples.first;
         scratch.curve.resize(count, [0.0; 2]);
         scratch.distance.resize(count, 0.0);
+        scratch.untilted.resize(count, 0.0);
         scratch.distance_d_theta.resize(count, 0.0);
         // Consecutive samples share a cell (SAMPLES_PER_CELL of them): its stencils once.
         let (mut cell, mut p, mut q) = (usize::MAX, [0.0; 4], [0.0; 4]);
@@ -671,37 +780,18 @@ impl Section<'_> {
             let w = samples.weights[k];
             let d0 = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
             let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
-            // The tilted plane meets the circle of the sample's radius a little off the
-            // meridian: first order in that turn.
-            let d = if self.tilt == 0.0 {
-                d0
-            } else {
-                let rho0 = centre + d0 * samples.cos[k];
-                let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
-                d0 + turn * d_theta
-            };
-            let rho = centre + d * samples.cos[k];
+            let (d, point) = self.sample_point(k, d0, d_theta, inv_cos_tilt);
             scratch.distance[i] = d;
+            scratch.untilted[i] = d0;
             scratch.distance_d_theta[i] = d_theta;
-            // In-plane coordinates: the radial offset from the centreline point runs along
-            // the tilted plane, 1/cos longer.
-            scratch.curve[i] = [
-                self.centre_rho - (self.centre_rho - rho) * inv_cos_tilt,
-                d * samples.sin[k],
-            ];
+            scratch.curve[i] = point;
         }
+        // The run of surface through the centreline, carried over the holes inside it.
         let base = samples.first;
-        let ok = |k: usize| scratch.distance[k - base].is_finite();
-        if !ok(zero) {
+        let Some((lo, hi)) = self.surface_run(scratch, zero - base, inv_cos_tilt) else {
             return (0, 0);
-        }
-        let (mut lo, mut hi) = (zero, zero);
-        while lo > base && ok(lo - 1) {
-            lo -= 1;
-        }
-        while hi + 1 < samples.end && ok(hi + 1) {
-            hi += 1;
-        }
+        };
+        let (lo, hi) = (lo + base, hi + base);
         if hi == lo {
             return (0, 0);
         }
@@ -747,6 +837,10 @@ impl Section<'_> {
             }
             while seg < last && length[seg] < v {
                 seg += 1;
+            }
+            // Nodes in a hole the run was carried over are not part of the estimate.
+            if scratch.hole[lo - base + seg - 1] || scratch.hole[lo - base + seg] {
+                continue;
             }
             let (v0, v1) = (length[seg - 1], length[seg]);
             let t = if v1 > v0 { (v - v0) / (v1 - v0) } else { 0.0 };
@@ -829,6 +923,13 @@ impl Section<'_> {
         (valid, bridged)
     }
 }
+
+/// Longest hole along a section (mm, chord between the surface on either side) that the
+/// section's arc length is carried over, so that the nodes beyond it are still found. The
+/// bridge is linear in the offset from the reference profile; a bend of the liner it misses by
+/// δ over a hole of length L shortens the arc length beyond it by about 8δ²/3L: 0.27 mm for
+/// δ = 2 mm over 40 mm. Longer holes end the section there.
+const MAX_SECTION_HOLE_MM: f64 = 40.0;
 
 /// Stations per parallel task of the section pass (of ~430 in a frame).
 const STATIONS_PER_TASK: usize = 8;

@@ -230,3 +230,97 @@ fn surface_refinement_recovers_axle_tilt_despite_a_flattened_patch() {
         fit.iterations
     );
 }
+
+/// Round holes in the cloud (glare, a lost subset) on the centreline and off it: the nodes in
+/// them are not output, and the nodes beyond them along the same sections are found where
+/// they are without the holes.
+#[test]
+fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
+    let profile = profile();
+    let nodes = nodes();
+    // Chart (θ, φ) centres and radii (mm on the surface) of the holes.
+    let holes = [
+        (5f64.to_radians(), 0.0, 15.0),
+        (-12f64.to_radians(), 0.45, 10.0),
+    ];
+    let in_hole = |p: &Point, margin: f64| {
+        let theta = p.y.atan2(p.x);
+        let rho = p.x.hypot(p.y) - SECTION_CENTRE;
+        let phi = p.z.atan2(rho);
+        holes.iter().any(|&(t, f, r)| {
+            let along = (theta - t) * (SECTION_CENTRE + SECTION_RADIUS * phi.cos());
+            let across = (phi - f) * SECTION_RADIUS;
+            along.hypot(across) < r + margin
+        })
+    };
+    let full = cloud(300_000, 0.3, 0.01, 3);
+    let holed: Vec<Point> = full.iter().copied().filter(|p| !in_hole(p, 0.0)).collect();
+    let settings = SurfaceGridSettings::default();
+    let fit = |points: &[Point]| {
+        let mut grid = SurfaceGrid::default();
+        grid.fit(points, &Isometry3::identity(), &profile, &settings);
+        let mut chart = DeformedChart::default();
+        chart
+            .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
+            .unwrap();
+        chart
+    };
+    let (with, without) = (fit(&holed), fit(&full));
+    assert_eq!(with.station_index, without.station_index);
+    let (mut inside, mut beyond, mut missing) = (0usize, 0usize, 0usize);
+    let (mut worst, mut sum_sq, mut worst_normal, mut worst_shift) = (0f64, 0.0, 0f64, 0f64);
+    for (r, &station) in with.station_index.iter().enumerate() {
+        let theta = station as f64 * nodes.du / CROWN - PI;
+        for c in 0..nodes.columns {
+            let k = r * nodes.columns + c;
+            let v = nodes.v_start + c as f64 * nodes.dv;
+            let truth = torus_point(theta, v / SECTION_RADIUS, 0.0);
+            // More than the bridging length inside a hole: no surface there.
+            if in_hole(&truth, -settings.max_gap_mm) {
+                inside += with.valid[k] as usize;
+                continue;
+            }
+            // The cells the rim cuts have too few points to count as surface.
+            if in_hole(&truth, settings.cell_mm) || !without.valid[k] {
+                continue;
+            }
+            // Nodes of a section that crosses a hole, on the far side of it from the centre.
+            let crosses = holes.iter().any(|&(t, f, rad)| {
+                let along = (theta - t) * CROWN;
+                along.abs() < rad && (v / SECTION_RADIUS).abs() > f.abs() && v * f >= 0.0
+            });
+            if !crosses {
+                continue;
+            }
+            if !with.valid[k] {
+                missing += 1;
+                continue;
+            }
+            beyond += 1;
+            worst_shift = worst_shift.max((with.positions[k] - without.positions[k]).norm());
+            let e = (with.positions[k] - truth).norm();
+            worst = worst.max(e);
+            sum_sq += e * e;
+            let normal = (torus_point(theta, v / SECTION_RADIUS, 1.0) - truth).normalize();
+            worst_normal = worst_normal.max(with.normals[k].angle(&normal));
+        }
+    }
+    let rms = (sum_sq / beyond.max(1) as f64).sqrt();
+    eprintln!(
+        "holes: {inside} nodes inside, {beyond} found beyond ({missing} missing), rms {rms:.4} mm, \
+         worst {worst:.4} mm, {worst_shift:.4} mm from the nodes without the holes, normals \
+         within {:.3}°",
+        worst_normal.to_degrees()
+    );
+    assert_eq!(inside, 0, "nodes placed inside a hole");
+    // A handful of nodes just outside a rim fall in a cell the rim cuts.
+    assert!(
+        beyond > 5000 && missing * 200 < beyond,
+        "{beyond} beyond, {missing} missing"
+    );
+    // As accurate as the undeformed torus without holes (0.3 mm noise), and where the nodes
+    // without the holes are: the arc length carried over the holes did not drift.
+    assert!(rms < 0.05 && worst < 0.3, "rms {rms} worst {worst}");
+    assert!(worst_shift < 0.15, "moved by the holes: {worst_shift} mm");
+    assert!(worst_normal.to_degrees() < 4.0, "normals {worst_normal}");
+}
