@@ -111,6 +111,11 @@ fn measures_a_pressed_tread_with_auto_plane() {
         "{real} vs {exact_real}"
     );
     assert!(band > real * 1.05, "the 2 mm band over-counts");
+    // A whole estimate has no holes inside its outline.
+    for f in [&json, &json["real_contact"]] {
+        assert_eq!(f["unmeasured_area_mm2"], 0.0);
+        assert_eq!(f["net_area_with_holes_mm2"], f["net_area_mm2"]);
+    }
     assert_eq!(json["raster"]["axes"], "chart");
     let length_u = json["real_contact"]["length_u_mm"].as_f64().unwrap();
     let length = json["real_contact"]["length_mm"].as_f64().unwrap();
@@ -489,5 +494,60 @@ fn the_axle_keeps_the_found_plane_parallel_to_it() {
         &["--axle", "other.json"],
         "other.json",
         "no `wheel_from_camera`",
+    );
+}
+
+/// A hole in the estimate over a block in contact (as a hole in the camera's cloud leaves):
+/// the measured net area loses it, the report says how much of the outline has no surface,
+/// and the area filled from the hole's rim comes back to the whole estimate's.
+#[test]
+fn a_hole_in_the_estimate_is_reported_and_filled_from_its_rim() {
+    let dir = tempfile::tempdir().unwrap();
+    let tread = tread(15.0);
+    let (mesh, _) = tread.mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "whole.ply", &mesh);
+    let run = |name: &str, json: &str| {
+        let out = treadmap(&["contact", "--estimate", name, "--json", json], dir.path());
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        (
+            out.stdout,
+            read_json(dir.path(), json)["real_contact"].clone(),
+        )
+    };
+    let (_, whole) = run("whole.ply", "whole.json");
+    // Faces within 6 mm of (0, 30) in the tread's frame cut out: the middle of a block
+    // pressed onto the plate (blocks are 40 mm long and start 10 mm off the centreline).
+    let tread_from_camera = camera_from_tread().inverse();
+    let positions = mesh.positions();
+    let radius = 6.0;
+    let mut holed = mesh.clone();
+    holed.faces.retain(|f| {
+        let centre = f
+            .iter()
+            .map(|&i| (tread_from_camera * positions[i as usize]).coords)
+            .sum::<Vector3<f64>>()
+            / 3.0;
+        centre.x.hypot(centre.y - 30.0) > radius
+    });
+    write_estimate(dir.path(), "holed.ply", &holed);
+    let (stdout, with_hole) = run("holed.ply", "holed.json");
+    let number = |v: &Value, key: &str| v[key].as_f64().unwrap();
+    let disc = std::f64::consts::PI * radius * radius;
+    let unmeasured = number(&with_hole, "unmeasured_area_mm2");
+    assert!(
+        relative(unmeasured, disc).abs() < 0.15,
+        "{unmeasured} mm² without surface, the hole is {disc:.0} mm²"
+    );
+    assert!(
+        stdout.contains("inside the outline has no surface"),
+        "{stdout}"
+    );
+    let lost = number(&whole, "net_area_mm2") - number(&with_hole, "net_area_mm2");
+    assert!(lost > 0.8 * disc, "the measured area lost {lost} mm²");
+    let filled = number(&with_hole, "net_area_with_holes_mm2");
+    assert!(
+        relative(filled, number(&whole, "net_area_mm2")).abs() < 0.003,
+        "{filled} mm² filled, {} mm² whole",
+        number(&whole, "net_area_mm2")
     );
 }

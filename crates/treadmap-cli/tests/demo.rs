@@ -250,11 +250,20 @@ fn table_text_has_a_row_per_case_and_method_whose_numbers_parse() {
                         (percent - 100.0 * number(m, &["contact", "area_error"])).abs() < 0.1,
                         "{row}"
                     );
-                    // The figure is the real contact against truth.json's net area; the 2 mm
-                    // band against the true surface's is beside it in the JSON.
+                    // The figure is the real contact (holes inside its outline filled from
+                    // their rims) against truth.json's net area; the measured contact alone
+                    // and the 2 mm band against the true surface's are beside it in the JSON.
                     let c = |key: &str| number(m, &["contact", key]);
-                    let real = (c("real_area_mm2") - c("truth_patch_area_mm2"))
+                    let real = (c("real_area_with_holes_mm2") - c("truth_patch_area_mm2"))
                         / c("truth_patch_area_mm2");
+                    let measured = (c("real_area_mm2") - c("truth_patch_area_mm2"))
+                        / c("truth_patch_area_mm2");
+                    assert!((c("measured_area_error") - measured).abs() < 1e-9, "{row}");
+                    assert!(
+                        c("real_area_with_holes_mm2") >= c("real_area_mm2")
+                            && c("unmeasured_area_mm2") >= 0.0,
+                        "{row}"
+                    );
                     let band =
                         (c("band_area_mm2") - c("truth_band_area_mm2")) / c("truth_band_area_mm2");
                     assert!((c("area_error") - real).abs() < 1e-9, "{row}");

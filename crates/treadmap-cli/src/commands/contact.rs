@@ -179,6 +179,11 @@ struct FootprintJson {
     width_v_mm: Option<f64>,
     contact_regions: usize,
     outline_regions: usize,
+    /// Area inside the outline where the estimate has no surface (mm²).
+    unmeasured_area_mm2: f64,
+    /// The net area with those holes filled from their rims (each unmeasured cell as the
+    /// nearest measured one): an estimate of the whole, beside the measured `net_area_mm2`.
+    net_area_with_holes_mm2: f64,
 }
 
 impl FootprintJson {
@@ -198,6 +203,8 @@ impl FootprintJson {
             width_v_mm: f.v_range_mm.map(|[a, b]| b - a),
             contact_regions: f.regions,
             outline_regions: f.outline_regions,
+            unmeasured_area_mm2: f.unmeasured_area_mm2,
+            net_area_with_holes_mm2: f.net_area_mm2 + f.unmeasured_contact_mm2,
         }
     }
 }
@@ -765,7 +772,14 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
         println!(
             "{name}: net {:.0} mm², gross {:.0} mm², void ratio {:.3}, length {:.1} mm, width {:.1} mm",
             f.net_area_mm2, f.gross_area_mm2, f.void_ratio, f.length_mm, f.width_mm
-        )
+        );
+        if f.unmeasured_area_mm2 > 0.0 {
+            println!(
+                "  {:.0} mm² inside the outline has no surface (holes in the estimate); filled from their rims, net {:.0} mm²",
+                f.unmeasured_area_mm2,
+                f.net_area_mm2 + f.unmeasured_contact_mm2
+            );
+        }
     };
     line(
         &format!("{} mm band", args.tolerance),

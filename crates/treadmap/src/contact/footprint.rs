@@ -3,6 +3,7 @@
 
 use super::raster::ClearanceRaster;
 use crate::geometry::Point;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 /// A contact region smaller than this fraction of the largest one is a speck (a spike of noise
 /// touching the obstacle) and does not shape the outline.
@@ -35,6 +36,13 @@ pub struct Footprint {
     /// Smallest and largest `u`, `v` in contact (mm), with the same conditions.
     pub u_range_mm: Option<[f64; 2]>,
     pub v_range_mm: Option<[f64; 2]>,
+    /// Area inside the outline where the estimate has no surface (holes in the camera's
+    /// cloud that the estimate keeps as holes; mm²): contact there is not measured.
+    pub unmeasured_area_mm2: f64,
+    /// The contact expected in those holes (mm²): each unmeasured cell takes the state of the
+    /// nearest measured one, as a lug edge or a groove runs on across a hole. Reported beside
+    /// the net area, never in it: it is an estimate of what the camera did not see.
+    pub unmeasured_contact_mm2: f64,
     /// Raster cells in contact.
     pub contact_cells: usize,
     /// Connected contact regions (8-connected), and how many of them shape the outline.
@@ -215,6 +223,7 @@ pub fn footprint_of_mask(raster: &ClearanceRaster, mask: &[bool], band: f64) -> 
             }
         }
     }
+    let holes = unmeasured_in_outline(raster, mask, &outline);
     let centroid_xy = [sum_xy[0] / count as f64, sum_xy[1] / count as f64];
     let chart_ok = uv_count > 0 && !seam;
     let net = count as f64 * raster.cell_area();
@@ -235,11 +244,78 @@ pub fn footprint_of_mask(raster: &ClearanceRaster, mask: &[bool], band: f64) -> 
         centroid_uv: chart_ok.then(|| [uv_sum[0] / uv_count as f64, uv_sum[1] / uv_count as f64]),
         u_range_mm: chart_ok.then_some(u_range),
         v_range_mm: (uv_count > 0).then_some(v_range),
+        unmeasured_area_mm2: holes.cells as f64 * raster.cell_area(),
+        unmeasured_contact_mm2: holes.contact_cells as f64 * raster.cell_area(),
         contact_cells: count,
         regions: sizes.len(),
         outline_regions: shapes_outline.iter().filter(|&&k| k).count(),
         outline,
     })
+}
+
+/// Cells inside the outline without surface, and how many of them the nearest measured cell
+/// puts in contact.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct UnmeasuredCells {
+    cells: usize,
+    contact_cells: usize,
+}
+
+/// The holes of the raster inside `outline`, each cell filled with the state (in `mask` or
+/// not) of the nearest measured cell on the holes' rims (Euclidean, so that a lug edge runs
+/// straight on across a hole).
+fn unmeasured_in_outline(
+    raster: &ClearanceRaster,
+    mask: &[bool],
+    outline: &[[f64; 2]],
+) -> UnmeasuredCells {
+    let (cols, rows) = (raster.cols, raster.rows);
+    let hole = |col: usize, row: usize| {
+        raster.clearance[row * cols + col].is_nan()
+            && inside_convex(outline, raster.cell_centre(col, row))
+    };
+    let holes: Vec<(usize, usize)> = (0..rows)
+        .flat_map(|row| (0..cols).map(move |col| (col, row)))
+        .filter(|&(col, row)| hole(col, row))
+        .collect();
+    // The rims: measured cells next to a hole cell.
+    let mut rim = Vec::new();
+    let mut seen = std::collections::HashSet::new();
+    for &(col, row) in &holes {
+        for r in row.saturating_sub(1)..(row + 2).min(rows) {
+            for c in col.saturating_sub(1)..(col + 2).min(cols) {
+                let i = r * cols + c;
+                if !raster.clearance[i].is_nan() && seen.insert(i) {
+                    rim.push(i);
+                }
+            }
+        }
+    }
+    let cells = holes.len();
+    let entries: Vec<[f64; 2]> = rim
+        .iter()
+        .map(|&i| raster.cell_centre(i % cols, i / cols))
+        .collect();
+    let Ok(tree) = ImmutableKdTree::<f64, 2>::new_from_slice(&entries) else {
+        return UnmeasuredCells {
+            cells,
+            contact_cells: 0,
+        };
+    };
+    let contact_cells = holes
+        .iter()
+        .filter(|&&(col, row)| {
+            let nearest = tree
+                .query(&raster.cell_centre(col, row))
+                .nearest_one::<SquaredEuclidean<f64>>()
+                .execute();
+            mask[rim[nearest.item as usize]]
+        })
+        .count();
+    UnmeasuredCells {
+        cells,
+        contact_cells,
+    }
 }
 
 #[cfg(test)]

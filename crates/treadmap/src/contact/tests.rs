@@ -612,3 +612,39 @@ fn the_found_level_does_not_depend_on_how_densely_the_walls_are_meshed() {
         "{levels}"
     );
 }
+
+#[test]
+fn holes_inside_the_outline_are_reported_and_filled_from_their_rims() {
+    let (mut raster, mut mask, _) = footprint_raster(180.0, nearly_round_blocks);
+    // A disc inside the block at (−5, −60); a rectangle across the inner edge (x = 45) of
+    // the block at (60, 0), half on the block and half on the groove; a disc outside the
+    // outline (above the block at (−10, 59), which ends at y = 72).
+    let in_block = |x: f64, y: f64| (x + 5.0).hypot(y + 60.0) <= 5.0;
+    let across_edge = |x: f64, y: f64| (40.0..50.0).contains(&x) && y.abs() <= 3.0;
+    let outside = |x: f64, y: f64| x.hypot(y - 80.0) <= 4.0;
+    for row in 0..raster.rows {
+        for col in 0..raster.cols {
+            let [x, y] = raster.cell_centre(col, row);
+            if in_block(x, y) || across_edge(x, y) || outside(x, y) {
+                raster.clearance[row * raster.cols + col] = f32::NAN;
+                mask[row * raster.cols + col] = false;
+            }
+        }
+    }
+    let footprint = footprint_of_mask(&raster, &mask, 0.0).unwrap();
+    let disc = std::f64::consts::PI * 25.0;
+    let (unmeasured, in_contact) = (disc + 10.0 * 6.0, disc + 5.0 * 6.0);
+    assert!(
+        relative(footprint.unmeasured_area_mm2, unmeasured).abs() < 0.02,
+        "{} mm² unmeasured, {unmeasured} expected",
+        footprint.unmeasured_area_mm2
+    );
+    assert!(
+        relative(footprint.unmeasured_contact_mm2, in_contact).abs() < 0.04,
+        "{} mm² filled as contact, {in_contact} expected",
+        footprint.unmeasured_contact_mm2
+    );
+    // The net area is what was measured.
+    let measured = mask.iter().filter(|&&m| m).count() as f64 * raster.cell_area();
+    assert_eq!(footprint.net_area_mm2, measured);
+}

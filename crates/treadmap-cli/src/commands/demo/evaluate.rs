@@ -96,6 +96,11 @@ pub struct ContactFigures {
     /// Real contact net area (mm²): the 2σ band, or for an estimate without compression the
     /// top faces at or beyond the plate; 0 when nothing is that close.
     pub real_area_mm2: f64,
+    /// Area inside the real contact's outline where the estimate has no surface (mm²), and
+    /// the real contact with it filled from the holes' rims (mm²): the estimate of the whole
+    /// patch the contact figure is held against the truth with.
+    pub unmeasured_area_mm2: f64,
+    pub real_area_with_holes_mm2: f64,
     pub band_area_mm2: f64,
     pub band_mm: f64,
     pub real_band_mm: f64,
@@ -118,7 +123,14 @@ impl ContactFigures {
     /// Relative error of the real contact against `truth.json`'s net area: what `contact`
     /// reports as the rubber touching (for apply's estimates, which carry no compression, the
     /// top faces at or beyond the plate), held against the contact the target names.
+    /// The holes in the estimate inside its outline (the camera's cloud had none there) are
+    /// filled from their rims, as `contact` reports beside the measured net area.
     pub fn area_error(&self) -> f64 {
+        (self.real_area_with_holes_mm2 - self.truth_patch_area_mm2) / self.truth_patch_area_mm2
+    }
+
+    /// The same for the measured real contact alone (holes counted as no contact).
+    pub fn measured_area_error(&self) -> f64 {
         (self.real_area_mm2 - self.truth_patch_area_mm2) / self.truth_patch_area_mm2
     }
 
@@ -132,7 +144,7 @@ impl ContactFigures {
     /// Relative error of the real contact against the true contact over the camera's view
     /// (the part of a long patch the estimate can see).
     pub fn real_area_error(&self) -> f64 {
-        (self.real_area_mm2 - self.truth_area_mm2) / self.truth_area_mm2
+        (self.real_area_with_holes_mm2 - self.truth_area_mm2) / self.truth_area_mm2
     }
 }
 
@@ -431,6 +443,8 @@ fn figures(patch: &ContactPatch, truth_area: f64, iou: Option<f64>) -> Result<Co
     let real = patch.real_contact.as_ref();
     Ok(ContactFigures {
         real_area_mm2: real.map_or(0.0, |r| r.net_area_mm2),
+        unmeasured_area_mm2: real.map_or(0.0, |r| r.unmeasured_area_mm2),
+        real_area_with_holes_mm2: real.map_or(0.0, |r| r.net_area_mm2 + r.unmeasured_contact_mm2),
         band_area_mm2: patch.tolerance_band.net_area_mm2,
         band_mm: patch.tolerance_band.band_mm,
         real_band_mm: patch.uncertainty.band_mm,

@@ -310,11 +310,14 @@ fn scenario_section(s: &ScenarioResult) -> Section {
                     Figure::png(
                         png.clone(),
                         format!(
-                            "{}: plane found in the estimate; real contact {:.0} mm² ({:+.1} % vs truth.json's {:.0} mm²); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
+                            "{}: plane found in the estimate; real contact {:.0} mm², {:.0} mm² with the holes inside its outline ({:.0} mm²) filled from their rims ({:+.1} % vs truth.json's {:.0} mm²; measured alone {:+.1} %); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
                             m.method.name(),
                             c.real_area_mm2,
+                            c.real_area_with_holes_mm2,
+                            c.unmeasured_area_mm2,
                             100.0 * c.area_error,
                             c.truth_patch_area_mm2,
+                            100.0 * c.measured_area_error,
                             c.band_mm,
                             c.band_area_mm2,
                             100.0 * c.band_area_error,

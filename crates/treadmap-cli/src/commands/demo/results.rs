@@ -77,7 +77,12 @@ pub struct MeasuredResult {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct ContactResult {
+    /// The measured real contact (mm²).
     pub real_area_mm2: f64,
+    /// Inside its outline, the area without surface (mm²), and the real contact with those
+    /// holes filled from their rims (mm²).
+    pub unmeasured_area_mm2: f64,
+    pub real_area_with_holes_mm2: f64,
     pub real_band_mm: f64,
     pub band_area_mm2: f64,
     pub band_mm: f64,
@@ -90,11 +95,14 @@ pub struct ContactResult {
     pub truth_patch_area_mm2: f64,
     /// The true surface's net area in the same band (mm²).
     pub truth_band_area_mm2: f64,
-    /// (real contact − truth.json's net area) / truth.json's: the table's contact figure.
+    /// (real contact with holes filled − truth.json's net area) / truth.json's: the table's
+    /// contact figure.
     pub area_error: f64,
+    /// (measured real contact − truth.json's net area) / truth.json's.
+    pub measured_area_error: f64,
     /// (band − truth's band) / truth's band: the same 2 mm band on both sides.
     pub band_area_error: f64,
-    /// (real contact − true contact in the camera's view) / the latter.
+    /// (real contact with holes filled − true contact in the camera's view) / the latter.
     pub real_area_error: f64,
     pub print_iou: Option<f64>,
 }
@@ -103,6 +111,8 @@ impl ContactResult {
     pub fn of(f: &ContactFigures) -> ContactResult {
         ContactResult {
             real_area_mm2: f.real_area_mm2,
+            unmeasured_area_mm2: f.unmeasured_area_mm2,
+            real_area_with_holes_mm2: f.real_area_with_holes_mm2,
             real_band_mm: f.real_band_mm,
             band_area_mm2: f.band_area_mm2,
             band_mm: f.band_mm,
@@ -112,6 +122,7 @@ impl ContactResult {
             truth_patch_area_mm2: f.truth_patch_area_mm2,
             truth_band_area_mm2: f.truth_band_area_mm2,
             area_error: f.area_error(),
+            measured_area_error: f.measured_area_error(),
             band_area_error: f.band_area_error(),
             real_area_error: f.real_area_error(),
             print_iou: f.print_iou,

@@ -100,8 +100,11 @@ fn figures(scenario: &ScenarioResult, m: &MethodResult) -> Vec<Cell> {
                     mark(applies, c.area_error.abs() <= targets::CONTACT_AREA),
                 )
                 .titled(format!(
-                    "real contact {:.0} mm² vs truth.json's {:.0} mm² (vs the true contact in the camera's view, {:.0} mm²: {:+.1} %); {} mm band {:.0} mm² vs the true surface's {:.0} mm² ({:+.1} %)",
+                    "real contact {:.0} mm² measured, {:.0} mm² with the {:.0} mm² of holes inside its outline filled from their rims ({:+.1} % measured alone), vs truth.json's {:.0} mm² (vs the true contact in the camera's view, {:.0} mm²: {:+.1} %); {} mm band {:.0} mm² vs the true surface's {:.0} mm² ({:+.1} %)",
                     c.real_area_mm2,
+                    c.real_area_with_holes_mm2,
+                    c.unmeasured_area_mm2,
+                    100.0 * c.measured_area_error,
                     c.truth_patch_area_mm2,
                     c.truth_area_mm2,
                     100.0 * c.real_area_error,
