@@ -135,7 +135,7 @@ fn summary_charts(results: &DemoResults) -> Vec<Figure> {
         };
         figures.push(Figure::svg(
             area.to_svg(),
-            "Real contact of each estimate (its top faces at or beyond the plate found in it) against truth.json's net contact area (target ±5 % for 20–40 mm); the 2 mm band against the true surface's is in the table's cell titles.",
+            "Real contact of each estimate (its top faces at or beyond the plate found in it; holes in the estimate inside its outline filled from their rims) against truth.json's net contact area (target ±5 % for 20–40 mm); the measured contact alone and the 2 mm band against the true surface's are in the table's cell titles.",
         ));
     }
     figures
@@ -507,7 +507,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Results table".into(),
             blocks: vec![
                 Block::Table(report_table(results)),
-                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it) against truth.json's net contact area; the 2 mm band (the paper's), estimate against the true surface in the same band, is in each cell's title.".into()),
+                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it), with the holes in the estimate inside its outline filled from their rims, against truth.json's net contact area; the measured contact alone and the 2 mm band (the paper's), estimate against the true surface in the same band, is in each cell's title.".into()),
             ],
         },
     ];
