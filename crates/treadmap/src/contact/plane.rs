@@ -567,17 +567,36 @@ fn refine_to_contact_level(
     min_band_mm: f64,
     axle: Option<&Vector>,
 ) -> (Plane, usize) {
-    let mut plane = start;
-    for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
-        let sigma = penetration_rms(positions, &plane, tolerance).rms_mm;
-        let window = (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance);
-        let Some(next) =
+    trimmed_mode(
+        start,
+        tolerance,
+        min_band_mm,
+        |plane| penetration_rms(positions, plane, tolerance).rms_mm,
+        |plane, window| {
             Moments::of_selected(positions, |p| plane.signed_distance(p).abs() <= window)
                 .plane_parallel_to(axle)
-        else {
+                .map(|next| next.facing(&plane.normal))
+        },
+    )
+}
+
+/// The trimmed estimate of the contact level both refinements make: σ from what lies just
+/// below the plane, the plane refitted (`refit`) to what lies within `MODE_WINDOW_SIGMAS` σ of
+/// it (the window clamped to `min_band_mm`…`tolerance`), until it stops moving. `refit`
+/// returns `None` when the window holds nothing. Returns the plane and the iterations taken.
+fn trimmed_mode(
+    start: Plane,
+    tolerance: f64,
+    min_band_mm: f64,
+    sigma_below: impl Fn(&Plane) -> f64,
+    refit: impl Fn(&Plane, f64) -> Option<Plane>,
+) -> (Plane, usize) {
+    let mut plane = start;
+    for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
+        let window = (MODE_WINDOW_SIGMAS * sigma_below(&plane)).clamp(min_band_mm, tolerance);
+        let Some(next) = refit(&plane, window) else {
             return (plane, iteration - 1);
         };
-        let next = next.facing(&plane.normal);
         let moved = (next.normal - plane.normal).norm() * tolerance.max(1.0)
             + (next.offset - plane.offset).abs();
         plane = next;
@@ -654,28 +673,27 @@ fn relevel_by_area(
         .filter(|(_, a)| **a > 0.0)
         .map(|(p, &a)| (start.normal.dot(&p.coords), a))
         .collect();
-    let mut plane = start;
-    for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
-        let offset = plane.offset;
-        let below = weighted_sums(&heights, offset, |c| (-tolerance..0.0).contains(&c));
-        let sigma = if below.weight > 0.0 {
-            (below.weighted_square / below.weight).sqrt()
-        } else {
-            0.0
-        };
-        let window = (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance);
-        let band = weighted_sums(&heights, offset, |c| c.abs() <= window);
-        if band.weight <= 0.0 {
-            return (plane, iteration - 1);
-        }
-        // The band's weighted mean clearance moves onto the plane.
-        let moved = band.weighted_clearance / band.weight;
-        plane.offset -= moved;
-        if moved.abs() < REFINEMENT_CONVERGED_MM {
-            return (plane, iteration);
-        }
-    }
-    (plane, MAX_REFINEMENT_ITERATIONS)
+    trimmed_mode(
+        start,
+        tolerance,
+        min_band_mm,
+        |plane| {
+            let below = weighted_sums(&heights, plane.offset, |c| (-tolerance..0.0).contains(&c));
+            if below.weight > 0.0 {
+                (below.weighted_square / below.weight).sqrt()
+            } else {
+                0.0
+            }
+        },
+        |plane, window| {
+            let band = weighted_sums(&heights, plane.offset, |c| c.abs() <= window);
+            // The band's weighted mean clearance moves onto the plane.
+            (band.weight > 0.0).then(|| Plane {
+                offset: plane.offset - band.weighted_clearance / band.weight,
+                ..*plane
+            })
+        },
+    )
 }
 
 /// Σw, Σw·c and Σw·c² over the clearances c = height + offset that `keep` selects.
