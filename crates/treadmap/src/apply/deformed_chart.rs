@@ -362,8 +362,9 @@ impl DeformedChart {
 
         // Centreline: φ = 0, from the first to the last θ where the surface covers it. Holes
         // on the centreline (a missed patch, a tag's own glare) are bridged by linear
-        // interpolation of the radial offset: the sections there stay holes, but the arc
-        // length runs on, and the tag anchors on both sides keep its error from spreading.
+        // interpolation of the radial offset: the arc length runs on, and the tag anchors on
+        // both sides keep its error from spreading. The sections there keep the hole but
+        // are carried over it (`Section::surface_run`).
         let step = shape.theta_step / SAMPLES_PER_CELL as f64;
         let samples = shape.rows * SAMPLES_PER_CELL;
         let theta_at = |k: usize| shape.theta_start + (k as f64 + 0.5) * step;
@@ -734,7 +735,7 @@ impl Section<'_> {
     }
 
     /// The section's nodes at the map's v_j: sample the section, keep the run of surface
-    /// through φ = 0, measure arc length (on the neutral surface when asked), place the nodes
+    /// through φ = 0 (carried over holes), measure arc length (on the neutral surface when asked), place the nodes
     /// and their surface normals.
     /// Returns the valid and the bridged nodes of the row.
     fn fit(
