@@ -124,6 +124,12 @@ fn plate_30_estimates_against_the_truth() {
         for field in ["u", "v", height] {
             assert!(names.contains(&field), "{method}: {names:?}");
         }
+        if method != "shell" {
+            for field in ["quality", "bridged", "beyond_hole"] {
+                assert!(names.contains(&field), "{method}: {names:?}");
+            }
+            assert!(stdout.contains("beyond holes"), "{stdout}");
+        }
         assert!(mesh.vertices.normals.is_some(), "{method}: normals");
         assert!(!mesh.faces.is_empty());
         let json = against_truth(dir, &out);

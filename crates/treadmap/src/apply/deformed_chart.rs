@@ -93,15 +93,20 @@ pub struct DeformedChart {
     pub valid: Vec<bool>,
     /// Whether a valid node's grid cell had no points (a bridged gap).
     pub bridged: Vec<bool>,
+    /// Whether a valid node lies beyond a hole its section was carried over (its arc length
+    /// from the centreline rests on the bridge across the hole).
+    pub beyond_hole: Vec<bool>,
     /// RMS residual of the cloud in a valid node's grid cell (mm; NaN where bridged).
     pub quality: Vec<f32>,
     /// A valid node offset along its normal by its thickness (output frame).
     pub outer: Vec<Point>,
     /// The thickness applied at each node (mm; NaN where the node is not valid).
     pub thickness: Vec<f32>,
-    /// Valid nodes, and of those the bridged ones, in the last fit.
+    /// Valid nodes, and of those the bridged ones and the ones beyond a hole, in the last
+    /// fit.
     pub nodes_valid: usize,
     pub nodes_bridged: usize,
+    pub nodes_beyond_holes: usize,
     /// Where the nodes are wanted: `output_from_view` (identity keeps the view frame).
     pub output_from_view: Isometry3<f64>,
     /// Tags that anchored the arc length.
@@ -492,6 +497,7 @@ impl DeformedChart {
         self.normals.resize(n, Vector::zeros());
         self.valid.resize(n, false);
         self.bridged.resize(n, false);
+        self.beyond_hole.resize(n, false);
         self.quality.resize(n, f32::NAN);
         self.outer.resize(n, Point::origin());
         self.thickness.resize(n, f32::NAN);
@@ -506,12 +512,13 @@ impl DeformedChart {
         // frame up; each task borrows a worker's scratch from the pool.
         let pool = Mutex::new(std::mem::take(&mut self.scratch));
         let chunk = STATIONS_PER_TASK * columns;
-        let (valid_count, bridged_count) = self
+        let counts = self
             .positions
             .par_chunks_mut(chunk)
             .zip(self.normals.par_chunks_mut(chunk))
             .zip(self.valid.par_chunks_mut(chunk))
             .zip(self.bridged.par_chunks_mut(chunk))
+            .zip(self.beyond_hole.par_chunks_mut(chunk))
             .zip(self.quality.par_chunks_mut(chunk))
             .zip(self.outer.par_chunks_mut(chunk))
             .zip(self.thickness.par_chunks_mut(chunk))
@@ -519,14 +526,17 @@ impl DeformedChart {
             .map(
                 |(
                     task,
-                    ((((((positions, normals), valid), bridged), quality), outer), thickness),
+                    (
+                        ((((((positions, normals), valid), bridged), beyond_hole), quality), outer),
+                        thickness,
+                    ),
                 )| {
                     let mut scratch = pool
                         .lock()
                         .unwrap_or_else(|poisoned| poisoned.into_inner())
                         .pop()
                         .unwrap_or_default();
-                    let mut counts = (0, 0);
+                    let mut counts = NodeCounts::default();
                     for k in 0..positions.len() / columns {
                         let range = k * columns..(k + 1) * columns;
                         let station = task * STATIONS_PER_TASK + k;
@@ -548,7 +558,7 @@ impl DeformedChart {
                                 .unwrap_or(&[]),
                             constant: offset.constant,
                         };
-                        let (v, b) = section.fit(
+                        counts += section.fit(
                             nodes,
                             &mut scratch,
                             &offset,
@@ -557,12 +567,12 @@ impl DeformedChart {
                                 normals: &mut normals[range.clone()],
                                 valid: &mut valid[range.clone()],
                                 bridged: &mut bridged[range.clone()],
+                                beyond_hole: &mut beyond_hole[range.clone()],
                                 quality: &mut quality[range.clone()],
                                 outer: &mut outer[range.clone()],
                                 thickness: &mut thickness[range],
                             },
                         );
-                        counts = (counts.0 + v, counts.1 + b);
                     }
                     pool.lock()
                         .unwrap_or_else(|poisoned| poisoned.into_inner())
@@ -570,12 +580,16 @@ impl DeformedChart {
                     counts
                 },
             )
-            .reduce(|| (0, 0), |a, b| (a.0 + b.0, a.1 + b.1));
+            .reduce(NodeCounts::default, |mut a, b| {
+                a += b;
+                a
+            });
         self.scratch = pool
             .into_inner()
             .unwrap_or_else(|poisoned| poisoned.into_inner());
-        self.nodes_valid = valid_count;
-        self.nodes_bridged = bridged_count;
+        self.nodes_valid = counts.valid;
+        self.nodes_bridged = counts.bridged;
+        self.nodes_beyond_holes = counts.beyond_hole;
         Ok(())
     }
 }
@@ -669,7 +683,7 @@ impl Section<'_> {
         scratch: &mut SectionScratch,
         zero: usize,
         inv_cos_tilt: f64,
-    ) -> Option<(usize, usize)> {
+    ) -> Option<SurfaceRun> {
         let count = scratch.distance.len();
         scratch.hole.clear();
         scratch.hole.resize(count, false);
@@ -677,7 +691,16 @@ impl Section<'_> {
         let before = |s: &SectionScratch, i: usize| (0..i).rev().find(|&k| surface(s, k));
         let after = |s: &SectionScratch, i: usize| (i + 1..count).find(|&k| surface(s, k));
         let (mut lo, mut hi) = (zero, zero);
-        if !surface(scratch, zero) {
+        let mut unbroken = None;
+        if surface(scratch, zero) {
+            while lo > 0 && surface(scratch, lo - 1) {
+                lo -= 1;
+            }
+            while hi + 1 < count && surface(scratch, hi + 1) {
+                hi += 1;
+            }
+            unbroken = Some((lo, hi));
+        } else {
             let (a, b) = (before(scratch, zero)?, after(scratch, zero)?);
             if !self.bridge(scratch, a, b, inv_cos_tilt) {
                 return None;
@@ -702,7 +725,7 @@ impl Section<'_> {
                 _ => break,
             }
         }
-        Some((lo, hi))
+        Some(SurfaceRun { lo, hi, unbroken })
     }
 
     /// Bridges the hole between surface samples `a` < `b` for the arc length: the offset from
@@ -737,28 +760,28 @@ impl Section<'_> {
     /// The section's nodes at the map's v_j: sample the section, keep the run of surface
     /// through φ = 0 (carried over holes), measure arc length (on the neutral surface when asked), place the nodes
     /// and their surface normals.
-    /// Returns the valid and the bridged nodes of the row.
+    /// Returns how many nodes of the row are valid, bridged and beyond a hole.
     fn fit(
         &self,
         nodes: &NodeGrid,
         scratch: &mut SectionScratch,
         offset: &RowOffset,
         out: SectionOut,
-    ) -> (usize, usize) {
+    ) -> NodeCounts {
         out.valid.fill(false);
         out.thickness.fill(f32::NAN);
         if !self
             .grid
             .column_at(self.theta, &mut scratch.column, &mut scratch.column_d_theta)
         {
-            return (0, 0);
+            return NodeCounts::default();
         }
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
         let inv_cos_tilt = 1.0 / (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
-            return (0, 0);
+            return NodeCounts::default();
         }
         // Every sample inside the grid once: distance from the section centre (and its θ
         // derivative) and the meridian-plane point; NaN in holes.
@@ -789,18 +812,22 @@ impl Section<'_> {
         }
         // The run of surface through the centreline, carried over the holes inside it.
         let base = samples.first;
-        let Some((lo, hi)) = self.surface_run(scratch, zero - base, inv_cos_tilt) else {
-            return (0, 0);
+        let Some(run) = self.surface_run(scratch, zero - base, inv_cos_tilt) else {
+            return NodeCounts::default();
         };
-        let (lo, hi) = (lo + base, hi + base);
+        let (lo, hi) = (run.lo + base, run.hi + base);
         if hi == lo {
-            return (0, 0);
+            return NodeCounts::default();
         }
+        // Samples (of the run) reached from the centreline without crossing a hole.
+        let unbroken = run
+            .unbroken
+            .map_or(0..0, |(a, b)| a + base - lo..b + base - lo + 1);
         let run = &scratch.curve[lo - base..=hi - base];
         cumulative_length(run, nodes.neutral_offset, &mut scratch.length);
         // v = 0 where the section crosses the centreline height (near φ = 0).
         let Some(v_zero) = crossing_length(run, &scratch.length, zero - lo, self.height) else {
-            return (0, 0);
+            return NodeCounts::default();
         };
         // The run's distances padded by one linearly extrapolated sample before and two after,
         // so every Catmull–Rom stencil below is a plain slice.
@@ -829,7 +856,7 @@ impl Section<'_> {
         let inv_step = 1.0 / samples.step;
         let cells = self.grid.cell_lookup();
         // Nodes in increasing v; one walk over the samples.
-        let (mut valid, mut bridged) = (0, 0);
+        let mut counts = NodeCounts::default();
         let mut seg = 1;
         for j in 0..nodes.columns {
             let v = nodes.v_start + j as f64 * nodes.dv + v_zero;
@@ -917,11 +944,38 @@ impl Section<'_> {
                 let (count, residual) = cells.stats(theta, samples.phi[ks] + delta);
                 out.bridged[j] = count == 0.0;
                 out.quality[j] = if count == 0.0 { f32::NAN } else { residual };
-                valid += 1;
-                bridged += (count == 0.0) as usize;
+                let beyond = !(unbroken.contains(&(seg - 1)) && unbroken.contains(&seg));
+                out.beyond_hole[j] = beyond;
+                counts.valid += 1;
+                counts.bridged += (count == 0.0) as usize;
+                counts.beyond_hole += beyond as usize;
             }
         }
-        (valid, bridged)
+        counts
+    }
+}
+
+/// The run of a section's samples through its centreline point (inclusive), and the part of
+/// it reached from there without crossing a hole (`None` when the centreline point is in one).
+struct SurfaceRun {
+    lo: usize,
+    hi: usize,
+    unbroken: Option<(usize, usize)>,
+}
+
+/// Nodes of a row (or a frame): valid, and of those bridged and beyond a hole.
+#[derive(Clone, Copy, Debug, Default)]
+struct NodeCounts {
+    valid: usize,
+    bridged: usize,
+    beyond_hole: usize,
+}
+
+impl std::ops::AddAssign for NodeCounts {
+    fn add_assign(&mut self, other: NodeCounts) {
+        self.valid += other.valid;
+        self.bridged += other.bridged;
+        self.beyond_hole += other.beyond_hole;
     }
 }
 
@@ -957,6 +1011,7 @@ struct SectionOut<'a> {
     normals: &'a mut [Vector],
     valid: &'a mut [bool],
     bridged: &'a mut [bool],
+    beyond_hole: &'a mut [bool],
     quality: &'a mut [f32],
     outer: &'a mut [Point],
     thickness: &'a mut [f32],

@@ -128,6 +128,9 @@ pub struct EstimateSummary {
     pub nodes_valid: usize,
     /// Nodes in small gaps of the cloud, bridged by the smooth fit.
     pub nodes_bridged: usize,
+    /// Nodes beyond a hole their section was carried over (the arc length from the centreline
+    /// rests on the bridge across it).
+    pub nodes_beyond_holes: usize,
     /// Nodes in holes (no surface) or where the map has no thickness.
     pub nodes_holes: usize,
     pub points: usize,
@@ -178,6 +181,8 @@ pub struct FrameEstimate {
     pub valid: Vec<bool>,
     /// Bridged gap (no points in the node's cell).
     pub bridged: Vec<bool>,
+    /// Beyond a hole the node's section was carried over.
+    pub beyond_hole: Vec<bool>,
     /// RMS residual of the cloud around the node (mm; NaN in bridged gaps).
     pub quality: Vec<f32>,
     pub summary: EstimateSummary,
@@ -508,6 +513,7 @@ impl Estimator {
         std::mem::swap(&mut out.normals, &mut self.chart.normals);
         std::mem::swap(&mut out.valid, &mut self.chart.valid);
         std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
+        std::mem::swap(&mut out.beyond_hole, &mut self.chart.beyond_hole);
         std::mem::swap(&mut out.quality, &mut self.chart.quality);
         std::mem::swap(&mut out.outer, &mut self.chart.outer);
         std::mem::swap(&mut out.thickness, &mut self.chart.thickness);
@@ -521,6 +527,7 @@ impl Estimator {
         summary.nodes = n;
         summary.nodes_valid = valid;
         summary.nodes_bridged = bridged;
+        summary.nodes_beyond_holes = self.chart.nodes_beyond_holes;
         summary.nodes_holes = holes;
         summary.vertices = valid;
         out.summary = summary;
@@ -528,7 +535,8 @@ impl Estimator {
     }
 
     /// Estimates one frame as a triangle mesh in the camera frame, with per-vertex `u`, `v`,
-    /// `thickness` (or `h` for the shell method), `quality`, `bridged` and normals.
+    /// `thickness` (or `h` for the shell method), `quality`, `bridged`, `beyond_hole` and
+    /// normals.
     /// The per-node buffers are the estimator's own, reused from call to call.
     pub fn estimate(&mut self, cloud: &[Point], tags: &TagSet) -> Result<Estimate, ApplyError> {
         let mut frame = std::mem::take(&mut self.frame);
@@ -573,8 +581,14 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     let mut index = vec![u32::MAX; n];
     let mut positions = Vec::with_capacity(n);
     let mut normals = Vec::with_capacity(n);
-    let (mut u, mut v, mut thickness, mut quality, mut bridged) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut u, mut v, mut thickness, mut quality, mut bridged, mut beyond_hole) = (
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+        Vec::new(),
+    );
     for (k, slot) in index.iter_mut().enumerate() {
         if !frame.valid[k] {
             continue;
@@ -588,6 +602,7 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
         thickness.push(frame.thickness[k] as f64);
         quality.push(frame.quality[k] as f64);
         bridged.push(if frame.bridged[k] { 1.0 } else { 0.0 });
+        beyond_hole.push(if frame.beyond_hole[k] { 1.0 } else { 0.0 });
     }
     let mut faces = Vec::with_capacity(2 * positions.len());
     let rows = frame.stations.len();
@@ -612,5 +627,6 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     cloud.set_field(ScalarField::new("thickness", ScalarType::F32, thickness));
     cloud.set_field(ScalarField::new("quality", ScalarType::F32, quality));
     cloud.set_field(ScalarField::new("bridged", ScalarType::U8, bridged));
+    cloud.set_field(ScalarField::new("beyond_hole", ScalarType::U8, beyond_hole));
     TriangleMesh::new(cloud, faces)
 }

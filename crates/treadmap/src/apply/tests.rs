@@ -267,7 +267,7 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
     };
     let (with, without) = (fit(&holed), fit(&full));
     assert_eq!(with.station_index, without.station_index);
-    let (mut inside, mut beyond, mut missing) = (0usize, 0usize, 0usize);
+    let (mut inside, mut beyond, mut missing, mut unflagged) = (0usize, 0usize, 0usize, 0usize);
     let (mut worst, mut sum_sq, mut worst_normal, mut worst_shift) = (0f64, 0.0, 0f64, 0f64);
     for (r, &station) in with.station_index.iter().enumerate() {
         let theta = station as f64 * nodes.du / CROWN - PI;
@@ -296,6 +296,13 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
                 missing += 1;
                 continue;
             }
+            // Flagged where the hole is wider along the section than the gaps the smoothing
+            // bridges: its arc length rests on the bridge across the hole.
+            let wide = holes.iter().any(|&(t, _, rad)| {
+                let along = (theta - t) * CROWN;
+                along.abs() < (rad * rad - settings.max_gap_mm.powi(2)).sqrt()
+            });
+            unflagged += (wide && !with.beyond_hole[k]) as usize;
             beyond += 1;
             worst_shift = worst_shift.max((with.positions[k] - without.positions[k]).norm());
             let e = (with.positions[k] - truth).norm();
@@ -323,4 +330,22 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
     assert!(rms < 0.05 && worst < 0.3, "rms {rms} worst {worst}");
     assert!(worst_shift < 0.15, "moved by the holes: {worst_shift} mm");
     assert!(worst_normal.to_degrees() < 4.0, "normals {worst_normal}");
+    // The nodes beyond the holes are flagged, and only those: without holes none is; with
+    // them, the flagged ones are the nodes beyond (a few more in the rows that only graze a
+    // hole's rim).
+    assert_eq!(unflagged, 0, "nodes beyond a hole not flagged");
+    assert_eq!(without.nodes_beyond_holes, 0);
+    assert_eq!(
+        with.nodes_beyond_holes,
+        with.beyond_hole
+            .iter()
+            .zip(&with.valid)
+            .filter(|(b, v)| **b && **v)
+            .count()
+    );
+    assert!(
+        with.nodes_beyond_holes >= beyond && with.nodes_beyond_holes < beyond + beyond / 5,
+        "{} flagged, {beyond} beyond",
+        with.nodes_beyond_holes
+    );
 }
