@@ -292,6 +292,13 @@ fn unmeasured_in_outline(
         }
     }
     let cells = holes.len();
+    if rim.is_empty() {
+        // No hole, or none with measured surface round it to say what is under it.
+        return UnmeasuredCells {
+            cells,
+            contact_cells: 0,
+        };
+    }
     let entries: Vec<[f64; 2]> = rim
         .iter()
         .map(|&i| raster.cell_centre(i % cols, i / cols))
