@@ -123,8 +123,8 @@ impl ContactFigures {
     /// Relative error of the real contact against `truth.json`'s net area: what `contact`
     /// reports as the rubber touching (for apply's estimates, which carry no compression, the
     /// top faces at or beyond the plate), held against the contact the target names.
-    /// The holes in the estimate inside its outline (the camera's cloud had none there) are
-    /// filled from their rims, as `contact` reports beside the measured net area.
+    /// The holes in the estimate inside its outline (where the camera's cloud had no points)
+    /// are filled from their rims, as `contact` reports beside the measured net area.
     pub fn area_error(&self) -> f64 {
         (self.real_area_with_holes_mm2 - self.truth_patch_area_mm2) / self.truth_patch_area_mm2
     }

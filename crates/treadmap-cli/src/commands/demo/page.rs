@@ -507,7 +507,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Results table".into(),
             blocks: vec![
                 Block::Table(report_table(results)),
-                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it), with the holes in the estimate inside its outline filled from their rims, against truth.json's net contact area; the measured contact alone and the 2 mm band (the paper's), estimate against the true surface in the same band, is in each cell's title.".into()),
+                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it), with the holes in the estimate inside its outline filled from their rims, against truth.json's net contact area; the measured contact alone and the 2 mm band (the paper's), estimate against the true surface in the same band, are in each cell's title.".into()),
             ],
         },
     ];
