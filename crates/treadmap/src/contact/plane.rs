@@ -467,12 +467,23 @@ pub fn fit_contact_plane(
     .map_or(ransac_plane, |p| p.facing(&ransac_plane.normal));
     let (plane, iterations) =
         refine_to_contact_level(positions, band_plane, tolerance, min_band_mm, axle);
+    supporting_fit(positions, plane, tolerance, true, iterations)
+}
+
+/// The fit of a found plane, refused when it cuts through the estimate.
+fn supporting_fit(
+    positions: &[Point],
+    plane: Plane,
+    tolerance: f64,
+    fitted: bool,
+    iterations: usize,
+) -> Result<PlaneFit, ContactError> {
     let sides = SideCounts::of(positions, &plane, tolerance);
     if !sides.is_supporting_at_contact() {
         return Err(sides.cutting_error(tolerance));
     }
     Ok(fit_summary(
-        positions, plane, &sides, tolerance, true, iterations,
+        positions, plane, &sides, tolerance, fitted, iterations,
     ))
 }
 
@@ -619,18 +630,13 @@ pub fn level_found_plane_by_area(
     let positions = mesh.positions();
     let areas = vertex_areas_seen_along(mesh, &fit.plane.normal);
     let (plane, iterations) = relevel_by_area(positions, &areas, fit.plane, tolerance, min_band_mm);
-    let sides = SideCounts::of(positions, &plane, tolerance);
-    if !sides.is_supporting_at_contact() {
-        return Err(sides.cutting_error(tolerance));
-    }
-    Ok(fit_summary(
+    supporting_fit(
         positions,
         plane,
-        &sides,
         tolerance,
         fit.fitted,
         fit.refinement_iterations + iterations,
-    ))
+    )
 }
 
 /// Per-vertex area of a mesh as an obstacle with this normal sees it: a third of the
