@@ -690,36 +690,39 @@ impl Section<'_> {
         let surface = |s: &SectionScratch, i: usize| s.distance[i].is_finite();
         let before = |s: &SectionScratch, i: usize| (0..i).rev().find(|&k| surface(s, k));
         let after = |s: &SectionScratch, i: usize| (i + 1..count).find(|&k| surface(s, k));
-        let (mut lo, mut hi) = (zero, zero);
-        let mut unbroken = None;
-        if surface(scratch, zero) {
-            while lo > 0 && surface(scratch, lo - 1) {
-                lo -= 1;
+        // The ends of the unbroken surface through sample `i`.
+        let down = |s: &SectionScratch, mut i: usize| {
+            while i > 0 && surface(s, i - 1) {
+                i -= 1;
             }
-            while hi + 1 < count && surface(scratch, hi + 1) {
-                hi += 1;
+            i
+        };
+        let up = |s: &SectionScratch, mut i: usize| {
+            while i + 1 < count && surface(s, i + 1) {
+                i += 1;
             }
-            unbroken = Some((lo, hi));
-        } else {
-            let (a, b) = (before(scratch, zero)?, after(scratch, zero)?);
-            if !self.bridge(scratch, a, b, inv_cos_tilt) {
-                return None;
+            i
+        };
+        let unbroken = surface(scratch, zero).then(|| (down(scratch, zero), up(scratch, zero)));
+        let (mut lo, mut hi) = match unbroken {
+            Some(run) => run,
+            None => {
+                let (a, b) = (before(scratch, zero)?, after(scratch, zero)?);
+                if !self.bridge(scratch, a, b, inv_cos_tilt) {
+                    return None;
+                }
+                (a, b)
             }
-            (lo, hi) = (a, b);
-        }
+        };
         loop {
-            while lo > 0 && surface(scratch, lo - 1) {
-                lo -= 1;
-            }
+            lo = down(scratch, lo);
             match before(scratch, lo) {
                 Some(a) if self.bridge(scratch, a, lo, inv_cos_tilt) => lo = a,
                 _ => break,
             }
         }
         loop {
-            while hi + 1 < count && surface(scratch, hi + 1) {
-                hi += 1;
-            }
+            hi = up(scratch, hi);
             match after(scratch, hi) {
                 Some(b) if self.bridge(scratch, hi, b, inv_cos_tilt) => hi = b,
                 _ => break,
