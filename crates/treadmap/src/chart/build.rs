@@ -359,8 +359,10 @@ impl ChartFitter {
         if self.params.normal_mode == NormalMode::InPlane {
             return;
         }
-        // Grid normals: t_u from the neighbouring columns (central where both exist), t_v
-        // from the section curve; t_u × t_v points from the inner to the outer surface.
+        // Grid normals: t_u across the columns within the tangent reach (central where both
+        // sides exist), t_v from the section curve; t_u × t_v points from the inner to the
+        // outer surface.
+        let reach = grid.u_tangent_reach(self.params.section.smoothing_mm);
         let status = &nodes.status;
         let positions = &nodes.positions;
         let neighbour = |i: usize, step: isize| -> Option<usize> {
@@ -385,7 +387,14 @@ impl ChartFitter {
                     ii.map(|ii| grid.index(ii, j))
                         .filter(|&kk| status[kk].has_surface())
                 };
-                let (prev, next) = (at(neighbour(i, -1)), at(neighbour(i, 1)));
+                // The farthest node with surface within the reach on either side: the
+                // tangent spans the smoothing length, and a hole shortens it.
+                let farthest = |dir: isize| {
+                    (1..=reach as isize)
+                        .map_while(|step| at(neighbour(i, dir * step)))
+                        .last()
+                };
+                let (prev, next) = (farthest(-1), farthest(1));
                 let t_u = match (prev, next) {
                     (Some(a), Some(b)) => positions[b] - positions[a],
                     (None, Some(b)) => positions[b] - positions[k],

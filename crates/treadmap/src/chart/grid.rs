@@ -66,6 +66,29 @@ impl ChartGrid {
     pub fn v_range(&self) -> (f64, f64) {
         (self.v_first, self.v(self.n_v.saturating_sub(1)))
     }
+
+    /// How many columns either side of a node its u tangent spans, for sections fitted with
+    /// `smoothing_mm`.
+    ///
+    /// Each column's section is fitted on its own, so neighbouring columns differ by the
+    /// fits' noise, and a tangent over the next columns tilts the normal by that noise over
+    /// 2·du. A ray 30 mm long then slides along a lug wall by 30 times the tilt: with a
+    /// 0.2 mm scan that was most of the error on the walls (map RMS 0.33 mm unloaded,
+    /// against 0.14 mm from a noise-free scan). The tilt falls as 1/reach, and spanning
+    /// twice the smoothing length either side makes it smaller than the tilt the fit
+    /// leaves along the sections (`normals_of_a_noisy_scan_…` in the chart's tests). The
+    /// hoop's own curvature costs nothing: a central chord of a circle is parallel to its
+    /// tangent.
+    pub fn u_tangent_reach(&self, smoothing_mm: f64) -> usize {
+        /// Half-span of the u tangent in section smoothing lengths.
+        const SPAN_PER_SMOOTHING: f64 = 2.0;
+        if self.du > 0.0 && smoothing_mm.is_finite() {
+            ((SPAN_PER_SMOOTHING * smoothing_mm / self.du).round() as usize)
+                .clamp(1, (self.n_u / 4).max(1))
+        } else {
+            1
+        }
+    }
 }
 
 /// What the chart knows at a node.

@@ -94,6 +94,65 @@ fn torus_chart_nodes_lie_at_their_arc_lengths() {
 }
 
 #[test]
+fn normals_of_a_noisy_scan_are_as_smooth_across_the_sections_as_along_them() {
+    // A liner scanned with 0.2 mm noise on every vertex, fitted with 6 mm section smoothing
+    // (what bake's noise-adaptive smoothing picks for such a scan). Each section is fitted on
+    // its own, so the normal's tilt along u comes from how the sections' noise differs from
+    // column to column, and its tilt along v from the section fit alone.
+    const NOISE_MM: f64 = 0.2;
+    let (n_around, rows) = (1600, 360);
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, NOISE_MM).unwrap();
+    let offsets: Vec<f64> = (0..n_around * rows)
+        .map(|_| noise.sample(&mut rng))
+        .collect();
+    let profile = circle_profile(CENTRE_RHO, LINER_RADIUS, PSI_MAX, rows);
+    let mesh = revolve(&profile, n_around, 0.0, false, |i, j| offsets[i * rows + j]);
+    let mut params = ChartParams::for_reference_mesh();
+    params.section.smoothing_mm = 6.0;
+    let chart = reference_chart(&mesh, params);
+    let g = chart.grid;
+    assert_eq!(g.u_tangent_reach(6.0), 12);
+    let (mut along_u, mut along_v, mut count) = (0.0, 0.0, 0usize);
+    for j in 0..g.n_v {
+        let psi = g.v(j) / LINER_RADIUS;
+        if psi.abs() > 0.6 * PI {
+            continue;
+        }
+        for i in 0..g.n_u {
+            let k = g.index(i, j);
+            if chart.nodes.status[k] != NodeStatus::Valid {
+                continue;
+            }
+            let p = chart.nodes.positions[k];
+            let theta = p.y.atan2(p.x);
+            let e_theta = Vector::new(-theta.sin(), theta.cos(), 0.0);
+            let e_psi = Vector::new(
+                -psi.sin() * theta.cos(),
+                -psi.sin() * theta.sin(),
+                psi.cos(),
+            );
+            let n = chart.nodes.normals[k];
+            along_u += n.dot(&e_theta).powi(2);
+            along_v += n.dot(&e_psi).powi(2);
+            count += 1;
+        }
+    }
+    let (along_u, along_v) = (
+        (along_u / count as f64).sqrt(),
+        (along_v / count as f64).sqrt(),
+    );
+    // Measured: along v 3.7 mrad; along u 33 / 12 / 5.8 / 2.9 mrad from the tangent over
+    // the next 1 / 3 / 6 / 12 columns (the sections' noise differs from column to column,
+    // so the tilt falls as 1/reach). A 30 mm ray slides along a lug wall by 30 times that.
+    assert!(count > 100_000, "{count} nodes");
+    assert!(
+        along_u < along_v && along_u < 4e-3,
+        "normal tilt along u {along_u:.2e} rad, along v {along_v:.2e} rad"
+    );
+}
+
+#[test]
 fn in_plane_normals_and_neutral_offset() {
     let mesh = liner(360, 500);
     let mut params = ChartParams::for_reference_mesh();
