@@ -153,6 +153,126 @@ fn plate_30_estimates_against_the_truth() {
     );
 }
 
+#[test]
+fn the_section_turn_is_fitted_to_a_measured_outside() {
+    let dir = suite();
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "map.tif",
+            "--inner",
+            "s/plate_30/inner.ply",
+            "--tags",
+            "s/plate_30/tags.csv",
+            "--out",
+            "fitted.ply",
+            "--fit-section-turn",
+            "s/plate_30/outer_measured.ply",
+            "--json",
+            "fitted.json",
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    assert!(
+        run.stdout.contains("section turn fitted to"),
+        "{}",
+        run.stdout
+    );
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("fitted.json")).unwrap()).unwrap();
+    let fit = &json["section_turn_fit"];
+    let turn = fit["section_turn"].as_f64().unwrap();
+    let (best, meridian) = (
+        fit["best"]["rms_mm"].as_f64().unwrap(),
+        fit["meridian"]["rms_mm"].as_f64().unwrap(),
+    );
+    eprintln!(
+        "fitted turn {turn:+.3}: RMS {best:.3} mm against the measured outside, {meridian:.3} mm at 0"
+    );
+    assert_eq!(fit["decisive"], true);
+    assert_eq!(json["section_turn"].as_f64().unwrap(), turn);
+    // The synthetic agri tyre's sections turn by about +0.4…0.5 (BENCHMARKS.md); reached +0.48,
+    // RMS 0.75 against 1.04 mm.
+    assert!((0.25..=0.75).contains(&turn), "turn {turn}");
+    assert!(best < 0.8 * meridian, "{best} vs {meridian}");
+    // The written estimate is the fitted turn's, and the exact loaded surface agrees.
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "map.tif",
+            "--inner",
+            "s/plate_30/inner.ply",
+            "--tags",
+            "s/plate_30/tags.csv",
+            "--out",
+            "meridian.ply",
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let (fitted, baked) = (
+        against_truth(dir, "fitted.ply"),
+        against_truth(dir, "meridian.ply"),
+    );
+    let share = |v: &Value| v["fraction_within"].as_f64().unwrap();
+    let rms = |v: &Value| v["rms_mm"].as_f64().unwrap();
+    // Reached: 98.8 % against 97.5 % within 2.5 mm of the truth.
+    assert!(
+        share(&fitted) > share(&baked) + 0.005 && rms(&fitted) < rms(&baked),
+        "fitted {fitted} vs meridian {baked}"
+    );
+}
+
+#[test]
+fn a_section_turn_fit_against_the_wrong_outside_is_refused() {
+    let root = suite();
+    let dir = root.join("bad_turn");
+    std::fs::create_dir_all(&dir).unwrap();
+    // The reference outer is in the scanner's frame, nowhere near this frame's estimate.
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--inner",
+            "../s/plate_30/inner.ply",
+            "--tags",
+            "../s/plate_30/tags.csv",
+            "--out",
+            "turned.ply",
+            "--fit-section-turn",
+            "../s/reference/outer.ply",
+        ],
+        &dir,
+    );
+    assert_clean_failure(&run, "../s/reference/outer.ply", "measured outside");
+    assert!(!dir.join("turned.ply").exists());
+    // A turn given and fitted at once is a usage error.
+    let run = treadmap(
+        &[
+            "apply",
+            "--map",
+            "../map.tif",
+            "--inner",
+            "../s/plate_30/inner.ply",
+            "--tags",
+            "../s/plate_30/tags.csv",
+            "--out",
+            "turned.ply",
+            "--fit-section-turn",
+            "../s/plate_30/outer_measured.ply",
+            "--section-turn",
+            "0.4",
+        ],
+        &dir,
+    );
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    assert!(!dir.join("turned.ply").exists());
+}
+
 fn synthetic_frame() -> (treadmap::bake::ThicknessMap, PointCloud, TagSet) {
     let model = TyreModel::new(&TyreSpec::agri()).unwrap();
     let options = SynthOptions::coarse();

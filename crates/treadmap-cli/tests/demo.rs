@@ -182,6 +182,37 @@ fn cell_number(cell: &str) -> Option<f64> {
 }
 
 #[test]
+fn the_section_turn_is_fitted_once_on_plate_20_and_named_everywhere() {
+    let run = run();
+    let r = results(run);
+    let turn = &r["section_turn"];
+    assert_eq!(turn["scenario"], "plate:20", "{turn}");
+    let trials = turn["trials"].as_array().expect("trials");
+    // The five coarse turns and at least one parabola step (or the half-way turn at an end).
+    assert!(trials.len() >= 6, "{turn}");
+    let value = number(turn, &["section_turn"]);
+    let best = number(turn, &["best", "rms_mm"]);
+    let meridian = number(turn, &["meridian", "rms_mm"]);
+    assert!(best <= meridian, "{turn}");
+    if turn["decisive"] == true {
+        assert_eq!(value, number(turn, &["best", "section_turn"]));
+    } else {
+        assert_eq!(value, 0.0);
+    }
+    let fact = r["settings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|f| f[0] == "section turn")
+        .expect("a settings fact");
+    assert!(fact[1].as_str().unwrap().contains("plate:20"), "{fact}");
+    let table = std::fs::read_to_string(run.out.join("table.txt")).expect("table.txt");
+    assert!(table.contains("\nsection turn "), "{table}");
+    let page = std::fs::read_to_string(run.out.join("report.html")).expect("report.html");
+    assert!(page.contains("apply --fit-section-turn"));
+}
+
+#[test]
 fn table_text_has_a_row_per_case_and_method_whose_numbers_parse() {
     let run = run();
     let text = std::fs::read_to_string(run.out.join("table.txt")).expect("table.txt");

@@ -7,7 +7,9 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use treadmap::apply::{ApplyError, ApplySettings, Estimator, FrameEstimate, Method};
+use treadmap::compare::{TurnFit, TurnFitError, TurnFitSettings, fit_section_turn};
 use treadmap::geometry::{pose_from_rows, pose_to_rows};
+use treadmap::spatial::{MeshSurface, Orientation};
 use treadmap::units::LengthUnit;
 use treadmap_io::WriteOptions;
 
@@ -68,6 +70,12 @@ pub struct ApplyArgs {
     /// way). +0.4 suits the synthetic agri tyre, 0 the suv; see BENCHMARKS.md
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = section_turn)]
     section_turn: f64,
+    /// Fit the section turn to this frame's measured outside (a mesh, same frame and units as
+    /// the cloud): the frame is estimated at several turns, each aligned to it by ICP, and the
+    /// turn of least RMS is kept and printed. Use it once per tyre, then give the printed
+    /// turn to --section-turn for the other frames.
+    #[arg(long, conflicts_with_all = ["frames", "section_turn"])]
+    fit_section_turn: Option<PathBuf>,
     /// Also write the summary as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -212,6 +220,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     // Everything that can be checked before reading a file.
     let mut inputs = shared_inputs(args);
     inputs.extend([inner, tags_path]);
+    inputs.extend(args.fit_section_turn.as_deref());
     ensure_not_input(&args.out, &inputs)?;
     if let Some(json) = &args.json {
         ensure_not_input(json, &inputs)?;
@@ -226,6 +235,18 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     let mut estimator = estimator(args, settings)?;
     let cloud = read_scan_mm(inner, args.units)?;
     let tags = read_tags_mm(tags_path, args.units)?;
+    let turn_fit = match &args.fit_section_turn {
+        Some(path) => Some(fit_turn(
+            args,
+            &mut estimator,
+            &cloud,
+            &tags,
+            path,
+            tags_path,
+            inner,
+        )?),
+        None => None,
+    };
     let estimate = estimator
         .estimate(cloud.positions(), &tags)
         .map_err(|e| error_on_file(e, args, tags_path, inner))?;
@@ -241,6 +262,8 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
         Some(_) => Some(serde_json::to_string_pretty(&serde_json::json!({
             "summary": s,
             "wheel_from_camera": pose_to_rows(&estimate.wheel_from_camera),
+            "section_turn": estimator.settings().section_turn,
+            "section_turn_fit": turn_fit,
         }))?),
         None => None,
     };
@@ -258,10 +281,63 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     for line in summary_lines(s) {
         println!("  {line}");
     }
+    if let (Some(fit), Some(path)) = (&turn_fit, &args.fit_section_turn) {
+        let within = TurnFitSettings::default().within_mm;
+        let (best, meridian) = (&fit.best, &fit.meridian);
+        if fit.decisive {
+            println!(
+                "  section turn fitted to {}: {:+.2} (RMS {:.3} mm against it after ICP, {:.1} % within {within} mm; the meridian sections {:.3} mm, {:.1} %), {} turns tried; give --section-turn {:.2} for this tyre's other frames",
+                path.display(),
+                fit.section_turn,
+                best.rms_mm,
+                100.0 * best.fraction_within,
+                meridian.rms_mm,
+                100.0 * meridian.fraction_within,
+                fit.trials.len(),
+                fit.section_turn
+            );
+        } else {
+            println!(
+                "  section turn: {} does not tell the turns apart (RMS {:.3} mm at the best, {:+.2}, against {:.3} mm with the meridian sections; {} turns tried), so the meridian sections are kept (turn 0)",
+                path.display(),
+                best.rms_mm,
+                best.section_turn,
+                meridian.rms_mm,
+                fit.trials.len()
+            );
+        }
+    }
     if let Some(denoise) = estimator.shell_denoise() {
         println!("  reference outer heights: {denoise}");
     }
     Ok(())
+}
+
+/// `--fit-section-turn`: the estimator's turn fitted to the frame's measured outside.
+fn fit_turn(
+    args: &ApplyArgs,
+    estimator: &mut Estimator,
+    cloud: &treadmap::TriangleMesh,
+    tags: &treadmap::TagSet,
+    measured_path: &Path,
+    tags_path: &Path,
+    inner: &Path,
+) -> Result<TurnFit> {
+    let measured = read_scan_mm(measured_path, args.units)?;
+    let surface = MeshSurface::new(&measured, Orientation::AsWound)
+        .map_err(|e| anyhow!("{}: {e}", measured_path.display()))?;
+    fit_section_turn(
+        estimator,
+        cloud.positions(),
+        tags,
+        &surface,
+        &TurnFitSettings::default(),
+    )
+    .map_err(|e| match e {
+        TurnFitError::Apply(e) => error_on_file(e, args, tags_path, inner),
+        TurnFitError::EmptyEstimate { .. } => anyhow!("{}: {e}", inner.display()),
+        other => anyhow!("{}: {other}", measured_path.display()),
+    })
 }
 
 /// The per-frame summary table `--frames` writes.

@@ -20,7 +20,7 @@ use clap::Args;
 use indicatif::ProgressBar;
 use results::{
     CaseTruth, DemoMethod, DemoResults, EstimateSummary, MapSummary, MethodResult, ScenarioResult,
-    SectionResult, TruthContactResult,
+    SectionResult, SectionTurnResult, TruthContactResult,
 };
 use settings::{DemoSettings, PAPER_SCENARIOS};
 use staging::Staging;
@@ -144,6 +144,20 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let mut estimator = times.time(Stage::Apply, || {
         estimate::Estimators::new(&baked.map, &reference.outer, &methods)
     })?;
+    let section_turn = match estimate::turn_fit_case(&cases) {
+        Some(case) => {
+            bar.set_message(format!(
+                "fitting the section turn to {}'s measured outside",
+                case.scenario
+            ));
+            let fit = times.time(Stage::Apply, || estimator.fit_section_turn(case, &settings))?;
+            Some(SectionTurnResult {
+                scenario: case.scenario.to_string(),
+                fit,
+            })
+        }
+        None => None,
+    };
     let mut scenario_results = Vec::new();
     for case in cases {
         let result = run_case(&case, &mut estimator, &settings, &staging, &bar, &mut times)?;
@@ -158,10 +172,19 @@ pub fn run(args: DemoArgs) -> Result<()> {
     bar.inc(1);
 
     bar.set_message("writing the report");
+    let mut facts = settings.facts();
+    facts.push((
+        "section turn".into(),
+        section_turn.as_ref().map_or_else(
+            || "0 (the meridian sections): no loaded case to fit it on".into(),
+            SectionTurnResult::describe,
+        ),
+    ));
     let mut results = DemoResults {
         format: "treadmap demo results 1",
         tool_version: env!("CARGO_PKG_VERSION"),
-        settings: settings.facts(),
+        settings: facts,
+        section_turn,
         map: map_summary,
         scenarios: scenario_results,
         section: SectionResult::of(section),
@@ -217,6 +240,9 @@ pub fn run(args: DemoArgs) -> Result<()> {
 fn summary_text(results: &DemoResults) -> String {
     let mut text = table::terminal_table(results);
     text.push('\n');
+    if let Some(turn) = &results.section_turn {
+        text += &format!("section turn {}\n\n", turn.describe());
+    }
     for v in verdict::verdicts(results) {
         text += &format!(
             "{} {}: {}\n",

@@ -357,6 +357,12 @@ impl Estimator {
         &self.settings
     }
 
+    /// Sets [`ApplySettings::section_turn`] for the next frames (everything else the
+    /// estimator prepared stays).
+    pub fn set_section_turn(&mut self, turn: f64) {
+        self.settings.section_turn = turn;
+    }
+
     /// What was done about the reference scan's noise in the shell method's heights (`None`
     /// for the other methods, and when the map was baked without denoising).
     pub fn shell_denoise(&self) -> Option<&crate::bake::DenoiseSummary> {

@@ -498,6 +498,13 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
                     "A synthetic agricultural tyre (280/70R16, chevron lugs) was scanned unloaded, its tread thickness map baked, and then loaded in {} ways. For each load, the camera's view of the inner surface and the visible tags gave three estimates of the deformed outer tread: the baked map along the deformed normals (the paper's method), the reference outer mesh carried in shell coordinates, and one constant thickness (the baseline). Each estimate is compared with the exact loaded surface (the truth, no alignment) and with a photogrammetry-like measurement of the outside (after ICP, as the paper did); on the plates the contact patch is measured and held against the truth and an ink print.",
                     results.scenarios.len()
                 )),
+                Block::Paragraph(match &results.section_turn {
+                    Some(turn) => format!(
+                        "How far the loaded tyre's sections turn from the meridian planes is the tyre's own mechanics, which the liner's shape does not show; it was fitted once, as a user would with one validation scan (`apply --fit-section-turn`). Section turn {}.",
+                        turn.describe()
+                    ),
+                    None => "No loaded case: the sections are the meridian planes the map was baked with.".into(),
+                }),
                 Block::Table(verdict_table(results)),
                 Block::Figures(summary_charts(results)),
             ],

@@ -5,7 +5,7 @@ use super::section_case::SectionRun;
 use super::settings::targets;
 use super::timing::StageTime;
 use serde::Serialize;
-use treadmap::compare::{DistanceStats, Histogram};
+use treadmap::compare::{DistanceStats, Histogram, TurnFit};
 
 /// The estimation methods the demo runs, in the order they are shown.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -343,12 +343,45 @@ impl SectionResult {
     }
 }
 
+/// The section turn every estimate used, fitted to one loaded case's measured outside.
+#[derive(Clone, Debug, Serialize)]
+pub struct SectionTurnResult {
+    /// The case it was fitted on.
+    pub scenario: String,
+    #[serde(flatten)]
+    pub fit: TurnFit,
+}
+
+impl SectionTurnResult {
+    /// One line for the table, the report and the settings.
+    pub fn describe(&self) -> String {
+        let (best, meridian) = (&self.fit.best, &self.fit.meridian);
+        if self.fit.decisive {
+            format!(
+                "{:+.2}, fitted to {}'s measured outside with the map method (RMS against it after ICP {:.3} mm, against {:.3} mm with the meridian sections; {} turns tried) and used for every case and method",
+                self.fit.section_turn,
+                self.scenario,
+                best.rms_mm,
+                meridian.rms_mm,
+                self.fit.trials.len()
+            )
+        } else {
+            format!(
+                "0 (the meridian sections): {}'s measured outside did not tell the turns apart (RMS {:.3} mm at the best, {:+.2}, against {:.3} mm at 0)",
+                self.scenario, best.rms_mm, best.section_turn, meridian.rms_mm
+            )
+        }
+    }
+}
+
 /// Everything, as written to `results.json`.
 #[derive(Clone, Debug, Serialize)]
 pub struct DemoResults {
     pub format: &'static str,
     pub tool_version: &'static str,
     pub settings: Vec<(String, String)>,
+    /// `None` when no case is loaded (the meridian sections are used).
+    pub section_turn: Option<SectionTurnResult>,
     pub map: MapSummary,
     pub scenarios: Vec<ScenarioResult>,
     pub section: SectionResult,
