@@ -129,71 +129,7 @@ pub fn fit_section_turn(
         trials.push(t);
         Ok(t)
     };
-    let mut coarse = Vec::with_capacity(COARSE_TURNS.len());
-    for &turn in &COARSE_TURNS {
-        coarse.push(trial(turn)?.rms_mm);
-    }
-    let k = (0..coarse.len())
-        .min_by(|&a, &b| coarse[a].total_cmp(&coarse[b]))
-        .unwrap_or(0);
-    // A bracket (lo, best, hi) with the least RMS in the middle; at either end of the range
-    // the half-way turn towards the neighbour decides whether there is one.
-    let mut bracket = if k == 0 || k == COARSE_TURNS.len() - 1 {
-        let (edge, next) = if k == 0 { (0, 1) } else { (k, k - 1) };
-        let mid = 0.5 * (COARSE_TURNS[edge] + COARSE_TURNS[next]);
-        let f_mid = trial(mid)?.rms_mm;
-        (f_mid < coarse[edge]).then(|| {
-            let (lo, hi) = if k == 0 { (edge, next) } else { (next, edge) };
-            [
-                (COARSE_TURNS[lo], coarse[lo]),
-                (mid, f_mid),
-                (COARSE_TURNS[hi], coarse[hi]),
-            ]
-        })
-    } else {
-        Some([
-            (COARSE_TURNS[k - 1], coarse[k - 1]),
-            (COARSE_TURNS[k], coarse[k]),
-            (COARSE_TURNS[k + 1], coarse[k + 1]),
-        ])
-    };
-    // Successive parabolic interpolation inside the bracket: the RMS is smooth in the turn
-    // and close to a parabola near its minimum, so 2–4 steps reach the tolerance.
-    let mut steps = 0;
-    while let Some([(x0, f0), (x1, f1), (x2, f2)]) = bracket {
-        if steps == MAX_PARABOLA_STEPS || x2 - x0 <= settings.tolerance {
-            break;
-        }
-        steps += 1;
-        let (d0, d2) = (x1 - x0, x1 - x2);
-        let denominator = d0 * (f1 - f2) - d2 * (f1 - f0);
-        let vertex = if denominator.abs() > f64::EPSILON {
-            x1 - 0.5 * (d0 * d0 * (f1 - f2) - d2 * d2 * (f1 - f0)) / denominator
-        } else {
-            0.5 * (x0 + x2)
-        };
-        // Keep the new turn inside the bracket and off its ends and middle.
-        let margin = 0.25 * settings.tolerance;
-        let mut x = vertex.clamp(x0 + margin, x2 - margin);
-        if (x - x1).abs() < margin {
-            x = if x1 - x0 > x2 - x1 {
-                x1 - margin
-            } else {
-                x1 + margin
-            };
-        }
-        let f = trial(x)?.rms_mm;
-        let done = (x - x1).abs() < 0.5 * settings.tolerance;
-        bracket = Some(match (f < f1, x < x1) {
-            (true, true) => [(x0, f0), (x, f), (x1, f1)],
-            (true, false) => [(x1, f1), (x, f), (x2, f2)],
-            (false, true) => [(x, f), (x1, f1), (x2, f2)],
-            (false, false) => [(x0, f0), (x1, f1), (x, f)],
-        });
-        if done {
-            break;
-        }
-    }
+    search_turn(|turn| trial(turn).map(|t| t.rms_mm), settings.tolerance)?;
     trials.sort_by(|x, y| x.section_turn.total_cmp(&y.section_turn));
     let best = *trials
         .iter()
@@ -213,6 +149,78 @@ pub fn fit_section_turn(
         meridian,
         trials,
     })
+}
+
+/// Tries turns with `rms` (the RMS of the estimate at a turn) until the least one is found to
+/// within `tolerance`: the coarse turns, then successive parabolas through the best one and
+/// its neighbours. The caller keeps what was tried.
+fn search_turn<E>(mut rms: impl FnMut(f64) -> Result<f64, E>, tolerance: f64) -> Result<(), E> {
+    let mut coarse = Vec::with_capacity(COARSE_TURNS.len());
+    for &turn in &COARSE_TURNS {
+        coarse.push(rms(turn)?);
+    }
+    let k = (0..coarse.len())
+        .min_by(|&a, &b| coarse[a].total_cmp(&coarse[b]))
+        .unwrap_or(0);
+    // A bracket (lo, best, hi) with the least RMS in the middle; at either end of the range
+    // the half-way turn towards the neighbour decides whether there is one.
+    let mut bracket = if k == 0 || k == COARSE_TURNS.len() - 1 {
+        let (edge, next) = if k == 0 { (0, 1) } else { (k, k - 1) };
+        let mid = 0.5 * (COARSE_TURNS[edge] + COARSE_TURNS[next]);
+        let f_mid = rms(mid)?;
+        (f_mid < coarse[edge]).then(|| {
+            let (lo, hi) = if k == 0 { (edge, next) } else { (next, edge) };
+            [
+                (COARSE_TURNS[lo], coarse[lo]),
+                (mid, f_mid),
+                (COARSE_TURNS[hi], coarse[hi]),
+            ]
+        })
+    } else {
+        Some([
+            (COARSE_TURNS[k - 1], coarse[k - 1]),
+            (COARSE_TURNS[k], coarse[k]),
+            (COARSE_TURNS[k + 1], coarse[k + 1]),
+        ])
+    };
+    // Successive parabolic interpolation inside the bracket: the RMS is smooth in the turn
+    // and close to a parabola near its minimum, so 2–4 steps reach the tolerance.
+    let mut steps = 0;
+    while let Some([(x0, f0), (x1, f1), (x2, f2)]) = bracket {
+        if steps == MAX_PARABOLA_STEPS || x2 - x0 <= tolerance {
+            break;
+        }
+        steps += 1;
+        let (d0, d2) = (x1 - x0, x1 - x2);
+        let denominator = d0 * (f1 - f2) - d2 * (f1 - f0);
+        let vertex = if denominator.abs() > f64::EPSILON {
+            x1 - 0.5 * (d0 * d0 * (f1 - f2) - d2 * d2 * (f1 - f0)) / denominator
+        } else {
+            0.5 * (x0 + x2)
+        };
+        // Keep the new turn inside the bracket and off its ends and middle.
+        let margin = 0.25 * tolerance;
+        let mut x = vertex.clamp(x0 + margin, x2 - margin);
+        if (x - x1).abs() < margin {
+            x = if x1 - x0 > x2 - x1 {
+                x1 - margin
+            } else {
+                x1 + margin
+            };
+        }
+        let f = rms(x)?;
+        let done = (x - x1).abs() < 0.5 * tolerance;
+        bracket = Some(match (f < f1, x < x1) {
+            (true, true) => [(x0, f0), (x, f), (x1, f1)],
+            (true, false) => [(x1, f1), (x, f), (x2, f2)],
+            (false, true) => [(x, f), (x1, f1), (x2, f2)],
+            (false, false) => [(x0, f0), (x1, f1), (x, f)],
+        });
+        if done {
+            break;
+        }
+    }
+    Ok(())
 }
 
 /// The frame estimated at `turn`, aligned (from `alignment`, which it updates) and measured
@@ -257,4 +265,58 @@ fn try_turn(
         fraction_within: stats.fraction_within,
         points_compared: stats.n_compared,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The turns `search_turn` tries on `rms`, and the least one.
+    fn search(rms: impl Fn(f64) -> f64) -> (Vec<f64>, f64) {
+        let mut tried = Vec::new();
+        search_turn(
+            |turn| {
+                tried.push(turn);
+                Ok::<f64, ()>(rms(turn))
+            },
+            TurnFitSettings::default().tolerance,
+        )
+        .unwrap();
+        let best = *tried
+            .iter()
+            .min_by(|a, b| rms(**a).total_cmp(&rms(**b)))
+            .unwrap();
+        (tried, best)
+    }
+
+    #[test]
+    fn the_least_turn_is_found_to_the_tolerance_in_a_few_estimates() {
+        let tolerance = TurnFitSettings::default().tolerance;
+        // A parabola, a skewed valley like the agri tyre's (steeper towards −1) and a
+        // minimum at either end of the range.
+        let cases: [(f64, &dyn Fn(f64) -> f64); 4] = [
+            (0.37, &|x| 0.4 + (x - 0.37).powi(2)),
+            (0.52, &|x| {
+                0.37 + 0.9 * (x - 0.52).powi(2) + 0.4 * (0.52 - x).max(0.0).powi(3)
+            }),
+            (1.0, &|x| 1.0 - 0.3 * x),
+            (-1.0, &|x| (x + 1.0).sqrt()),
+        ];
+        for (minimum, rms) in cases {
+            let (tried, best) = search(rms);
+            assert!(
+                (best - minimum).abs() <= tolerance,
+                "minimum {minimum}: best {best} of {tried:?}"
+            );
+            assert!(
+                tried.len() <= 12,
+                "minimum {minimum}: {} tried",
+                tried.len()
+            );
+            assert!(tried.iter().all(|t| (-1.0..=1.0).contains(t)), "{tried:?}");
+        }
+        // The coarse turns come first, each once.
+        let (tried, _) = search(|x| (x - 0.1).abs());
+        assert_eq!(tried[..5], COARSE_TURNS);
+    }
 }
