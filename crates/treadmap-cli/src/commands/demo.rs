@@ -144,19 +144,26 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let mut estimator = times.time(Stage::Apply, || {
         estimate::Estimators::new(&baked.map, &reference.outer, &methods)
     })?;
-    let section_turn = match estimate::turn_fit_case(&cases) {
+    // A failed fit is a result like a failed estimate: the meridian sections are used, and
+    // the settings say why.
+    let (section_turn, no_turn_why) = match estimate::turn_fit_case(&cases) {
         Some(case) => {
             bar.set_message(format!(
                 "fitting the section turn to {}'s measured outside",
                 case.scenario
             ));
-            let fit = times.time(Stage::Apply, || estimator.fit_section_turn(case, &settings))?;
-            Some(SectionTurnResult {
-                scenario: case.scenario.to_string(),
-                fit,
-            })
+            match times.time(Stage::Apply, || estimator.fit_section_turn(case, &settings)) {
+                Ok(fit) => (
+                    Some(SectionTurnResult {
+                        scenario: case.scenario.to_string(),
+                        fit,
+                    }),
+                    String::new(),
+                ),
+                Err(e) => (None, format!("{e:#}")),
+            }
         }
-        None => None,
+        None => (None, "no loaded case to fit it on".into()),
     };
     let mut scenario_results = Vec::new();
     for case in cases {
@@ -176,7 +183,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
     facts.push((
         "section turn".into(),
         section_turn.as_ref().map_or_else(
-            || "0 (the meridian sections): no loaded case to fit it on".into(),
+            || format!("0 (the meridian sections): {no_turn_why}"),
             SectionTurnResult::describe,
         ),
     ));
