@@ -192,6 +192,9 @@ pub fn measure_contact(
         Some(plane) => orient_given_plane(positions, plane, tolerance)?,
         None => fit_contact_plane(
             positions,
+            (!estimate.faces.is_empty())
+                .then(|| plane::vertex_area_vectors(estimate))
+                .as_deref(),
             tolerance,
             MIN_REAL_BAND_MM,
             options.parallel_to_axle.as_ref(),

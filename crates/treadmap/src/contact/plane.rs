@@ -412,6 +412,7 @@ const RANSAC_SEED: u64 = 0x7472_6561_646d_6170;
 /// the tread out of what the estimate has to decide.
 pub fn fit_contact_plane(
     positions: &[Point],
+    area_vectors: Option<&[Vector]>,
     tolerance: f64,
     min_band_mm: f64,
     parallel_to: Option<&Vector>,
@@ -426,6 +427,10 @@ pub fn fit_contact_plane(
             points: positions.len(),
         })?
         .1;
+    let sample = match area_vectors {
+        Some(areas) => sample_by_area(positions, areas, &axes[0]).unwrap_or(sample),
+        None => sample,
+    };
     let mut rng = ChaCha8Rng::seed_from_u64(RANSAC_SEED);
     let min_inliers =
         MIN_PLANE_INLIERS.max((MIN_PLANE_INLIER_FRACTION * sample.len() as f64).ceil() as usize);
@@ -468,6 +473,53 @@ pub fn fit_contact_plane(
     let (plane, iterations) =
         refine_to_contact_level(positions, band_plane, tolerance, min_band_mm, axle);
     supporting_fit(positions, plane, tolerance, true, iterations)
+}
+
+/// Per vertex of a mesh, a third of the area vectors (area × unit normal) of the triangles
+/// round it (mm²).
+pub fn vertex_area_vectors(mesh: &TriangleMesh) -> Vec<Vector> {
+    let positions = mesh.positions();
+    let mut areas = vec![Vector::zeros(); positions.len()];
+    for face in &mesh.faces {
+        let [a, b, c] = face.map(|i| positions[i as usize]);
+        let third = (b - a).cross(&(c - a)) / 6.0;
+        for i in face {
+            areas[*i as usize] += third;
+        }
+    }
+    areas
+}
+
+/// [`MAX_SAMPLE_POINTS`] vertices drawn evenly by the area they stand for as seen along
+/// `direction` (systematic sampling of the cumulative area: deterministic; a vertex standing
+/// for more than one share comes as often), or `None` when nothing is seen along it.
+///
+/// Why: RANSAC ranks planes by the sample points they hold, so a sample by vertex weighs the
+/// surface by how densely it was meshed. A shell estimate (`apply --method shell`) has most of
+/// its vertices on the lug walls and their rounded edges; on the synthetic agri plate:10 a
+/// vertex sample gave its most points within 2 mm to a plane 8° off the plate, tangent along
+/// two lugs' edges (contact +58 % against the map estimate's +35 %). Drawn by the area seen
+/// from the obstacle's side (the least-spread axis of a tyre patch points at it), the sample
+/// is spread over the surface as the map method's even (u, v) grid is.
+fn sample_by_area(positions: &[Point], areas: &[Vector], direction: &Vector) -> Option<Vec<Point>> {
+    let weights: Vec<f64> = areas.iter().map(|a| a.dot(direction).abs()).collect();
+    let total: f64 = weights.iter().sum();
+    if total.is_nan() || total <= 0.0 {
+        return None;
+    }
+    let step = total / MAX_SAMPLE_POINTS.min(positions.len()) as f64;
+    let mut sample = Vec::with_capacity(MAX_SAMPLE_POINTS);
+    let mut next = 0.5 * step;
+    let mut cumulative = 0.0;
+    for (p, w) in positions.iter().zip(&weights) {
+        cumulative += w;
+        // A vertex standing for several steps is taken as often: the sample weighs it so.
+        while cumulative >= next {
+            sample.push(*p);
+            next += step;
+        }
+    }
+    (sample.len() >= 3).then_some(sample)
 }
 
 /// The fit of a found plane, refused when it cuts through the estimate.
@@ -778,6 +830,63 @@ mod tests {
         points
     }
 
+    /// A square grid mesh of `n` × `n` vertices at `spacing`, its corner at `origin`, in the
+    /// plane spanned by `a` and `b` (unit vectors).
+    fn sheet(origin: Point, a: Vector, b: Vector, n: usize, spacing: f64) -> TriangleMesh {
+        let mut points = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                points.push(origin + a * (i as f64 * spacing) + b * (j as f64 * spacing));
+            }
+        }
+        let mut faces = Vec::new();
+        for i in 0..n - 1 {
+            for j in 0..n - 1 {
+                let k = (i * n + j) as u32;
+                let n = n as u32;
+                faces.push([k, k + n, k + n + 1]);
+                faces.push([k, k + n + 1, k + 1]);
+            }
+        }
+        TriangleMesh::new(crate::geometry::PointCloud::from_positions(points), faces)
+    }
+
+    #[test]
+    fn a_mesh_is_sampled_by_the_area_it_shows_the_obstacle_not_by_its_vertices() {
+        // Two 60 × 60 mm patches facing +z, one meshed at 0.25 mm and one at 2 mm, and a
+        // 60 × 60 mm wall (facing +x) meshed at 0.25 mm: 58 000 + 900 + 58 000 vertices.
+        let (x, y, z) = (Vector::x(), Vector::y(), Vector::z());
+        let parts = [
+            sheet(Point::origin(), x, y, 241, 0.25),
+            sheet(Point::new(100.0, 0.0, 0.0), x, y, 31, 2.0),
+            sheet(Point::new(-50.0, 0.0, 0.0), y, z, 241, 0.25),
+        ];
+        let mut positions = Vec::new();
+        let mut areas = Vec::new();
+        for part in &parts {
+            positions.extend_from_slice(part.positions());
+            areas.extend(vertex_area_vectors(part));
+        }
+        let total_area: f64 = areas.iter().map(|a| a.norm()).sum();
+        assert!((total_area - 3.0 * 3600.0).abs() < 1.0, "{total_area}");
+        let sample = sample_by_area(&positions, &areas, &z).unwrap();
+        let count = |keep: &dyn Fn(&Point) -> bool| sample.iter().filter(|p| keep(p)).count();
+        let fine = count(&|p| p.x >= 0.0 && p.x <= 60.0);
+        let coarse = count(&|p| p.x >= 100.0);
+        let wall = count(&|p| p.x < -10.0);
+        // By vertex the fine patch would hold 98 % of the sample and the wall half of it.
+        assert!(
+            (sample.len() as f64 - MAX_SAMPLE_POINTS as f64).abs() < 10.0,
+            "{}",
+            sample.len()
+        );
+        assert!(
+            (fine as f64 / coarse as f64 - 1.0).abs() < 0.02,
+            "fine {fine}, coarse {coarse}"
+        );
+        assert_eq!(wall, 0);
+    }
+
     /// A tyre-like cap pressed flat: z = max(0, (x² + y²)/(2R) − δ) above the plate z = 0,
     /// then moved by a rigid transform.
     fn pressed_cap(noise: f64) -> (Vec<Point>, Plane) {
@@ -834,7 +943,7 @@ mod tests {
     fn finds_the_plate_under_a_pressed_cap() {
         for noise in [0.0, 0.3] {
             let (points, truth) = pressed_cap(noise);
-            let fit = fit_contact_plane(&points, 2.0, 0.01, None).unwrap();
+            let fit = fit_contact_plane(&points, None, 2.0, 0.01, None).unwrap();
             let angle = fit.plane.normal.dot(&truth.normal).clamp(-1.0, 1.0).acos();
             assert!(angle < 2e-3, "noise {noise}: normal off by {angle} rad");
             // Offset measured at the contact centre.
@@ -871,7 +980,7 @@ mod tests {
         // The found plate under a noisy cap, with its axle: parallel to it, and on the plate.
         let (points, truth) = pressed_cap(0.3);
         let pose_x = truth.normal.cross(&Vector::z()).normalize();
-        let fit = fit_contact_plane(&points, 2.0, 0.01, Some(&pose_x)).unwrap();
+        let fit = fit_contact_plane(&points, None, 2.0, 0.01, Some(&pose_x)).unwrap();
         assert!(fit.plane.normal.dot(&pose_x).abs() < 1e-12);
         let angle = fit.plane.normal.dot(&truth.normal).clamp(-1.0, 1.0).acos();
         assert!(angle < 2e-3, "normal off by {angle} rad");
@@ -944,7 +1053,7 @@ mod tests {
             })
             .collect();
         assert!(matches!(
-            fit_contact_plane(&points, 2.0, 0.01, None),
+            fit_contact_plane(&points, None, 2.0, 0.01, None),
             Err(ContactError::NoPlaneFound { .. })
         ));
     }

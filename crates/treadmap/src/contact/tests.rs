@@ -579,7 +579,7 @@ fn the_found_level_does_not_depend_on_how_densely_the_walls_are_meshed() {
     let level = |plane: &Plane| plane.signed_distance(&centre);
     let by_vertex = |m: &TriangleMesh| {
         level(
-            &fit_contact_plane(m.positions(), 2.0, MIN_REAL_BAND_MM, None)
+            &fit_contact_plane(m.positions(), None, 2.0, MIN_REAL_BAND_MM, None)
                 .unwrap()
                 .plane,
         )
