@@ -63,7 +63,8 @@ fn suite() -> &'static Path {
     .path()
 }
 
-fn apply(dir: &Path, method: &str, out: &str) -> String {
+/// `treadmap apply` on the plate:30 case of [`suite`] into `out`, with `extra` options.
+fn apply_plate_30(dir: &Path, out: &str, extra: &[&str]) -> common::Output {
     let mut args = vec![
         "apply",
         "--map",
@@ -74,13 +75,17 @@ fn apply(dir: &Path, method: &str, out: &str) -> String {
         "s/plate_30/tags.csv",
         "--out",
         out,
-        "--method",
-        method,
     ];
+    args.extend_from_slice(extra);
+    treadmap(&args, dir)
+}
+
+fn apply(dir: &Path, method: &str, out: &str) -> String {
+    let mut extra = vec!["--method", method];
     if method == "shell" {
-        args.extend(["--reference-outer", "s/reference/outer.ply"]);
+        extra.extend(["--reference-outer", "s/reference/outer.ply"]);
     }
-    let run = treadmap(&args, dir);
+    let run = apply_plate_30(dir, out, &extra);
     assert_eq!(run.code, 0, "{}", run.stderr);
     run.stdout
 }
@@ -156,23 +161,15 @@ fn plate_30_estimates_against_the_truth() {
 #[test]
 fn the_section_turn_is_fitted_to_a_measured_outside() {
     let dir = suite();
-    let run = treadmap(
+    let run = apply_plate_30(
+        dir,
+        "fitted.ply",
         &[
-            "apply",
-            "--map",
-            "map.tif",
-            "--inner",
-            "s/plate_30/inner.ply",
-            "--tags",
-            "s/plate_30/tags.csv",
-            "--out",
-            "fitted.ply",
             "--fit-section-turn",
             "s/plate_30/outer_measured.ply",
             "--json",
             "fitted.json",
         ],
-        dir,
     );
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert!(
@@ -198,20 +195,7 @@ fn the_section_turn_is_fitted_to_a_measured_outside() {
     assert!((0.25..=0.75).contains(&turn), "turn {turn}");
     assert!(best < 0.8 * meridian, "{best} vs {meridian}");
     // The written estimate is the fitted turn's, and the exact loaded surface agrees.
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "map.tif",
-            "--inner",
-            "s/plate_30/inner.ply",
-            "--tags",
-            "s/plate_30/tags.csv",
-            "--out",
-            "meridian.ply",
-        ],
-        dir,
-    );
+    let run = apply_plate_30(dir, "meridian.ply", &[]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let (fitted, baked) = (
         against_truth(dir, "fitted.ply"),
@@ -232,45 +216,29 @@ fn a_section_turn_fit_against_the_wrong_outside_is_refused() {
     let dir = root.join("bad_turn");
     std::fs::create_dir_all(&dir).unwrap();
     // The reference outer is in the scanner's frame, nowhere near this frame's estimate.
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--inner",
-            "../s/plate_30/inner.ply",
-            "--tags",
-            "../s/plate_30/tags.csv",
-            "--out",
-            "turned.ply",
-            "--fit-section-turn",
-            "../s/reference/outer.ply",
-        ],
+    let (inner, tags) = ("../s/plate_30/inner.ply", "../s/plate_30/tags.csv");
+    let run = bad_apply(
         &dir,
+        inner,
+        tags,
+        "turned.ply",
+        &["--fit-section-turn", "../s/reference/outer.ply"],
     );
     assert_clean_failure(&run, "../s/reference/outer.ply", "measured outside");
-    assert!(!dir.join("turned.ply").exists());
     // A turn given and fitted at once is a usage error.
-    let run = treadmap(
+    let run = bad_apply(
+        &dir,
+        inner,
+        tags,
+        "turned.ply",
         &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--inner",
-            "../s/plate_30/inner.ply",
-            "--tags",
-            "../s/plate_30/tags.csv",
-            "--out",
-            "turned.ply",
             "--fit-section-turn",
             "../s/plate_30/outer_measured.ply",
             "--section-turn",
             "0.4",
         ],
-        &dir,
     );
     assert_eq!(run.code, 2, "{}", run.stderr);
-    assert!(!dir.join("turned.ply").exists());
 }
 
 fn synthetic_frame() -> (treadmap::bake::ThicknessMap, PointCloud, TagSet) {
@@ -371,21 +339,20 @@ fn case_tag_lines(dir: &Path) -> Vec<String> {
         .collect()
 }
 
-fn bad_apply(dir: &Path, inner: &str, tags: &str, out: &str) -> common::Output {
-    let run = treadmap(
-        &[
-            "apply",
-            "--map",
-            "../map.tif",
-            "--inner",
-            inner,
-            "--tags",
-            tags,
-            "--out",
-            out,
-        ],
-        dir,
-    );
+fn bad_apply(dir: &Path, inner: &str, tags: &str, out: &str, extra: &[&str]) -> common::Output {
+    let mut args = vec![
+        "apply",
+        "--map",
+        "../map.tif",
+        "--inner",
+        inner,
+        "--tags",
+        tags,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    let run = treadmap(&args, dir);
     assert!(!dir.join(out).exists(), "{out} was written");
     run
 }
@@ -429,7 +396,7 @@ fn bad_input_is_refused_with_no_output() {
         format!("{header}{}\n{}\n", tags[0], tags[1]),
     )
     .unwrap();
-    let run = bad_apply(&dir, "inner.xyz", "two.csv", "a.ply");
+    let run = bad_apply(&dir, "inner.xyz", "two.csv", "a.ply", &[]);
     assert_clean_failure(&run, "two.csv", "at least 3");
 
     let unknown = tags[0].replacen(tags[0].split(',').next().unwrap(), "999", 1);
@@ -438,12 +405,12 @@ fn bad_input_is_refused_with_no_output() {
         format!("{header}{}\n{unknown}\n", tags[1..].join("\n")),
     )
     .unwrap();
-    let run = bad_apply(&dir, "inner.xyz", "unknown.csv", "b.ply");
+    let run = bad_apply(&dir, "inner.xyz", "unknown.csv", "b.ply", &[]);
     assert_clean_failure(&run, "unknown.csv", "not in the map");
 
     let metres: Vec<[f64; 3]> = points.iter().map(|p| p.map(|c| c * 1e-3)).collect();
     write_cloud(&dir, "metres.xyz", &metres);
-    let run = bad_apply(&dir, "metres.xyz", "../s/plate_30/tags.csv", "c.ply");
+    let run = bad_apply(&dir, "metres.xyz", "../s/plate_30/tags.csv", "c.ply", &[]);
     assert_clean_failure(&run, "metres.xyz", "metres");
 
     // The right tags, but the cloud 200 mm along the axle (the tags' plane normal): not the
@@ -460,11 +427,11 @@ fn bad_input_is_refused_with_no_output() {
         })
         .collect();
     write_cloud(&dir, "far.xyz", &far);
-    let run = bad_apply(&dir, "far.xyz", "../s/plate_30/tags.csv", "d.ply");
+    let run = bad_apply(&dir, "far.xyz", "../s/plate_30/tags.csv", "d.ply", &[]);
     assert_clean_failure(&run, "far.xyz", "");
 
     std::fs::write(dir.join("nan.xyz"), "nan nan nan\n".repeat(1000)).unwrap();
-    let run = bad_apply(&dir, "nan.xyz", "../s/plate_30/tags.csv", "e.ply");
+    let run = bad_apply(&dir, "nan.xyz", "../s/plate_30/tags.csv", "e.ply", &[]);
     assert_clean_failure(&run, "nan.xyz", "");
 
     // A section turn beyond ±1 is a usage error.
@@ -502,7 +469,7 @@ fn bad_input_is_refused_with_no_output() {
         format!("{header}{}\n", scrambled.join("\n")),
     )
     .unwrap();
-    let run = bad_apply(&dir, "inner.xyz", "scrambled.csv", "f.ply");
+    let run = bad_apply(&dir, "inner.xyz", "scrambled.csv", "f.ply", &[]);
     assert_clean_failure(&run, "scrambled.csv", "");
 }
 
