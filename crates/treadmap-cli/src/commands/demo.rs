@@ -146,24 +146,21 @@ pub fn run(args: DemoArgs) -> Result<()> {
     })?;
     // A failed fit is a result like a failed estimate: the meridian sections are used, and
     // the settings say why.
-    let (section_turn, no_turn_why) = match estimate::turn_fit_case(&cases) {
+    let section_turn: Result<SectionTurnResult, String> = match estimate::turn_fit_case(&cases) {
         Some(case) => {
             bar.set_message(format!(
                 "fitting the section turn to {}'s measured outside",
                 case.scenario
             ));
-            match times.time(Stage::Apply, || estimator.fit_section_turn(case, &settings)) {
-                Ok(fit) => (
-                    Some(SectionTurnResult {
-                        scenario: case.scenario.to_string(),
-                        fit,
-                    }),
-                    String::new(),
-                ),
-                Err(e) => (None, format!("{e:#}")),
-            }
+            times
+                .time(Stage::Apply, || estimator.fit_section_turn(case, &settings))
+                .map(|fit| SectionTurnResult {
+                    scenario: case.scenario.to_string(),
+                    fit,
+                })
+                .map_err(|e| format!("{e:#}"))
         }
-        None => (None, "no loaded case to fit it on".into()),
+        None => Err("no loaded case to fit it on".into()),
     };
     let mut scenario_results = Vec::new();
     for case in cases {
@@ -182,16 +179,16 @@ pub fn run(args: DemoArgs) -> Result<()> {
     let mut facts = settings.facts();
     facts.push((
         "section turn".into(),
-        section_turn.as_ref().map_or_else(
-            || format!("0 (the meridian sections): {no_turn_why}"),
-            SectionTurnResult::describe,
-        ),
+        match &section_turn {
+            Ok(turn) => turn.describe(),
+            Err(why) => format!("0 (the meridian sections): {why}"),
+        },
     ));
     let mut results = DemoResults {
         format: "treadmap demo results 1",
         tool_version: env!("CARGO_PKG_VERSION"),
         settings: facts,
-        section_turn,
+        section_turn: section_turn.ok(),
         map: map_summary,
         scenarios: scenario_results,
         section: SectionResult::of(section),
