@@ -210,6 +210,155 @@ fn the_section_turn_is_fitted_to_a_measured_outside() {
     );
 }
 
+/// The plate's plane `A,B,C,D` from `truth.json` (camera frame), scaled by `sign`.
+fn plate_plane(dir: &Path, sign: f64) -> String {
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("s/plate_30/truth.json")).unwrap())
+            .unwrap();
+    let plane = truth["obstacle_camera"]["plane"].as_array().unwrap();
+    let values: Vec<String> = plane
+        .iter()
+        .map(|v| format!("{}", sign * v.as_f64().unwrap()))
+        .collect();
+    values.join(",")
+}
+
+fn compression_of(dir: &Path, estimate: &str) -> Vec<f64> {
+    let mesh = treadmap_io::read_scan(&dir.join(estimate)).unwrap().mesh;
+    mesh.vertices
+        .fields
+        .iter()
+        .find(|f| f.name == "compression")
+        .unwrap_or_else(|| panic!("{estimate} has no compression field"))
+        .values
+        .clone()
+}
+
+#[test]
+fn the_tread_is_pressed_onto_a_given_obstacle() {
+    let dir = suite();
+    let share = |v: &Value| v["fraction_within"].as_f64().unwrap();
+    let rms = |v: &Value| v["rms_mm"].as_f64().unwrap();
+    let truth: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("s/plate_30/truth.json")).unwrap())
+            .unwrap();
+    let truth_max = truth["lug_compression"]["max_mm"].as_f64().unwrap();
+    for (method, extra) in [
+        ("map", vec![]),
+        (
+            "shell",
+            vec![
+                "--method",
+                "shell",
+                "--reference-outer",
+                "s/reference/outer.ply",
+            ],
+        ),
+    ] {
+        let (free, pressed) = (
+            format!("free_{method}.ply"),
+            format!("pressed_{method}.ply"),
+        );
+        let run = apply_plate_30(dir, &free, &extra);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let mut with_mesh = extra.clone();
+        with_mesh.extend(["--obstacle", "s/plate_30/obstacle.ply"]);
+        let run = apply_plate_30(dir, &pressed, &with_mesh);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        assert!(run.stdout.contains("pressed onto it"), "{}", run.stdout);
+        let compression = compression_of(dir, &pressed);
+        let most = compression.iter().cloned().fold(0.0, f64::max);
+        let count = compression.iter().filter(|&&c| c > 0.0).count();
+        let (a, b) = (against_truth(dir, &free), against_truth(dir, &pressed));
+        eprintln!(
+            "plate:30 {method}: {count} pressed, up to {most:.2} mm (truth {truth_max:.2}); RMS {:.3} → {:.3} mm, within {:.2} → {:.2} %",
+            rms(&a),
+            rms(&b),
+            100.0 * share(&a),
+            100.0 * share(&b)
+        );
+        // The estimate ran through the plate by about the lugs' compression (reached: up to
+        // 2.4 mm against the truth's 2.1); stopped at it, it is nearer the truth.
+        // (The coarse reference outer has few vertices on the lugs' flat tops: 379 pressed
+        // against the map's 7 460.)
+        assert!(count > 100, "{method}: {count} pressed");
+        assert!(
+            (0.5 * truth_max..2.0 * truth_max).contains(&most),
+            "{method}: {most} against {truth_max}"
+        );
+        assert!(
+            rms(&b) < rms(&a) && share(&b) >= share(&a),
+            "{method}: {a} → {b}"
+        );
+    }
+    // The plate as a plane, in either orientation, presses as its mesh does (the mesh's
+    // coordinates are single precision).
+    let mesh_positions = treadmap_io::read_scan(&dir.join("pressed_map.ply"))
+        .unwrap()
+        .mesh;
+    for (k, sign) in [1.0, -1.0].into_iter().enumerate() {
+        let out = format!("plane_{k}.ply");
+        let plane = plate_plane(dir, sign);
+        let run = apply_plate_30(dir, &out, &["--obstacle", &plane]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let mesh = treadmap_io::read_scan(&dir.join(&out)).unwrap().mesh;
+        assert_eq!(mesh.vertices.len(), mesh_positions.vertices.len());
+        let worst = mesh
+            .positions()
+            .iter()
+            .zip(mesh_positions.positions())
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 2e-3,
+            "plane {plane}: {worst} mm from the mesh's estimate"
+        );
+    }
+}
+
+#[test]
+fn an_obstacle_that_cannot_be_right_is_refused() {
+    let root = suite();
+    let dir = root.join("bad_obstacle");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (inner, tags) = ("../s/plate_30/inner.ply", "../s/plate_30/tags.csv");
+    // The plate moved to the middle of the cloud: the liner is on both sides of it.
+    let cloud = treadmap_io::read_scan(&root.join("s/plate_30/inner.ply"))
+        .unwrap()
+        .mesh;
+    let centroid = cloud
+        .positions()
+        .iter()
+        .map(|p| p.coords)
+        .sum::<Vector3<f64>>()
+        / cloud.positions().len() as f64;
+    let plane: Vec<f64> = plate_plane(root, 1.0)
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let through = format!(
+        "{},{},{},{}",
+        plane[0],
+        plane[1],
+        plane[2],
+        -(plane[0] * centroid.x + plane[1] * centroid.y + plane[2] * centroid.z)
+    );
+    let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", &through]);
+    assert_clean_failure(
+        &run,
+        &format!("--obstacle {through}"),
+        "beyond the obstacle plane",
+    );
+    // A point cloud is not an obstacle surface.
+    let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", inner]);
+    assert_clean_failure(&run, inner, "no faces");
+    // Three numbers are neither a plane nor a file name one would mean.
+    let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", "0,1,0"]);
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", "0,0,0,5"]);
+    assert_eq!(run.code, 2, "{}", run.stderr);
+}
+
 #[test]
 fn a_section_turn_fit_against_the_wrong_outside_is_refused() {
     let root = suite();

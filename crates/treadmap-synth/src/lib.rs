@@ -57,6 +57,7 @@ pub mod mechanics;
 pub mod mesh;
 pub mod model;
 pub mod obstacle;
+pub mod obstacle_mesh;
 pub mod pattern;
 pub mod profile;
 pub mod random;

@@ -3,6 +3,7 @@
 //! ```text
 //! DIR/reference/{inner.ply, outer.ply, tags.csv, truth.json}
 //! DIR/<scenario with : as _>/{inner.ply, tags.csv, outer_measured.ply, outer_truth.ply, truth.json}
+//! DIR/<loaded scenario>/obstacle.ply
 //! ```
 //!
 //! Scans are binary little-endian PLY with single-precision coordinates, as photogrammetry
@@ -24,6 +25,8 @@ use treadmap_io::{
 
 /// Name of the reference's folder.
 pub const REFERENCE_FOLDER: &str = "reference";
+/// A loaded case's obstacle as a mesh (camera frame).
+pub const OBSTACLE_FILE: &str = "obstacle.ply";
 
 fn scan_options(comment: String) -> WriteOptions {
     WriteOptions {
@@ -105,6 +108,20 @@ pub fn write_case(dir: &Path, case: &Case) -> Result<(), SynthError> {
     let mut exact = scan_options(format!("{comment}; exact loaded outer surface"));
     exact.position_type = ScalarType::F64;
     write_scan(&dir.join("outer_truth.ply"), &case.outer_truth, &exact)?;
+    if let Some(obstacle) = &case.obstacle {
+        // In the camera frame, like everything the rig measures: what `apply --obstacle`
+        // takes.
+        let camera_from_wheel = case.wheel_from_camera.inverse();
+        let mesh = crate::obstacle_mesh::obstacle_mesh(
+            &obstacle.transformed(&camera_from_wheel),
+            &(camera_from_wheel * treadmap::Point::origin()),
+        );
+        write_scan(
+            &dir.join(OBSTACLE_FILE),
+            &mesh,
+            &scan_options(format!("{comment}; the obstacle")),
+        )?;
+    }
     json(&dir.join("truth.json"), &case.truth)
 }
 
@@ -175,6 +192,9 @@ pub fn write_suite(
                     "outer_truth.ply",
                     "truth.json",
                 ];
+                if case.obstacle.is_some() {
+                    files.push(OBSTACLE_FILE);
+                }
                 if pictures {
                     crate::render::case_pictures(model, &case, &dir)?;
                     files.extend([

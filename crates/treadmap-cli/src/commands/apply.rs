@@ -6,9 +6,9 @@ use crate::paths::{ensure_none_is_input, ensure_not_input};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
-use treadmap::apply::{ApplyError, ApplySettings, Estimator, FrameEstimate, Method};
+use treadmap::apply::{ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle};
 use treadmap::compare::{TurnFit, TurnFitError, TurnFitSettings, fit_section_turn};
-use treadmap::geometry::{pose_from_rows, pose_to_rows};
+use treadmap::geometry::{Plane, pose_from_rows, pose_to_rows};
 use treadmap::spatial::{MeshSurface, Orientation};
 use treadmap::units::LengthUnit;
 use treadmap_io::WriteOptions;
@@ -76,6 +76,12 @@ pub struct ApplyArgs {
     /// turn to --section-turn for the other frames.
     #[arg(long, conflicts_with_all = ["frames", "section_turn"])]
     fit_section_turn: Option<PathBuf>,
+    /// A rigid obstacle the tread stands on, in the measurement's frame and units: a plane
+    /// `A,B,C,D` (A·x + B·y + C·z + D = 0, either orientation) or a mesh (PLY, OBJ, STL) of
+    /// a plate, cleat or road. The rubber stops where each node's normal meets it, and the
+    /// estimate gets a `compression` field (mm). With --frames, every frame stands on it.
+    #[arg(long, allow_hyphen_values = true, value_parser = ObstacleArg::parse)]
+    obstacle: Option<ObstacleArg>,
     /// Also write the summary as JSON.
     #[arg(long)]
     json: Option<PathBuf>,
@@ -108,6 +114,74 @@ fn read_rig_pose(path: &Path) -> Result<nalgebra::Isometry3<f64>> {
             path.display()
         )
     })
+}
+
+/// `--obstacle`: four numbers are a plane, anything else a mesh file.
+#[derive(Clone)]
+enum ObstacleArg {
+    /// The plane, and the text it was given as (for messages).
+    Plane(Plane, String),
+    Mesh(PathBuf),
+}
+
+impl ObstacleArg {
+    fn parse(text: &str) -> Result<ObstacleArg, String> {
+        let numbers: Option<Vec<f64>> = text
+            .split(',')
+            .map(|v| v.trim().parse::<f64>().ok())
+            .collect();
+        match numbers {
+            Some(v) if v.len() == 4 => Plane::from_coefficients([v[0], v[1], v[2], v[3]])
+                .map(|plane| ObstacleArg::Plane(plane, text.to_string()))
+                .ok_or_else(|| {
+                    format!(
+                        "`{text}`: the plane has no normal (A, B, C must be finite and not all 0)"
+                    )
+                }),
+            Some(v) if text.contains(',') => Err(format!(
+                "`{text}`: a plane is four numbers A,B,C,D, not {}",
+                v.len()
+            )),
+            _ => Ok(ObstacleArg::Mesh(PathBuf::from(text))),
+        }
+    }
+
+    /// What an error about the obstacle names.
+    fn describe(&self) -> String {
+        match self {
+            ObstacleArg::Plane(_, text) => format!("--obstacle {text}"),
+            ObstacleArg::Mesh(path) => path.display().to_string(),
+        }
+    }
+
+    fn read(&self, units: Option<LengthUnit>) -> Result<Obstacle> {
+        match self {
+            // A plane's D is a length, in the --units of the other inputs.
+            ObstacleArg::Plane(p, _) => Ok(Obstacle::Plane(Plane {
+                normal: p.normal,
+                offset: p.offset * units.map_or(1.0, LengthUnit::millimetres_per_unit),
+            })),
+            ObstacleArg::Mesh(path) => {
+                let mesh = read_scan_mm(path, units)?;
+                if mesh.faces.is_empty() {
+                    bail!(
+                        "{}: the obstacle must be a triangle mesh (this file has no faces)",
+                        path.display()
+                    );
+                }
+                let obstacle = Obstacle::from_mesh(&mesh);
+                if let Obstacle::Mesh(bvh) = &obstacle
+                    && bvh.is_empty()
+                {
+                    bail!(
+                        "{}: every face of the obstacle is degenerate",
+                        path.display()
+                    );
+                }
+                Ok(obstacle)
+            }
+        }
+    }
 }
 
 fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
@@ -168,6 +242,12 @@ fn error_on_file(e: ApplyError, args: &ApplyArgs, tags: &Path, inner: &Path) -> 
         | ApplyError::NoConstant => &args.map,
         ApplyError::Shell(_) => args.reference_outer.as_ref().unwrap_or(&args.map),
         ApplyError::Registration(_) => tags,
+        ApplyError::Obstacle(_) => {
+            if let Some(obstacle) = &args.obstacle {
+                return anyhow!("{}: {e}", obstacle.describe());
+            }
+            inner
+        }
         _ => inner,
     };
     anyhow!("{}: {e}", file.display())
@@ -181,8 +261,12 @@ fn estimator(args: &ApplyArgs, settings: ApplySettings) -> Result<Estimator> {
         _ => None,
     };
     // Errors of the map itself name no frame's files.
-    Estimator::new(&map, outer.as_ref(), settings)
-        .map_err(|e| error_on_file(e, args, &args.map, &args.map))
+    let mut estimator = Estimator::new(&map, outer.as_ref(), settings)
+        .map_err(|e| error_on_file(e, args, &args.map, &args.map))?;
+    if let Some(obstacle) = &args.obstacle {
+        estimator.set_obstacle(Some(obstacle.read(args.units)?));
+    }
+    Ok(estimator)
 }
 
 fn write_options(method: &str) -> WriteOptions {
@@ -195,10 +279,16 @@ fn write_options(method: &str) -> WriteOptions {
     }
 }
 
-/// The inputs every frame shares: the map, and the reference outer when given.
+/// The inputs every frame shares: the map, and the reference outer and obstacle mesh when
+/// given.
 fn shared_inputs(args: &ApplyArgs) -> Vec<&Path> {
+    let obstacle = match &args.obstacle {
+        Some(ObstacleArg::Mesh(path)) => Some(path.as_path()),
+        _ => None,
+    };
     std::iter::once(args.map.as_path())
         .chain(args.reference_outer.as_deref())
+        .chain(obstacle)
         .collect()
 }
 
@@ -366,7 +456,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
     let mut table = String::from(
-        "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms\n",
+        "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms,pressed,max_compression_mm\n",
     );
     let (mut estimating, mut meshing) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
     let started = std::time::Instant::now();
@@ -409,7 +499,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         )?;
         let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
         table.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2}\n",
+            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2},{}\n",
             f.name,
             csv_cell(&f.inner.display().to_string()),
             estimate.mesh.vertices.len(),
@@ -422,7 +512,11 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
             ids(&s.tags_rejected),
             s.registration_rms_mm,
             s.refinement_rms_mm,
-            took.as_secs_f64() * 1e3
+            took.as_secs_f64() * 1e3,
+            s.obstacle.as_ref().map_or(",".into(), |o| format!(
+                "{},{:.4}",
+                o.pressed, o.max_compression_mm
+            ))
         ));
         bar.inc(1);
     }
@@ -490,6 +584,28 @@ pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
     }
     if let Some(t) = s.constant_thickness_mm {
         lines.push(format!("constant thickness {t:.3} mm"));
+    }
+    if let Some(o) = &s.obstacle {
+        let what = if s.method == "shell" {
+            "vertices"
+        } else {
+            "nodes"
+        };
+        lines.push(if o.pressed == 0 {
+            format!("obstacle: no {what} reach it")
+        } else {
+            format!(
+                "obstacle: {} {what} pressed onto it, compression up to {:.2} mm (mean {:.2} mm){}",
+                o.pressed,
+                o.max_compression_mm,
+                o.mean_compression_mm,
+                if o.inner_beyond > 0 {
+                    format!("; {} nodes' inner surface beyond it", o.inner_beyond)
+                } else {
+                    String::new()
+                }
+            )
+        });
     }
     lines
 }

@@ -7,6 +7,7 @@
 //! estimate allocates nothing but the small per-frame tag lists.
 
 use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, NodeOffset, TagAnchor};
+use super::obstacle::{Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
@@ -116,6 +117,8 @@ pub enum ApplyError {
     },
     #[error("{0}")]
     Chart(#[from] ChartError),
+    #[error(transparent)]
+    Obstacle(#[from] ObstacleCutsLiner),
 }
 
 /// What happened in one frame, for the summary line and the JSON.
@@ -156,6 +159,8 @@ pub struct EstimateSummary {
     pub constant_thickness_mm: Option<f64>,
     /// Output vertices.
     pub vertices: usize,
+    /// How a given obstacle pressed the estimate (`None` without one).
+    pub obstacle: Option<PressSummary>,
 }
 
 /// One frame's estimate at the nodes of the map grid (reused frame after frame).
@@ -185,6 +190,9 @@ pub struct FrameEstimate {
     pub beyond_hole: Vec<bool>,
     /// RMS residual of the cloud around the node (mm; NaN in bridged gaps).
     pub quality: Vec<f32>,
+    /// How much a given obstacle compressed the node's rubber (mm; 0 where it is not
+    /// reached). Empty without an obstacle.
+    pub compression: Vec<f32>,
     pub summary: EstimateSummary,
 }
 
@@ -208,6 +216,8 @@ pub struct Estimator {
     /// The map's thickness with each station's column of nodes contiguous (the map itself
     /// is stored v-major), for the per-frame offset pass.
     thickness_by_station: Vec<f32>,
+    /// What the estimate may not pass (output frame).
+    obstacle: Option<Obstacle>,
 }
 
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
@@ -350,6 +360,7 @@ impl Estimator {
                 .flat_map(|i| (0..grid.n_v).map(move |j| (i, j)))
                 .map(|(i, j)| map.thickness[grid.index(i, j)])
                 .collect(),
+            obstacle: None,
         })
     }
 
@@ -361,6 +372,16 @@ impl Estimator {
     /// estimator prepared stays).
     pub fn set_section_turn(&mut self, turn: f64) {
         self.settings.section_turn = turn;
+    }
+
+    /// A rigid obstacle the next frames' estimates are pressed onto (in the measurement's
+    /// frame); `None` lets the tread pass through whatever it stands on, as the map has it.
+    pub fn set_obstacle(&mut self, obstacle: Option<Obstacle>) {
+        self.obstacle = obstacle;
+    }
+
+    pub fn obstacle(&self) -> Option<&Obstacle> {
+        self.obstacle.as_ref()
     }
 
     /// What was done about the reference scan's noise in the shell method's heights (`None`
@@ -536,6 +557,21 @@ impl Estimator {
         summary.nodes_beyond_holes = self.chart.nodes_beyond_holes;
         summary.nodes_holes = holes;
         summary.vertices = valid;
+
+        // 6. The obstacle, if one is given, stops the rubber.
+        out.compression.clear();
+        if let Some(obstacle) = &self.obstacle {
+            out.compression.resize(n, f32::NAN);
+            summary.obstacle = Some(press_nodes(
+                obstacle,
+                &out.inner,
+                &out.normals,
+                &out.thickness,
+                &out.valid,
+                &mut out.outer,
+                &mut out.compression,
+            )?);
+        }
         out.summary = summary;
         Ok(())
     }
@@ -556,11 +592,19 @@ impl Estimator {
     /// the shell method). A loop over many frames keeps one [`FrameEstimate`] for
     /// [`Estimator::estimate_into`] and meshes each: its buffers are not allocated again.
     pub fn mesh_of(&self, frame: &FrameEstimate) -> Estimate {
+        let mut summary = frame.summary.clone();
         let mesh = match &self.shell {
-            Some(shell) => shell.deform(frame, &self.map.info.grid),
+            Some(shell) => {
+                let (mesh, pressed) =
+                    shell.deform(frame, &self.map.info.grid, self.obstacle.as_ref());
+                // The shell's own vertices were pressed: their tally replaces the nodes'.
+                if pressed.is_some() {
+                    summary.obstacle = pressed;
+                }
+                mesh
+            }
             None => node_mesh(frame, &self.map.info.grid),
         };
-        let mut summary = frame.summary.clone();
         summary.vertices = mesh.vertices.len();
         Estimate {
             mesh,
@@ -580,7 +624,8 @@ pub struct Estimate {
 }
 
 /// The node grid as a mesh: a vertex per valid node, two triangles per cell of four valid
-/// nodes, wound so that the face normals point out of the tyre.
+/// nodes, wound so that the face normals point out of the tyre. With an obstacle, each vertex
+/// carries its `compression` too.
 pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> TriangleMesh {
     let columns = frame.columns;
     let n = frame.valid.len();
@@ -595,6 +640,8 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
         Vec::new(),
         Vec::new(),
     );
+    let pressed = frame.compression.len() == n;
+    let mut compression = Vec::new();
     for (k, slot) in index.iter_mut().enumerate() {
         if !frame.valid[k] {
             continue;
@@ -609,6 +656,9 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
         quality.push(frame.quality[k] as f64);
         bridged.push(if frame.bridged[k] { 1.0 } else { 0.0 });
         beyond_hole.push(if frame.beyond_hole[k] { 1.0 } else { 0.0 });
+        if pressed {
+            compression.push(frame.compression[k] as f64);
+        }
     }
     let mut faces = Vec::with_capacity(2 * positions.len());
     let rows = frame.stations.len();
@@ -634,5 +684,12 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     cloud.set_field(ScalarField::new("quality", ScalarType::F32, quality));
     cloud.set_field(ScalarField::new("bridged", ScalarType::U8, bridged));
     cloud.set_field(ScalarField::new("beyond_hole", ScalarType::U8, beyond_hole));
+    if pressed {
+        cloud.set_field(ScalarField::new(
+            "compression",
+            ScalarType::F32,
+            compression,
+        ));
+    }
     TriangleMesh::new(cloud, faces)
 }

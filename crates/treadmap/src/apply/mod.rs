@@ -5,11 +5,13 @@
 //! frame without reallocating: register the measurement ([`register`]), bin and smooth the
 //! cloud as a height field over the reference profile ([`surface_grid`], [`polar_profile`]),
 //! find the map's nodes again on it ([`deformed_chart`]) and offset them, or carry the
-//! reference outer mesh through the deformation ([`shell`]).
+//! reference outer mesh through the deformation ([`shell`]); a given rigid obstacle stops
+//! the rubber ([`obstacle`]).
 
 pub mod deformed_chart;
 mod estimator;
 pub mod fast_math;
+pub mod obstacle;
 pub mod polar_profile;
 pub mod register;
 pub mod shell;
@@ -19,6 +21,7 @@ pub use estimator::{
     ApplyError, ApplySettings, Estimate, EstimateSummary, Estimator, FrameEstimate, Method,
     node_mesh,
 };
+pub use obstacle::{Obstacle, ObstacleCutsLiner, PressSummary};
 
 #[cfg(test)]
 mod tests;

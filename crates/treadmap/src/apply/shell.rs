@@ -7,6 +7,7 @@
 //! carries the reference scan's noise on every vertex.
 
 use super::estimator::FrameEstimate;
+use super::obstacle::{Obstacle, PressSummary, PressTally};
 use crate::bake::{DenoiseSummary, ThicknessMap, denoise_scattered};
 use crate::chart::ChartGrid;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
@@ -319,14 +320,31 @@ impl ShellCoordinates {
 
     /// The reference outer mesh carried through one frame's deformation (camera frame), with
     /// per-vertex `u`, `v`, `h` and normals; only vertices over measured surface.
-    pub fn deform(&self, frame: &FrameEstimate, grid: &ChartGrid) -> TriangleMesh {
+    ///
+    /// With an `obstacle`, each vertex's rubber stops where its normal from the inner surface
+    /// meets it (a `compression` field, and the tally of pressed vertices).
+    pub fn deform(
+        &self,
+        frame: &FrameEstimate,
+        grid: &ChartGrid,
+        obstacle: Option<&Obstacle>,
+    ) -> (TriangleMesh, Option<PressSummary>) {
         let columns = frame.columns;
+        let oriented = obstacle.map(|o| {
+            o.oriented(
+                frame
+                    .inner
+                    .iter()
+                    .zip(&frame.valid)
+                    .filter_map(|(p, &ok)| ok.then_some(p)),
+            )
+        });
         // Which node row holds each map column in this frame.
         let mut row_of_column = vec![u32::MAX; grid.n_u];
         for (r, &i) in frame.stations.iter().enumerate() {
             row_of_column[i] = r as u32;
         }
-        let placed: Vec<Option<(Point, f64, f64)>> = (0..self.len())
+        let placed: Vec<Option<(Point, f64, f64, f64)>> = (0..self.len())
             .into_par_iter()
             .map(|k| {
                 let [i, j] = self.cell[k];
@@ -346,19 +364,34 @@ impl ShellCoordinates {
                 let n = bilinear(corners.map(|c| frame.normals[c]), s, t);
                 let u = grid.u(i) + s * grid.du;
                 let v = grid.v(j) + t * grid.dv;
-                Some((Point::from(p + n * self.h[k] as f64), u, v))
+                let h = self.h[k] as f64;
+                let (x, compression) = match &oriented {
+                    Some(obstacle) => {
+                        // The interpolated normal is not unit: its length scales h.
+                        let length = n.norm();
+                        let direction = n / length;
+                        let pressed = obstacle.press(&Point::from(p), &direction, h * length);
+                        (p + direction * pressed.height, pressed.compression)
+                    }
+                    None => (p + n * h, 0.0),
+                };
+                Some((Point::from(x), u, v, compression))
             })
             .collect();
         let mut index = vec![u32::MAX; self.len()];
         let mut positions = Vec::new();
-        let (mut us, mut vs, mut hs) = (Vec::new(), Vec::new(), Vec::new());
+        let (mut us, mut vs, mut hs, mut compression) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut tally = PressTally::default();
         for (k, p) in placed.iter().enumerate() {
-            if let Some((x, u, v)) = p {
+            if let Some((x, u, v, c)) = p {
                 index[k] = positions.len() as u32;
                 positions.push(*x);
                 us.push(*u);
                 vs.push(*v);
                 hs.push(self.h[k] as f64);
+                compression.push(*c);
+                tally = tally.merge(PressTally::of_compression(*c));
             }
         }
         let faces: Vec<[u32; 3]> = self
@@ -373,8 +406,15 @@ impl ShellCoordinates {
         cloud.set_field(ScalarField::new("u", ScalarType::F32, us));
         cloud.set_field(ScalarField::new("v", ScalarType::F32, vs));
         cloud.set_field(ScalarField::new("h", ScalarType::F32, hs));
+        if oriented.is_some() {
+            cloud.set_field(ScalarField::new(
+                "compression",
+                ScalarType::F32,
+                compression,
+            ));
+        }
         let mut mesh = TriangleMesh::new(cloud, faces);
         mesh.vertices.normals = Some(mesh.vertex_normals_from_faces());
-        mesh
+        (mesh, oriented.map(|_| tally.summary()))
     }
 }

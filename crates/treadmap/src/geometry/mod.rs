@@ -12,6 +12,7 @@ mod cloud;
 mod curve;
 mod fields;
 mod mesh;
+mod plane;
 mod pose;
 mod tags;
 
@@ -20,6 +21,7 @@ pub use cloud::PointCloud;
 pub use curve::Curve2;
 pub use fields::{ScalarField, ScalarType};
 pub use mesh::TriangleMesh;
+pub use plane::Plane;
 pub use pose::{pose_from_rows, pose_to_rows};
 pub use tags::{Tag, TagSet, TagSetError};
 
