@@ -9,7 +9,7 @@
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use treadmap::apply::{ApplySettings, Estimator, FrameEstimate};
+use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Obstacle};
 use treadmap::bake::{BakeInput, BakeParams, bake};
 use treadmap_synth::generate::{generate_case, generate_reference};
 use treadmap_synth::scenario::Scenario;
@@ -45,6 +45,41 @@ fn apply_frame(c: &mut Criterion) {
             settings.refine = None;
         }
         let mut estimator = Estimator::new(&map, None, settings).expect("estimator");
+        let mut frame = FrameEstimate::default();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                estimator
+                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
+                    .expect("estimate");
+                black_box(frame.outer.len())
+            })
+        });
+    }
+    // The same frame pressed onto the plate it stands on: as a plane, and as the mesh
+    // `synth` writes (`obstacle.ply`, two triangles).
+    let camera_from_wheel = case.wheel_from_camera.inverse();
+    let plate = case
+        .obstacle
+        .as_ref()
+        .expect("a loaded case")
+        .transformed(&camera_from_wheel);
+    let plate_mesh = treadmap_synth::obstacle_mesh::obstacle_mesh(
+        &plate,
+        &(camera_from_wheel * treadmap::Point::origin()),
+    );
+    let plane = match &plate {
+        treadmap_synth::obstacle::Obstacle::Plate { plane } => {
+            treadmap::geometry::Plane::from_coefficients(plane.coefficients()).expect("plane")
+        }
+        other => panic!("plate:30 stands on a plate, not {other:?}"),
+    };
+    for (name, obstacle) in [
+        ("map_300k_plate_plane", Obstacle::Plane(plane)),
+        ("map_300k_plate_mesh", Obstacle::from_mesh(&plate_mesh)),
+    ] {
+        let mut estimator =
+            Estimator::new(&map, None, ApplySettings::default()).expect("estimator");
+        estimator.set_obstacle(Some(obstacle));
         let mut frame = FrameEstimate::default();
         group.bench_function(name, |b| {
             b.iter(|| {
