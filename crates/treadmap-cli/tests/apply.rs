@@ -223,6 +223,25 @@ fn plate_plane(dir: &Path, sign: f64) -> String {
     values.join(",")
 }
 
+/// The plate moved to the middle of the case's cloud: the liner is on both sides of it.
+fn plate_through_the_cloud(root: &Path) -> [f64; 4] {
+    let cloud = treadmap_io::read_scan(&root.join("s/plate_30/inner.ply"))
+        .unwrap()
+        .mesh;
+    let centroid = cloud
+        .positions()
+        .iter()
+        .map(|p| p.coords)
+        .sum::<Vector3<f64>>()
+        / cloud.positions().len() as f64;
+    let plane: Vec<f64> = plate_plane(root, 1.0)
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let n = Vector3::new(plane[0], plane[1], plane[2]);
+    [plane[0], plane[1], plane[2], -n.dot(&centroid)]
+}
+
 fn compression_of(dir: &Path, estimate: &str) -> Vec<f64> {
     let mesh = treadmap_io::read_scan(&dir.join(estimate)).unwrap().mesh;
     mesh.vertices
@@ -322,27 +341,9 @@ fn an_obstacle_that_cannot_be_right_is_refused() {
     let dir = root.join("bad_obstacle");
     std::fs::create_dir_all(&dir).unwrap();
     let (inner, tags) = ("../s/plate_30/inner.ply", "../s/plate_30/tags.csv");
-    // The plate moved to the middle of the cloud: the liner is on both sides of it.
-    let cloud = treadmap_io::read_scan(&root.join("s/plate_30/inner.ply"))
-        .unwrap()
-        .mesh;
-    let centroid = cloud
-        .positions()
-        .iter()
-        .map(|p| p.coords)
-        .sum::<Vector3<f64>>()
-        / cloud.positions().len() as f64;
-    let plane: Vec<f64> = plate_plane(root, 1.0)
-        .split(',')
-        .map(|v| v.parse().unwrap())
-        .collect();
-    let through = format!(
-        "{},{},{},{}",
-        plane[0],
-        plane[1],
-        plane[2],
-        -(plane[0] * centroid.x + plane[1] * centroid.y + plane[2] * centroid.z)
-    );
+    let through = plate_through_the_cloud(root)
+        .map(|c| c.to_string())
+        .join(",");
     let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", &through]);
     assert_clean_failure(
         &run,
@@ -711,4 +712,84 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
     let run = apply_frames(&dir, "same.csv", &same, "o", &[]);
     assert_clean_failure(&run, "same.csv", "also line 2");
     assert!(!dir.join("o").exists());
+}
+
+/// `--frames` with an `obstacle` column: each frame stands on its own (a plane, a mesh, or
+/// `--obstacle`'s when the cell is empty), and a frame whose obstacle cannot be right stops
+/// the run with its line.
+#[test]
+fn each_frame_of_a_list_stands_on_its_own_obstacle() {
+    let root = suite();
+    let dir = root.join("frames_obstacle");
+    std::fs::create_dir_all(&dir).unwrap();
+    let plane = plate_plane(root, 1.0).replace(',', " ");
+    let list = format!(
+        "inner,tags,name,obstacle\n{CASE_FRAME},on_plane,{plane}\n{CASE_FRAME},on_mesh,../s/plate_30/obstacle.ply\n{CASE_FRAME},free,\n"
+    );
+    let run = apply_frames(&dir, "list.csv", &list, "estimates", &[]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let mesh = |name: &str| {
+        treadmap_io::read_scan(&dir.join(format!("estimates/{name}.ply")))
+            .unwrap()
+            .mesh
+    };
+    let has_compression =
+        |m: &TriangleMesh| m.vertices.fields.iter().any(|f| f.name == "compression");
+    let (on_plane, on_mesh, free) = (mesh("on_plane"), mesh("on_mesh"), mesh("free"));
+    assert!(has_compression(&on_plane) && has_compression(&on_mesh));
+    assert!(!has_compression(&free));
+    let largest_gap = |a: &TriangleMesh, b: &TriangleMesh| {
+        a.positions()
+            .iter()
+            .zip(b.positions())
+            .map(|(p, q)| (p - q).norm())
+            .fold(0.0, f64::max)
+    };
+    assert!(largest_gap(&on_plane, &on_mesh) < 2e-3);
+    // The free frame is the single-frame command's estimate without an obstacle; the pressed
+    // ones moved where the plate stops them.
+    let single = apply_plate_30(root, "frames_obstacle/single_free.ply", &[]);
+    assert_eq!(single.code, 0, "{}", single.stderr);
+    let single = treadmap_io::read_scan(&dir.join("single_free.ply"))
+        .unwrap()
+        .mesh;
+    assert_eq!(free.vertices.positions, single.vertices.positions);
+    assert!(largest_gap(&on_plane, &free) > 1.0);
+    let table = std::fs::read_to_string(dir.join("estimates/frames.csv")).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert!(rows[0].ends_with(",pressed,max_compression_mm"), "{table}");
+    assert!(
+        rows[3].ends_with(",,"),
+        "the free frame has no obstacle: {table}"
+    );
+
+    // An empty cell takes --obstacle's.
+    let run = apply_frames(
+        &dir,
+        "list.csv",
+        &list,
+        "estimates_default",
+        &["--obstacle", "../s/plate_30/obstacle.ply"],
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let defaulted = treadmap_io::read_scan(&dir.join("estimates_default/free.ply"))
+        .unwrap()
+        .mesh;
+    assert!(largest_gap(&defaulted, &on_mesh) < 1e-9);
+
+    // The plate moved through the liner on the second frame: nothing is written.
+    let through = plate_through_the_cloud(root)
+        .map(|c| c.to_string())
+        .join(" ");
+    let bad = format!(
+        "inner,tags,name,obstacle\n{CASE_FRAME},first,{plane}\n{CASE_FRAME},second,{through}\n"
+    );
+    let run = apply_frames(&dir, "bad.csv", &bad, "bad_estimates", &[]);
+    assert_eq!(run.code, 1, "{}", run.stderr);
+    assert!(
+        run.stderr.contains("obstacle plane") && run.stderr.contains("line 3"),
+        "{}",
+        run.stderr
+    );
+    assert!(!dir.join("bad_estimates").exists());
 }

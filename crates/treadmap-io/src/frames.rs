@@ -1,7 +1,8 @@
 //! A list of camera frames for `treadmap apply --frames`: a CSV table with the columns
 //! `inner` (the frame's cloud) and `tags` (the tags seen in it), optionally `name` (the
-//! estimate's file stem; default: the cloud's file stem). Paths are relative to the list's
-//! folder. A table is what MATLAB's `writetable` and pandas' `to_csv` write.
+//! estimate's file stem; default: the cloud's file stem) and `obstacle` (what the frame
+//! stands on: a mesh file, or a plane as the four numbers A B C D separated by spaces; an
+//! empty cell: none, or `--obstacle`'s). Paths are relative to the list's folder. A table is what MATLAB's `writetable` and pandas' `to_csv` write.
 
 use crate::columns::read_table;
 use crate::error::ReadErrorKind;
@@ -16,8 +17,35 @@ pub struct FrameEntry {
     pub name: String,
     pub inner: PathBuf,
     pub tags: PathBuf,
+    /// What the frame stands on, when the list says.
+    pub obstacle: Option<FrameObstacle>,
     /// Line of the list the frame is on, for messages.
     pub line: usize,
+}
+
+/// A frame's obstacle cell.
+#[derive(Clone, Debug, PartialEq)]
+pub enum FrameObstacle {
+    /// `A·x + B·y + C·z + D = 0` in the frame's measurement frame.
+    Plane([f64; 4]),
+    /// A mesh file.
+    Mesh(PathBuf),
+}
+
+impl FrameObstacle {
+    /// Four numbers separated by spaces are a plane; anything else is a file relative to
+    /// `folder`.
+    fn parse(cell: &str, folder: &Path) -> FrameObstacle {
+        let numbers: Option<Vec<f64>> = cell
+            .split(char::is_whitespace)
+            .filter(|v| !v.is_empty())
+            .map(|v| v.parse::<f64>().ok())
+            .collect();
+        match numbers.as_deref() {
+            Some(&[a, b, c, d]) => FrameObstacle::Plane([a, b, c, d]),
+            _ => FrameObstacle::Mesh(folder.join(cell)),
+        }
+    }
 }
 
 /// Reads a frame list; relative paths are taken from `folder`.
@@ -39,6 +67,7 @@ pub fn read_frame_list<R: BufRead>(
         ));
     };
     let name = find("name");
+    let obstacle = find("obstacle");
     if table.rows.is_empty() {
         return Err(ReadErrorKind::malformed("no frames in the list"));
     }
@@ -78,10 +107,16 @@ pub fn read_frame_list<R: BufRead>(
                 ),
             ));
         }
+        let obstacle = obstacle
+            .and_then(|column| row.cells.get(column))
+            .map(|c| c.trim_matches('"').trim())
+            .filter(|c| !c.is_empty())
+            .map(|c| FrameObstacle::parse(c, folder));
         frames.push(FrameEntry {
             name: stem,
             inner: inner_path,
             tags: tags_path,
+            obstacle,
             line: row.line,
         });
     }
@@ -114,6 +149,23 @@ mod tests {
             read("tags,name,inner\nt1.csv,frame_001,c.ply\nt2.csv,frame_002,c2.ply\n").unwrap();
         assert_eq!(frames[0].name, "frame_001");
         assert_eq!(frames[1].inner, Path::new("rig/c2.ply"));
+    }
+
+    #[test]
+    fn an_obstacle_column_gives_each_frame_a_plane_or_a_mesh() {
+        let frames = read(
+            "inner,tags,obstacle\na.ply,a.csv,0 1 0 -400.5\nb.ply,b.csv,cleat.stl\nc.ply,c.csv,\n",
+        )
+        .unwrap();
+        assert_eq!(
+            frames[0].obstacle,
+            Some(FrameObstacle::Plane([0.0, 1.0, 0.0, -400.5]))
+        );
+        assert_eq!(
+            frames[1].obstacle,
+            Some(FrameObstacle::Mesh(PathBuf::from("rig/cleat.stl")))
+        );
+        assert_eq!(frames[2].obstacle, None);
     }
 
     #[test]

@@ -12,6 +12,7 @@ use treadmap::geometry::{Plane, pose_from_rows, pose_to_rows};
 use treadmap::spatial::{MeshSurface, Orientation};
 use treadmap::units::LengthUnit;
 use treadmap_io::WriteOptions;
+use treadmap_io::frames::FrameObstacle;
 
 #[derive(Clone, Copy, ValueEnum, PartialEq)]
 enum MethodArg {
@@ -79,7 +80,8 @@ pub struct ApplyArgs {
     /// A rigid obstacle the tread stands on, in the measurement's frame and units: a plane
     /// `A,B,C,D` (A·x + B·y + C·z + D = 0, either orientation) or a mesh (PLY, OBJ, STL) of
     /// a plate, cleat or road. The rubber stops where each node's normal meets it, and the
-    /// estimate gets a `compression` field (mm). With --frames, every frame stands on it.
+    /// estimate gets a `compression` field (mm). With --frames, the frames whose list gives
+    /// no `obstacle` stand on this one.
     #[arg(long, allow_hyphen_values = true, value_parser = ObstacleArg::parse)]
     obstacle: Option<ObstacleArg>,
     /// Also write the summary as JSON.
@@ -446,6 +448,9 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     for f in &frames {
         inputs.push(&f.inner);
         inputs.push(&f.tags);
+        if let Some(FrameObstacle::Mesh(path)) = &f.obstacle {
+            inputs.push(path);
+        }
     }
     let outputs: Vec<PathBuf> = std::iter::once(args.out.join(FRAME_TABLE))
         .chain(frames.iter().map(|f| estimate_path(&f.name)))
@@ -453,6 +458,9 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     ensure_none_is_input(outputs.iter().map(PathBuf::as_path), &inputs)?;
     let method = settings.method.name();
     let mut estimator = estimator(args, settings)?;
+    let default_obstacle = estimator.obstacle().cloned();
+    // Each obstacle mesh is read once, however many frames stand on it.
+    let mut meshes: Vec<(PathBuf, Obstacle)> = Vec::new();
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
     let mut table = String::from(
@@ -475,10 +483,27 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         let in_frame = |e: anyhow::Error| anyhow!("{e:#} ({})", at());
         let cloud = read_scan_mm(&f.inner, args.units).map_err(in_frame)?;
         let tags = read_tags_mm(&f.tags, args.units).map_err(in_frame)?;
+        let own_obstacle = match &f.obstacle {
+            None => None,
+            Some(cell) => Some(
+                frame_obstacle(cell, &mut meshes, args.units)
+                    .map_err(|e| anyhow!("{e:#}"))
+                    .map_err(in_frame)?,
+            ),
+        };
+        estimator.set_obstacle(
+            own_obstacle
+                .as_ref()
+                .map(|(o, _)| o.clone())
+                .or_else(|| default_obstacle.clone()),
+        );
         let clock = std::time::Instant::now();
         estimator
             .estimate_into(cloud.positions(), &tags, &mut frame)
-            .map_err(|e| in_frame(error_on_file(e, args, &f.tags, &f.inner)))?;
+            .map_err(|e| match (&e, &own_obstacle) {
+                (ApplyError::Obstacle(_), Some((_, what))) => in_frame(anyhow!("{what}: {e}")),
+                _ => in_frame(error_on_file(e, args, &f.tags, &f.inner)),
+            })?;
         let took = clock.elapsed();
         estimating += took;
         let clock = std::time::Instant::now();
@@ -537,6 +562,32 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         n / started.elapsed().as_secs_f64().max(f64::MIN_POSITIVE)
     );
     Ok(())
+}
+
+/// A frame's own obstacle, and what its errors name (a mesh is read once for all frames).
+fn frame_obstacle(
+    cell: &FrameObstacle,
+    meshes: &mut Vec<(PathBuf, Obstacle)>,
+    units: Option<LengthUnit>,
+) -> Result<(Obstacle, String)> {
+    match cell {
+        FrameObstacle::Plane(coefficients) => {
+            let text = coefficients.map(|c| c.to_string()).join(" ");
+            let plane = Plane::from_coefficients(*coefficients).ok_or_else(|| {
+                anyhow!("obstacle plane {text}: no normal (A, B, C must not all be 0)")
+            })?;
+            let obstacle = ObstacleArg::Plane(plane, text.clone()).read(units)?;
+            Ok((obstacle, format!("obstacle plane {text}")))
+        }
+        FrameObstacle::Mesh(path) => {
+            if let Some((_, o)) = meshes.iter().find(|(p, _)| p == path) {
+                return Ok((o.clone(), path.display().to_string()));
+            }
+            let obstacle = ObstacleArg::Mesh(path.clone()).read(units)?;
+            meshes.push((path.clone(), obstacle.clone()));
+            Ok((obstacle, path.display().to_string()))
+        }
+    }
 }
 
 /// A CSV cell, quoted when it holds a separator or a quote.

@@ -10,6 +10,7 @@
 use crate::geometry::{Plane, Point, TriangleMesh, Vector};
 use crate::spatial::{Ray, TriangleBvh};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// More than this share of the nodes with their inner surface beyond a given plane says the
 /// plane is not where the obstacle is (another frame, or the wrong side).
@@ -23,7 +24,8 @@ pub enum Obstacle {
     Plane(Plane),
     /// Any surface, closed or open, as a triangle mesh (a cleat, a drum, a scanned road): the
     /// rubber stops at the first face its normal meets, whichever way the face points.
-    Mesh(TriangleBvh),
+    /// Shared, so that frames standing on the same obstacle share one tree.
+    Mesh(Arc<TriangleBvh>),
 }
 
 /// How the obstacle pressed one frame's estimate.
@@ -59,7 +61,7 @@ pub(crate) enum Oriented<'a> {
 impl Obstacle {
     /// A mesh obstacle (its degenerate faces are left out).
     pub fn from_mesh(mesh: &TriangleMesh) -> Obstacle {
-        Obstacle::Mesh(TriangleBvh::build(mesh))
+        Obstacle::Mesh(Arc::new(TriangleBvh::build(mesh)))
     }
 
     /// Orients the obstacle against the inner surface points the estimate starts from (a
