@@ -75,6 +75,12 @@ fn writes_the_layout_and_info_reads_every_file() {
         for f in CASE_FILES {
             all.push(format!("out/{case}/{f}"));
         }
+        // A loaded case's obstacle, for `apply --obstacle`; the unloaded one has none.
+        let obstacle = root.join(case).join("obstacle.ply");
+        assert_eq!(obstacle.is_file(), case != "none", "{case}");
+        if case != "none" {
+            all.push(format!("out/{case}/obstacle.ply"));
+        }
         for png in [
             "outer_below.png",
             "inner_displacement.png",
@@ -122,6 +128,21 @@ fn writes_the_layout_and_info_reads_every_file() {
         inner.contains("\"faces\":0") && inner.contains("\"has_normals\":false"),
         "{inner}"
     );
+    // The obstacles are meshes: two triangles of plate, a cleat with its rounded edges.
+    for (case, least_faces) in [("plate_20", 2), ("long-cleat_15_40", 1000)] {
+        let line = info
+            .stdout
+            .lines()
+            .find(|l| l.contains(&format!("{case}/obstacle.ply")))
+            .unwrap();
+        let faces: usize = line
+            .split("\"faces\":")
+            .nth(1)
+            .and_then(|rest| rest.split([',', '}']).next())
+            .and_then(|n| n.parse().ok())
+            .unwrap_or_else(|| panic!("no face count: {line}"));
+        assert!(faces >= least_faces, "{case}: {faces} faces");
+    }
     // truth.json parses and holds what the other stages read.
     let truth: serde_json::Value =
         serde_json::from_slice(&std::fs::read(root.join("plate_20").join("truth.json")).unwrap())
@@ -165,7 +186,8 @@ fn the_same_seed_gives_the_same_bytes() {
     let a = files(&dir.path().join("a"));
     let b = files(&dir.path().join("b"));
     let c = files(&dir.path().join("c"));
-    assert_eq!(a.len(), 19);
+    // 4 reference files, 5 per case and the two loaded cases' obstacle.ply.
+    assert_eq!(a.len(), 21);
     for (name, bytes) in &a {
         assert!(b.get(name) == Some(bytes), "{name} differs between runs");
     }

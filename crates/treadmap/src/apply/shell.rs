@@ -365,15 +365,15 @@ impl ShellCoordinates {
                 let u = grid.u(i) + s * grid.du;
                 let v = grid.v(j) + t * grid.dv;
                 let h = self.h[k] as f64;
+                let length = n.norm();
                 let (x, compression) = match &oriented {
-                    Some(obstacle) => {
+                    Some(obstacle) if length > 0.0 => {
                         // The interpolated normal is not unit: its length scales h.
-                        let length = n.norm();
                         let direction = n / length;
                         let pressed = obstacle.press(&Point::from(p), &direction, h * length);
                         (p + direction * pressed.height, pressed.compression)
                     }
-                    None => (p + n * h, 0.0),
+                    _ => (p + n * h, 0.0),
                 };
                 Some((Point::from(x), u, v, compression))
             })
