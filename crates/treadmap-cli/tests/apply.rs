@@ -348,7 +348,7 @@ fn an_obstacle_that_cannot_be_right_is_refused() {
     assert_clean_failure(
         &run,
         &format!("--obstacle {through}"),
-        "beyond the obstacle plane",
+        "beyond the obstacle",
     );
     // A point cloud is not an obstacle surface.
     let run = bad_apply(&dir, inner, tags, "a.ply", &["--obstacle", inner]);
@@ -787,7 +787,7 @@ fn each_frame_of_a_list_stands_on_its_own_obstacle() {
     let run = apply_frames(&dir, "bad.csv", &bad, "bad_estimates", &[]);
     assert_eq!(run.code, 1, "{}", run.stderr);
     assert!(
-        run.stderr.contains("obstacle plane") && run.stderr.contains("line 3"),
+        run.stderr.contains("beyond the obstacle") && run.stderr.contains("line 3"),
         "{}",
         run.stderr
     );

@@ -172,8 +172,8 @@ impl ObstacleArg {
                     );
                 }
                 let obstacle = Obstacle::from_mesh(&mesh);
-                if let Obstacle::Mesh(bvh) = &obstacle
-                    && bvh.is_empty()
+                if let Obstacle::Mesh(mesh) = &obstacle
+                    && mesh.is_empty()
                 {
                     bail!(
                         "{}: every face of the obstacle is degenerate",

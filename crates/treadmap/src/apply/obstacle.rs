@@ -8,7 +8,7 @@
 //! it; that is not modelled (the bulge is a few tenths of a mm on the synthetic cases).
 
 use crate::geometry::{Plane, Point, TriangleMesh, Vector};
-use crate::spatial::{Ray, TriangleBvh};
+use crate::spatial::{MeshTopology, Ray, TriangleBvh};
 use rayon::prelude::*;
 use std::sync::Arc;
 
@@ -25,7 +25,26 @@ pub enum Obstacle {
     /// Any surface, closed or open, as a triangle mesh (a cleat, a drum, a scanned road): the
     /// rubber stops at the first face its normal meets, whichever way the face points.
     /// Shared, so that frames standing on the same obstacle share one tree.
-    Mesh(Arc<TriangleBvh>),
+    Mesh(Arc<ObstacleMesh>),
+}
+
+/// A mesh obstacle: its tree, and each face's normal as wound (to tell which side of the
+/// surface a ray comes from).
+#[derive(Clone, Debug)]
+pub struct ObstacleMesh {
+    bvh: TriangleBvh,
+    face_normals: Vec<Vector>,
+    /// For a closed, consistently wound mesh: the `met_front` of rubber that starts inside
+    /// it (its winding faces out when its signed volume is positive). `None` for an open
+    /// surface, whose sides only the majority of the nodes can tell.
+    inside_meets_front: Option<bool>,
+}
+
+impl ObstacleMesh {
+    /// Whether no face of the mesh can be met (all degenerate).
+    pub fn is_empty(&self) -> bool {
+        self.bvh.is_empty()
+    }
 }
 
 /// How the obstacle pressed one frame's estimate.
@@ -36,15 +55,17 @@ pub struct PressSummary {
     /// The largest and the mean compression over the pressed ones (mm).
     pub max_compression_mm: f64,
     pub mean_compression_mm: f64,
-    /// Nodes whose inner surface itself lies beyond the plane (pressed to zero thickness).
+    /// Nodes whose inner surface itself lies beyond the obstacle: beyond a plane (pressed
+    /// to zero thickness), or, for a mesh, whose normal meets it from the side most nodes'
+    /// normals do not (inside a closed obstacle).
     pub inner_beyond: usize,
 }
 
 /// The obstacle cannot be where it was given.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[error(
-    "{inner_beyond} of {nodes} nodes of the measured inner surface lie beyond the obstacle plane: \
-     is it given in the measurement's frame, in mm?"
+    "{inner_beyond} of {nodes} nodes of the measured inner surface lie beyond the obstacle (or \
+     inside it): is it given in the measurement's frame, in mm?"
 )]
 pub struct ObstacleCutsLiner {
     pub inner_beyond: usize,
@@ -55,13 +76,42 @@ pub struct ObstacleCutsLiner {
 /// side.
 pub(crate) enum Oriented<'a> {
     Plane(Plane),
-    Mesh(&'a TriangleBvh),
+    Mesh(&'a ObstacleMesh),
 }
 
 impl Obstacle {
     /// A mesh obstacle (its degenerate faces are left out).
     pub fn from_mesh(mesh: &TriangleMesh) -> Obstacle {
-        Obstacle::Mesh(Arc::new(TriangleBvh::build(mesh)))
+        let positions = mesh.positions();
+        let face_normals = mesh
+            .faces
+            .iter()
+            .map(|f| {
+                let [a, b, c] = f.map(|i| positions[i as usize]);
+                (b - a).cross(&(c - a))
+            })
+            .collect();
+        let counts = MeshTopology::new(mesh).counts();
+        let closed = counts.boundary_edges == 0
+            && counts.non_manifold_edges == 0
+            && counts.inconsistently_oriented_edges == 0
+            && !mesh.faces.is_empty();
+        let inside_meets_front = closed.then(|| {
+            let volume: f64 = mesh
+                .faces
+                .iter()
+                .map(|f| {
+                    let [a, b, c] = f.map(|i| positions[i as usize].coords);
+                    a.dot(&b.cross(&c))
+                })
+                .sum();
+            volume < 0.0
+        });
+        Obstacle::Mesh(Arc::new(ObstacleMesh {
+            bvh: TriangleBvh::build(mesh),
+            face_normals,
+            inside_meets_front,
+        }))
     }
 
     /// Orients the obstacle against the inner surface points the estimate starts from (a
@@ -83,7 +133,7 @@ impl Obstacle {
                     *plane
                 })
             }
-            Obstacle::Mesh(bvh) => Oriented::Mesh(bvh),
+            Obstacle::Mesh(mesh) => Oriented::Mesh(mesh),
         }
     }
 }
@@ -97,6 +147,9 @@ pub(crate) struct Pressed {
     /// Thickness − height (mm; 0 when the obstacle is not reached).
     pub compression: f64,
     pub inner_beyond: bool,
+    /// For a mesh: whether the normal met a face from the side its winding faces (`None`
+    /// when nothing was met).
+    pub met_front: Option<bool>,
 }
 
 impl Oriented<'_> {
@@ -107,12 +160,13 @@ impl Oriented<'_> {
             height,
             compression: 0.0,
             inner_beyond: false,
+            met_front: None,
         };
         // Not positive, or NaN where the map has no thickness.
         if height.is_nan() || height <= 0.0 {
             return free;
         }
-        let reach = match self {
+        let (reach, met_front) = match self {
             Oriented::Plane(plane) => {
                 let start = plane.signed_distance(inner);
                 if start < 0.0 {
@@ -120,22 +174,45 @@ impl Oriented<'_> {
                         height: 0.0,
                         compression: height,
                         inner_beyond: true,
+                        met_front: None,
                     };
                 }
                 let approach = -plane.normal.dot(normal);
                 if approach <= 0.0 || start >= height * approach {
                     return free;
                 }
-                start / approach
+                (start / approach, None)
             }
-            Oriented::Mesh(bvh) => {
+            Oriented::Mesh(mesh) => {
+                // A closed mesh is searched the whole way along the normal, so that rubber
+                // starting deep inside it is told too.
                 let ray = Ray {
                     origin: *inner,
                     direction: *normal,
-                    t_max: height,
+                    t_max: if mesh.inside_meets_front.is_some() {
+                        f64::INFINITY
+                    } else {
+                        height
+                    },
                 };
-                match bvh.first_hit(&ray) {
-                    Some(hit) => hit.t,
+                match mesh.bvh.first_hit(&ray) {
+                    Some(hit) => {
+                        let front = mesh.face_normals[hit.face as usize].dot(normal) < 0.0;
+                        if mesh.inside_meets_front == Some(front) {
+                            // Inside a closed obstacle: no rubber is left (and the side
+                            // it met is not a vote on which side is out).
+                            return Pressed {
+                                height: 0.0,
+                                compression: height,
+                                inner_beyond: true,
+                                met_front: None,
+                            };
+                        }
+                        if hit.t >= height {
+                            return free;
+                        }
+                        (hit.t, Some(front))
+                    }
                     None => return free,
                 }
             }
@@ -144,6 +221,7 @@ impl Oriented<'_> {
             height: reach,
             compression: height - reach,
             inner_beyond: false,
+            met_front,
         }
     }
 }
@@ -155,6 +233,9 @@ pub(crate) struct PressTally {
     sum: f64,
     max: f64,
     inner_beyond: usize,
+    /// Mesh faces met from the side they face, and from the other.
+    front: usize,
+    back: usize,
 }
 
 impl PressTally {
@@ -164,6 +245,7 @@ impl PressTally {
             height: 0.0,
             compression,
             inner_beyond: false,
+            met_front: None,
         })
     }
 
@@ -174,6 +256,8 @@ impl PressTally {
                 sum: pressed.compression,
                 max: pressed.compression,
                 inner_beyond: usize::from(pressed.inner_beyond),
+                front: usize::from(pressed.met_front == Some(true)),
+                back: usize::from(pressed.met_front == Some(false)),
             }
         } else {
             PressTally::default()
@@ -186,10 +270,15 @@ impl PressTally {
             sum: self.sum + other.sum,
             max: self.max.max(other.max),
             inner_beyond: self.inner_beyond + other.inner_beyond,
+            front: self.front + other.front,
+            back: self.back + other.back,
         }
     }
 
     pub(crate) fn summary(self) -> PressSummary {
+        // A surface is met from one side by rubber that starts outside a closed obstacle, or
+        // on one side of an open one: the fewer are nodes that start inside (or beyond).
+        let inner_beyond = self.inner_beyond + self.front.min(self.back);
         PressSummary {
             pressed: self.pressed,
             max_compression_mm: self.max,
@@ -198,19 +287,20 @@ impl PressTally {
             } else {
                 0.0
             },
-            inner_beyond: self.inner_beyond,
+            inner_beyond,
         }
     }
 
     /// The summary, or the error when too much of the liner lies beyond the obstacle.
     pub(crate) fn checked(self, nodes: usize) -> Result<PressSummary, ObstacleCutsLiner> {
-        if self.inner_beyond as f64 > MAX_INNER_BEYOND_FRACTION * nodes as f64 {
+        let summary = self.summary();
+        if summary.inner_beyond as f64 > MAX_INNER_BEYOND_FRACTION * nodes as f64 {
             return Err(ObstacleCutsLiner {
-                inner_beyond: self.inner_beyond,
+                inner_beyond: summary.inner_beyond,
                 nodes,
             });
         }
-        Ok(self.summary())
+        Ok(summary)
     }
 }
 
@@ -334,6 +424,93 @@ mod tests {
             pressed += usize::from(b.compression > 0.0);
         }
         assert!(pressed > 200, "only {pressed} rays reached the plate");
+    }
+
+    /// The cube [0, 10]³ wound outwards.
+    fn cube() -> TriangleMesh {
+        let corners: Vec<Point> = (0..8)
+            .map(|k| {
+                Point::new(
+                    10.0 * (k & 1) as f64,
+                    10.0 * ((k >> 1) & 1) as f64,
+                    10.0 * ((k >> 2) & 1) as f64,
+                )
+            })
+            .collect();
+        let quads = [
+            [0, 2, 3, 1], // z = 0, facing −z
+            [4, 5, 7, 6], // z = 10, facing +z
+            [0, 1, 5, 4], // y = 0
+            [2, 6, 7, 3], // y = 10
+            [0, 4, 6, 2], // x = 0
+            [1, 3, 7, 5], // x = 10
+        ];
+        let faces = quads
+            .iter()
+            .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
+            .collect();
+        TriangleMesh::new(PointCloud::from_positions(corners), faces)
+    }
+
+    /// Nodes below the cube pressing up into it, and `inside` more whose inner surface is
+    /// within it.
+    fn press_into_cube(inside: usize) -> Result<PressSummary, ObstacleCutsLiner> {
+        let obstacle = Obstacle::from_mesh(&cube());
+        let mut inner: Vec<Point> = (0..100)
+            .map(|k| {
+                Point::new(
+                    1.0 + (k % 10) as f64 * 0.9,
+                    1.0 + (k / 10) as f64 * 0.9,
+                    -5.0,
+                )
+            })
+            .collect();
+        inner.extend((0..inside).map(|k| Point::new(5.0, 2.0 + k as f64, 5.0)));
+        let n = inner.len();
+        let normals = vec![Vector::z(); n];
+        let thickness = vec![8.0f32; n];
+        let valid = vec![true; n];
+        let mut outer: Vec<Point> = inner.iter().map(|p| p + Vector::z() * 8.0).collect();
+        let mut compression = vec![0.0f32; n];
+        press_nodes(
+            &obstacle,
+            &inner,
+            &normals,
+            &thickness,
+            &valid,
+            &mut outer,
+            &mut compression,
+        )
+    }
+
+    #[test]
+    fn a_closed_mesh_tells_the_liner_inside_it() {
+        // From 5 mm below the cube, 8 mm of rubber is pressed by 3 mm.
+        let summary = press_into_cube(0).expect("outside");
+        assert_eq!((summary.pressed, summary.inner_beyond), (100, 0));
+        assert!((summary.max_compression_mm - 3.0).abs() < 1e-9);
+        // One node in a hundred and one inside is told, five are refused.
+        assert_eq!(press_into_cube(1).expect("one inside").inner_beyond, 1);
+        let error = press_into_cube(5).expect_err("five inside");
+        assert_eq!((error.inner_beyond, error.nodes), (5, 105));
+        // Every node inside a closed mesh, which no majority could tell: its winding does.
+        let obstacle = Obstacle::from_mesh(&cube());
+        let inner: Vec<Point> = (0..50)
+            .map(|k| Point::new(1.0 + 0.15 * k as f64, 5.0, 1.0))
+            .collect();
+        let n = inner.len();
+        let mut outer = inner.clone();
+        let error = press_nodes(
+            &obstacle,
+            &inner,
+            &vec![Vector::z(); n],
+            &vec![3.0f32; n],
+            &vec![true; n],
+            &mut outer,
+            &mut vec![0.0f32; n],
+        )
+        .expect_err("all inside");
+        assert_eq!(error.inner_beyond, n);
     }
 
     #[test]
