@@ -5,15 +5,15 @@
 //! 3 mm on the synthetic agri plates, 5 mm under a cleat). A test rig knows its obstacle; given
 //! it, each node's rubber ends where its normal from the inner surface first meets the obstacle
 //! (`compression` = thickness − that distance). The rubber the obstacle displaces bulges beside
-//! it; that is not modelled (the bulge is a few tenths of a mm on the synthetic cases).
+//! it; that is not modelled.
 
 use crate::geometry::{Plane, Point, TriangleMesh, Vector};
 use crate::spatial::{MeshTopology, Ray, TriangleBvh};
 use rayon::prelude::*;
 use std::sync::Arc;
 
-/// More than this share of the nodes with their inner surface beyond a given plane says the
-/// plane is not where the obstacle is (another frame, or the wrong side).
+/// More than this share of the nodes with their inner surface beyond (or inside) a given
+/// obstacle says it is not where the obstacle is (another frame, or other units).
 const MAX_INNER_BEYOND_FRACTION: f64 = 0.01;
 
 /// What the tread is pressed onto, in the measurement's (output) frame, mm.
@@ -38,6 +38,9 @@ pub struct ObstacleMesh {
     /// it (its winding faces out when its signed volume is positive). `None` for an open
     /// surface, whose sides only the majority of the nodes can tell.
     inside_meets_front: Option<bool>,
+    /// Whether neighbouring faces agree on their winding; if not (a scan's STL, say), which
+    /// side a face is met from says nothing.
+    consistently_wound: bool,
 }
 
 impl ObstacleMesh {
@@ -92,9 +95,10 @@ impl Obstacle {
             })
             .collect();
         let counts = MeshTopology::new(mesh).counts();
+        let consistently_wound = counts.inconsistently_oriented_edges == 0;
         let closed = counts.boundary_edges == 0
             && counts.non_manifold_edges == 0
-            && counts.inconsistently_oriented_edges == 0
+            && consistently_wound
             && !mesh.faces.is_empty();
         let inside_meets_front = closed.then(|| {
             let volume: f64 = mesh
@@ -111,6 +115,7 @@ impl Obstacle {
             bvh: TriangleBvh::build(mesh),
             face_normals,
             inside_meets_front,
+            consistently_wound,
         }))
     }
 
@@ -211,7 +216,7 @@ impl Oriented<'_> {
                         if hit.t >= height {
                             return free;
                         }
-                        (hit.t, Some(front))
+                        (hit.t, mesh.consistently_wound.then_some(front))
                     }
                     None => return free,
                 }
@@ -511,6 +516,46 @@ mod tests {
         )
         .expect_err("all inside");
         assert_eq!(error.inner_beyond, n);
+    }
+
+    /// An open surface has no inside: the fewer nodes that meet it from the other side than
+    /// the rest are the ones beyond it.
+    #[test]
+    fn an_open_mesh_met_from_both_sides_is_refused() {
+        let square = TriangleMesh::new(
+            PointCloud::from_positions(vec![
+                Point::new(-50.0, -50.0, 10.0),
+                Point::new(50.0, -50.0, 10.0),
+                Point::new(50.0, 50.0, 10.0),
+                Point::new(-50.0, 50.0, 10.0),
+            ]),
+            vec![[0, 1, 2], [0, 2, 3]],
+        );
+        let obstacle = Obstacle::from_mesh(&square);
+        let press = |beyond: usize| {
+            // 100 nodes below pressing up into it, `beyond` above pressing down.
+            let mut inner: Vec<Point> = (0..100)
+                .map(|k| Point::new(k as f64 * 0.5 - 25.0, 0.0, 5.0))
+                .collect();
+            let mut normals = vec![Vector::z(); 100];
+            inner.extend((0..beyond).map(|k| Point::new(k as f64, 5.0, 15.0)));
+            normals.extend(std::iter::repeat_n(-Vector::z(), beyond));
+            let n = inner.len();
+            let mut outer = inner.clone();
+            press_nodes(
+                &obstacle,
+                &inner,
+                &normals,
+                &vec![8.0f32; n],
+                &vec![true; n],
+                &mut outer,
+                &mut vec![0.0f32; n],
+            )
+        };
+        let summary = press(0).expect("one side");
+        assert_eq!((summary.pressed, summary.inner_beyond), (100, 0));
+        assert_eq!(press(1).expect("one beyond").inner_beyond, 1);
+        assert_eq!(press(5).expect_err("five beyond").inner_beyond, 5);
     }
 
     #[test]
