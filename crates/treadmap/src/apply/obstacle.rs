@@ -431,6 +431,31 @@ mod tests {
         assert!(pressed > 200, "only {pressed} rays reached the plate");
     }
 
+    /// `press_nodes` over `inner` (every node valid) with one thickness, for the tests that
+    /// look only at the tally.
+    fn press_all(
+        obstacle: &Obstacle,
+        inner: &[Point],
+        normals: &[Vector],
+        thickness_mm: f32,
+    ) -> Result<PressSummary, ObstacleCutsLiner> {
+        let n = inner.len();
+        let mut outer: Vec<Point> = inner
+            .iter()
+            .zip(normals)
+            .map(|(p, v)| p + v * thickness_mm as f64)
+            .collect();
+        press_nodes(
+            obstacle,
+            inner,
+            normals,
+            &vec![thickness_mm; n],
+            &vec![true; n],
+            &mut outer,
+            &mut vec![0.0f32; n],
+        )
+    }
+
     /// The cube [0, 10]³ wound outwards.
     fn cube() -> TriangleMesh {
         let corners: Vec<Point> = (0..8)
@@ -471,21 +496,8 @@ mod tests {
             })
             .collect();
         inner.extend((0..inside).map(|k| Point::new(5.0, 2.0 + k as f64, 5.0)));
-        let n = inner.len();
-        let normals = vec![Vector::z(); n];
-        let thickness = vec![8.0f32; n];
-        let valid = vec![true; n];
-        let mut outer: Vec<Point> = inner.iter().map(|p| p + Vector::z() * 8.0).collect();
-        let mut compression = vec![0.0f32; n];
-        press_nodes(
-            &obstacle,
-            &inner,
-            &normals,
-            &thickness,
-            &valid,
-            &mut outer,
-            &mut compression,
-        )
+        let normals = vec![Vector::z(); inner.len()];
+        press_all(&obstacle, &inner, &normals, 8.0)
     }
 
     #[test]
@@ -503,19 +515,9 @@ mod tests {
         let inner: Vec<Point> = (0..50)
             .map(|k| Point::new(1.0 + 0.15 * k as f64, 5.0, 1.0))
             .collect();
-        let n = inner.len();
-        let mut outer = inner.clone();
-        let error = press_nodes(
-            &obstacle,
-            &inner,
-            &vec![Vector::z(); n],
-            &vec![3.0f32; n],
-            &vec![true; n],
-            &mut outer,
-            &mut vec![0.0f32; n],
-        )
-        .expect_err("all inside");
-        assert_eq!(error.inner_beyond, n);
+        let error = press_all(&obstacle, &inner, &vec![Vector::z(); inner.len()], 3.0)
+            .expect_err("all inside");
+        assert_eq!(error.inner_beyond, inner.len());
     }
 
     /// An open surface has no inside: the fewer nodes that meet it from the other side than
@@ -540,17 +542,7 @@ mod tests {
             let mut normals = vec![Vector::z(); 100];
             inner.extend((0..beyond).map(|k| Point::new(k as f64, 5.0, 15.0)));
             normals.extend(std::iter::repeat_n(-Vector::z(), beyond));
-            let n = inner.len();
-            let mut outer = inner.clone();
-            press_nodes(
-                &obstacle,
-                &inner,
-                &normals,
-                &vec![8.0f32; n],
-                &vec![true; n],
-                &mut outer,
-                &mut vec![0.0f32; n],
-            )
+            press_all(&obstacle, &inner, &normals, 8.0)
         };
         let summary = press(0).expect("one side");
         assert_eq!((summary.pressed, summary.inner_beyond), (100, 0));
@@ -565,21 +557,8 @@ mod tests {
         let inner: Vec<Point> = (0..100)
             .map(|k| Point::new(k as f64, 0.0, if k % 2 == 0 { 0.0 } else { 20.0 }))
             .collect();
-        let normals = vec![Vector::z(); inner.len()];
-        let thickness = vec![5.0f32; inner.len()];
-        let valid = vec![true; inner.len()];
-        let mut outer: Vec<Point> = inner.iter().map(|p| p + Vector::z() * 5.0).collect();
-        let mut compression = vec![0.0f32; inner.len()];
-        let error = press_nodes(
-            &obstacle,
-            &inner,
-            &normals,
-            &thickness,
-            &valid,
-            &mut outer,
-            &mut compression,
-        )
-        .expect_err("the plane cuts the liner");
+        let error = press_all(&obstacle, &inner, &vec![Vector::z(); inner.len()], 5.0)
+            .expect_err("the plane cuts the liner");
         assert_eq!(error.nodes, 100);
         assert_eq!(error.inner_beyond, 50);
     }
