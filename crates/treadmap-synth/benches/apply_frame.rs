@@ -7,7 +7,8 @@
 //! cargo bench -p treadmap-synth --bench apply_frame
 //! ```
 
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::measurement::WallTime;
+use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Obstacle};
 use treadmap::bake::{BakeInput, BakeParams, bake};
@@ -44,16 +45,8 @@ fn apply_frame(c: &mut Criterion) {
         if !refine {
             settings.refine = None;
         }
-        let mut estimator = Estimator::new(&map, None, settings).expect("estimator");
-        let mut frame = FrameEstimate::default();
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                estimator
-                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
-                    .expect("estimate");
-                black_box(frame.outer.len())
-            })
-        });
+        let estimator = Estimator::new(&map, None, settings).expect("estimator");
+        bench_frames(&mut group, name, estimator, &cloud, &case.tags);
     }
     // The same frame pressed onto the plate it stands on: as a plane, and as the mesh
     // `synth` writes (`obstacle.ply`, two triangles).
@@ -80,17 +73,28 @@ fn apply_frame(c: &mut Criterion) {
         let mut estimator =
             Estimator::new(&map, None, ApplySettings::default()).expect("estimator");
         estimator.set_obstacle(Some(obstacle));
-        let mut frame = FrameEstimate::default();
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                estimator
-                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
-                    .expect("estimate");
-                black_box(frame.outer.len())
-            })
-        });
+        bench_frames(&mut group, name, estimator, &cloud, &case.tags);
     }
     group.finish();
+}
+
+/// The frame loop: `estimator` estimating the same frame into the same buffers.
+fn bench_frames(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    mut estimator: Estimator,
+    cloud: &[treadmap::Point],
+    tags: &treadmap::TagSet,
+) {
+    let mut frame = FrameEstimate::default();
+    group.bench_function(name, |b| {
+        b.iter(|| {
+            estimator
+                .estimate_into(black_box(cloud), tags, &mut frame)
+                .expect("estimate");
+            black_box(frame.outer.len())
+        })
+    });
 }
 
 criterion_group! {
