@@ -428,16 +428,26 @@ pub fn fit_contact_plane(
 /// Per vertex of a mesh, a third of the area vectors (area × unit normal) of the triangles
 /// round it (mm²).
 pub fn vertex_area_vectors(mesh: &TriangleMesh) -> Vec<Vector> {
+    spread_over_corners(mesh, Vector::zeros(), |twice_area| twice_area / 6.0)
+}
+
+/// Per vertex, the sum of `share(2 × area vector)` over the triangles round it: each
+/// triangle's share goes to each of its corners.
+fn spread_over_corners<T: Copy + std::ops::AddAssign>(
+    mesh: &TriangleMesh,
+    zero: T,
+    share: impl Fn(Vector) -> T,
+) -> Vec<T> {
     let positions = mesh.positions();
-    let mut areas = vec![Vector::zeros(); positions.len()];
+    let mut spread = vec![zero; positions.len()];
     for face in &mesh.faces {
         let [a, b, c] = face.map(|i| positions[i as usize]);
-        let third = (b - a).cross(&(c - a)) / 6.0;
+        let third = share((b - a).cross(&(c - a)));
         for i in face {
-            areas[*i as usize] += third;
+            spread[*i as usize] += third;
         }
     }
-    areas
+    spread
 }
 
 /// [`MAX_SAMPLE_POINTS`] vertices drawn evenly by the area they stand for as seen along
@@ -645,16 +655,7 @@ pub fn level_found_plane_by_area(
 /// projected area of every triangle round the vertex (mm²). A steep lug wall, however densely
 /// meshed, weighs almost nothing; a top face weighs its footprint.
 fn vertex_areas_seen_along(mesh: &TriangleMesh, normal: &Vector) -> Vec<f64> {
-    let positions = mesh.positions();
-    let mut areas = vec![0.0; positions.len()];
-    for face in &mesh.faces {
-        let [a, b, c] = face.map(|i| positions[i as usize]);
-        let third = (b - a).cross(&(c - a)).dot(normal).abs() / 6.0;
-        for i in face {
-            areas[*i as usize] += third;
-        }
-    }
-    areas
+    spread_over_corners(mesh, 0.0, |twice_area| twice_area.dot(normal).abs() / 6.0)
 }
 
 /// Moves a found plane, normal held, onto the contact level measured by area rather than by
