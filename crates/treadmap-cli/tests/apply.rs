@@ -333,6 +333,39 @@ fn the_tread_is_pressed_onto_a_given_obstacle() {
             "plane {plane}: {worst} mm from the mesh's estimate"
         );
     }
+    // `contact --uncompressed` measures the pressed estimate as the free one against the
+    // plate: the pressed vertices give the plane, their compression is taken back out.
+    let contact = |estimate: &str, json: &str, extra: &[&str]| -> Value {
+        let mut args = vec![
+            "contact",
+            "--estimate",
+            estimate,
+            "--json",
+            json,
+            "--uncompressed",
+        ];
+        args.extend_from_slice(extra);
+        let run = treadmap(&args, dir);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        serde_json::from_str(&std::fs::read_to_string(dir.join(json)).unwrap()).unwrap()
+    };
+    let plate = plate_plane(dir, 1.0);
+    let free = contact("free_map.ply", "contact_free.json", &["--plane", &plate]);
+    let pressed = contact("plane_0.ply", "contact_pressed.json", &[]);
+    assert_eq!(pressed["plane_fit"]["source"], "pressed", "{pressed}");
+    let normal = |v: &Value| -> Vector3<f64> {
+        let c: Vec<f64> = serde_json::from_value(v["plane"].clone()).unwrap();
+        Vector3::new(c[0], c[1], c[2])
+    };
+    assert!(normal(&pressed).dot(&normal(&free)) > 1.0 - 1e-9);
+    let area = |v: &Value| v["real_contact"]["net_area_mm2"].as_f64().unwrap();
+    assert!(
+        (area(&pressed) / area(&free) - 1.0).abs() < 0.005,
+        "pressed {} vs free {} mm²",
+        area(&pressed),
+        area(&free)
+    );
+    assert!(pressed["real_contact"]["compression_taken_back_vertices"].as_u64() > Some(100));
 }
 
 #[test]

@@ -45,7 +45,8 @@ pub struct ContactArgs {
     /// The estimate carries no compression of the rubber (treadmap apply's map, shell and
     /// constant estimates): real contact is the part at or beyond the obstacle on the top face
     /// of the tread, since rubber that touched lies beyond it by its compression while the
-    /// rounded edges of a pressed lug move back with it. Overrides --sigma.
+    /// rounded edges of a pressed lug move back with it. An estimate pressed onto its obstacle
+    /// (`apply --obstacle`) has its `compression` taken back out first. Overrides --sigma.
     #[arg(long)]
     uncompressed: bool,
     /// Raster cell for areas and the clearance map (mm).
@@ -211,8 +212,11 @@ impl FootprintJson {
 
 #[derive(Serialize)]
 struct PlaneFitJson {
-    /// "auto" (found in the estimate) or "given".
+    /// "auto" (found in the estimate), "given", or "pressed" (the plane an estimate of
+    /// `apply --obstacle` was pressed onto, through its pressed vertices).
     source: &'static str,
+    /// The pressed vertices the plane runs through ("pressed"), 0 otherwise.
+    pressed_vertices: usize,
     inliers: usize,
     inlier_rms_mm: f64,
     beyond_fraction: f64,
@@ -235,6 +239,10 @@ struct RealContactJson {
     top_face_window_mm: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     fringe_left_out_mm2: Option<f64>,
+    /// An estimate pressed onto its obstacle (`apply --obstacle`): the vertices whose
+    /// `compression` was taken back out before the top face was found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    compression_taken_back_vertices: Option<usize>,
     #[serde(flatten)]
     footprint: Option<FootprintJson>,
     vertices: usize,
@@ -471,13 +479,20 @@ fn report(
         triangulated: patch.triangulated,
         plane: fit.plane.coefficients(),
         plane_fit: PlaneFitJson {
-            source: if fit.fitted { "auto" } else { "given" },
+            source: match (fit.fitted, fit.pressed_vertices) {
+                (false, _) => "given",
+                (true, 0) => "auto",
+                (true, _) => "pressed",
+            },
+            pressed_vertices: fit.pressed_vertices,
             inliers: fit.inliers,
             inlier_rms_mm: fit.inlier_rms_mm,
             beyond_fraction: fit.beyond_fraction,
             max_penetration_mm: fit.max_penetration_mm,
             refinement_iterations: fit.refinement_iterations,
-            parallel_to_axle: fit.fitted.then(|| axle.map(|a| a.into())).flatten(),
+            parallel_to_axle: (fit.fitted && fit.pressed_vertices == 0)
+                .then(|| axle.map(|a| a.into()))
+                .flatten(),
         },
         tolerance_mm: args.tolerance,
         tolerance_band: FootprintJson::of(band),
@@ -489,6 +504,7 @@ fn report(
             band_sigmas: contact::REAL_BAND_SIGMAS,
             top_face_window_mm: patch.top_face.map(|t| t.window_mm),
             fringe_left_out_mm2: patch.top_face.map(|t| t.fringe_area_mm2),
+            compression_taken_back_vertices: patch.top_face.and_then(|t| t.compression_taken_back),
             footprint: patch.real_contact.as_ref().map(FootprintJson::of),
             vertices: patch.real_contact_vertices,
         },
@@ -759,10 +775,11 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
     let [a, b, c, d] = fit.plane.coefficients();
     println!(
         "plane ({}): {a:.6} x + {b:.6} y + {c:.6} z + {d:.3} = 0; {} vertices within {} mm (RMS {:.3} mm)",
-        match (fit.fitted, args.axle.is_some()) {
-            (true, true) => "found, parallel to the axle",
-            (true, false) => "found",
-            (false, _) => "given",
+        match (fit.fitted, fit.pressed_vertices > 0, args.axle.is_some()) {
+            (true, true, _) => "found: the one the estimate was pressed onto",
+            (true, false, true) => "found, parallel to the axle",
+            (true, false, false) => "found",
+            (false, _, _) => "given",
         },
         fit.inliers,
         args.tolerance,
@@ -812,6 +829,11 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
             "  top face: within {:.3} mm of it; {:.0} mm² beyond the obstacle left out as rounded edges and wall tops",
             t.window_mm, t.fringe_area_mm2
         );
+        if let Some(n) = t.compression_taken_back {
+            println!(
+                "  the estimate was pressed onto its obstacle: {n} vertices measured with their compression taken back out"
+            );
+        }
     }
     if let Some(l) = &patch.lift_off {
         println!(

@@ -7,7 +7,7 @@
 //! estimate allocates nothing but the small per-frame tag lists.
 
 use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, NodeOffset, TagAnchor};
-use super::obstacle::{Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
+use super::obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
@@ -686,7 +686,7 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     cloud.set_field(ScalarField::new("beyond_hole", ScalarType::U8, beyond_hole));
     if pressed {
         cloud.set_field(ScalarField::new(
-            "compression",
+            COMPRESSION_FIELD,
             ScalarType::F32,
             compression,
         ));

@@ -21,7 +21,7 @@ pub use estimator::{
     ApplyError, ApplySettings, Estimate, EstimateSummary, Estimator, FrameEstimate, Method,
     node_mesh,
 };
-pub use obstacle::{Obstacle, ObstacleCutsLiner, PressSummary};
+pub use obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary};
 
 #[cfg(test)]
 mod tests;

@@ -15,6 +15,9 @@ use std::sync::Arc;
 /// More than this share of the nodes with their inner surface beyond (or inside) a given
 /// obstacle says it is not where the obstacle is (another frame, or other units).
 const MAX_INNER_BEYOND_FRACTION: f64 = 0.01;
+/// The vertex field of a pressed estimate that says how far the obstacle stopped each vertex
+/// short of the unloaded tread (mm, 0 where not reached).
+pub const COMPRESSION_FIELD: &str = "compression";
 
 /// What the tread is pressed onto, in the measurement's (output) frame, mm.
 #[derive(Clone, Debug)]

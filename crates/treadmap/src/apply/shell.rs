@@ -7,7 +7,7 @@
 //! carries the reference scan's noise on every vertex.
 
 use super::estimator::FrameEstimate;
-use super::obstacle::{Obstacle, PressSummary, PressTally};
+use super::obstacle::{COMPRESSION_FIELD, Obstacle, PressSummary, PressTally};
 use crate::bake::{DenoiseSummary, ThicknessMap, denoise_scattered};
 use crate::chart::ChartGrid;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
@@ -408,7 +408,7 @@ impl ShellCoordinates {
         cloud.set_field(ScalarField::new("h", ScalarType::F32, hs));
         if oriented.is_some() {
             cloud.set_field(ScalarField::new(
-                "compression",
+                COMPRESSION_FIELD,
                 ScalarType::F32,
                 compression,
             ));

@@ -30,8 +30,9 @@ pub use footprint::{
 pub use frame::{AxesSource, PlaneFrame};
 pub use lift_off::{LiftOff, TREAD_TOP_CELL_MM, TREAD_TOP_MAX_SLOPE, measure_lift_off};
 pub use plane::{
-    MAX_BEYOND_FRACTION, Penetration, Plane, PlaneFit, SideCounts, fit_contact_plane,
-    level_found_plane_by_area, orient_given_plane, penetration_rms,
+    MAX_BEYOND_FRACTION, PRESSED_FLAT_RMS_MM, Penetration, Plane, PlaneFit, SideCounts,
+    fit_contact_plane, level_found_plane_by_area, orient_given_plane, penetration_rms,
+    plane_of_pressed_vertices,
 };
 pub use print::{
     MIN_PRINT_CONTRAST, PRINT_SPECK_MM2, PrintComparison, PrintMask, PrintScan, compare_print,
@@ -43,6 +44,7 @@ pub use raster::{
 pub use top_face::{TOP_FACE_RADIUS_MM, TopFace, top_face_contact};
 pub use triangulate::{MAX_EDGE_FACTOR, triangulate_in_plane};
 
+use crate::apply::COMPRESSION_FIELD;
 use crate::geometry::{TriangleMesh, Vector};
 use rayon::prelude::*;
 
@@ -84,6 +86,13 @@ pub struct ContactOptions {
     /// real contact is the part at or beyond the obstacle that lies on the top face of the
     /// tread (not the rounded edges and wall tops beyond it, which a pressed lug takes back
     /// with it; see [`top_face_contact`]).
+    ///
+    /// An estimate pressed onto its obstacle by `treadmap apply --obstacle` is one too: its
+    /// `compression` vertex field says how far each vertex was stopped short, and the
+    /// contact takes it back out (each vertex's clearance less its compression) before the
+    /// top face is found, since the pressing flattens the rounded edges onto the obstacle
+    /// with the face. Unless one is given, the plane is then the one its pressed vertices lie
+    /// on, when they lie on one (see [`plane_of_pressed_vertices`]).
     pub uncompressed: bool,
     /// Raster cell (mm).
     pub resolution_mm: f64,
@@ -173,6 +182,9 @@ pub struct TopFaceSummary {
     pub window_mm: f64,
     /// Area beyond the obstacle left out as rounded edges and wall tops (mm²).
     pub fringe_area_mm2: f64,
+    /// For an estimate pressed onto its obstacle (a `compression` field): the vertices whose
+    /// compression was taken back out before the top face was found.
+    pub compression_taken_back: Option<usize>,
 }
 
 /// Measures the contact patch of an estimated tread (mesh, or point cloud without faces) on
@@ -188,9 +200,21 @@ pub fn measure_contact(
         });
     }
     let tolerance = options.tolerance_mm;
-    let plane_fit = match options.plane {
-        Some(plane) => orient_given_plane(positions, plane, tolerance)?,
-        None => fit_contact_plane(
+    // An estimate pressed onto its obstacle, to be measured as an uncompressed one.
+    let taken_back = options
+        .uncompressed
+        .then(|| estimate.vertices.field(COMPRESSION_FIELD))
+        .flatten();
+    let pressed_plane = match (options.plane, taken_back) {
+        (None, Some(compression)) => {
+            plane_of_pressed_vertices(positions, &compression.values, tolerance)
+        }
+        _ => None,
+    };
+    let plane_fit = match (options.plane, pressed_plane) {
+        (_, Some(pressed)) => pressed?,
+        (Some(plane), None) => orient_given_plane(positions, plane, tolerance)?,
+        (None, None) => fit_contact_plane(
             positions,
             (!estimate.faces.is_empty())
                 .then(|| plane::vertex_area_vectors(estimate))
@@ -213,16 +237,24 @@ pub fn measure_contact(
     } else {
         estimate
     };
-    let plane_fit = if plane_fit.fitted {
+    let plane_fit = if plane_fit.fitted && plane_fit.pressed_vertices == 0 {
         level_found_plane_by_area(mesh, plane_fit, tolerance, MIN_REAL_BAND_MM)?
     } else {
         plane_fit
     };
     let plane = plane_fit.plane;
-    let clearance: Vec<f64> = positions
-        .par_iter()
-        .map(|p| plane.signed_distance(p))
-        .collect();
+    let clearance: Vec<f64> = match taken_back {
+        Some(compression) => positions
+            .par_iter()
+            .zip(&compression.values)
+            .map(|(p, &c)| plane.signed_distance(p) - if c > 0.0 { c } else { 0.0 })
+            .collect(),
+        None => positions
+            .par_iter()
+            .map(|p| plane.signed_distance(p))
+            .collect(),
+    };
+    let compression_taken_back = taken_back.map(|c| c.values.iter().filter(|&&c| c > 0.0).count());
 
     let mut uncertainty = match options.sigma_mm {
         _ if options.uncompressed => Uncertainty {
@@ -295,6 +327,7 @@ pub fn measure_contact(
         let summary = TopFaceSummary {
             window_mm: face.window_mm,
             fringe_area_mm2: (beyond - kept) as f64 * raster.cell_area(),
+            compression_taken_back,
         };
         (face.mask, Some(summary), Some(pressed))
     } else {

@@ -264,6 +264,9 @@ pub struct PlaneFit {
     pub max_penetration_mm: f64,
     /// Iterations of the refinement onto the contact level (0 for a given plane).
     pub refinement_iterations: usize,
+    /// The plane is the one the estimate was pressed onto (`apply --obstacle`): the
+    /// least-squares plane of this many pressed vertices (0: not so).
+    pub pressed_vertices: usize,
 }
 
 /// `sides`: the estimate's `SideCounts` for `plane`, already counted by the caller's check.
@@ -293,7 +296,67 @@ fn fit_summary(
         beyond_fraction: sides.beyond_fraction(),
         max_penetration_mm: (-sides.min_distance).max(0.0),
         refinement_iterations: iterations,
+        pressed_vertices: 0,
     }
+}
+
+/// Fewest pressed vertices whose plane is taken for the obstacle's.
+const MIN_PRESSED_VERTICES: usize = 10;
+/// Largest RMS distance of the pressed vertices from their least-squares plane (mm) for it to
+/// be the obstacle: `apply` put them on it, so only the rounding of single-precision
+/// coordinates (6e-5 mm a metre from the origin) is left; a cleat or a drum leaves mm.
+pub const PRESSED_FLAT_RMS_MM: f64 = 0.01;
+
+/// The plane an estimate was pressed onto by `apply --obstacle A,B,C,D` (or a flat mesh):
+/// the least-squares plane of the vertices its `compression` says were pressed, oriented and
+/// checked as a given plane. `None` when fewer than [`MIN_PRESSED_VERTICES`] were pressed or
+/// they do not lie on one plane to [`PRESSED_FLAT_RMS_MM`] (an obstacle that is not flat):
+/// the plane is then found as for any estimate.
+///
+/// A plane found by RANSAC in a pressed estimate can do worse than the one it was pressed
+/// onto: on a light load the flattened lugs are a small part of what lies within the
+/// tolerance, and a plane tilted along the lifting tread holds more of it.
+pub fn plane_of_pressed_vertices(
+    positions: &[Point],
+    compression: &[f64],
+    tolerance: f64,
+) -> Option<Result<PlaneFit, ContactError>> {
+    let pressed: Vec<&Point> = positions
+        .iter()
+        .zip(compression)
+        .filter(|(_, c)| **c > 0.0)
+        .map(|(p, _)| p)
+        .collect();
+    if pressed.len() < MIN_PRESSED_VERTICES {
+        return None;
+    }
+    let n = pressed.len() as f64;
+    let centroid = pressed.iter().fold(Vector::zeros(), |a, p| a + p.coords) / n;
+    let covariance = pressed.iter().fold(Matrix3::zeros(), |a, p| {
+        let d = p.coords - centroid;
+        a + d * d.transpose()
+    }) / n;
+    let eigen = covariance.symmetric_eigen();
+    let mut order = [0, 1, 2];
+    order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
+    // RMS off the plane, and the spread across the smaller of its two directions: the
+    // pressed vertices must lie on the plane and over an area of it, not along a line.
+    let [off, across, _] = order.map(|i| eigen.eigenvalues[i].max(0.0).sqrt());
+    if off > PRESSED_FLAT_RMS_MM || across <= PRESSED_FLAT_RMS_MM {
+        return None;
+    }
+    let normal: Vector = eigen.eigenvectors.column(order[0]).into_owned();
+    let plane = Plane {
+        normal,
+        offset: -normal.dot(&centroid),
+    };
+    Some(
+        orient_given_plane(positions, plane, tolerance).map(|fit| PlaneFit {
+            fitted: true,
+            pressed_vertices: pressed.len(),
+            ..fit
+        }),
+    )
 }
 
 /// Orients a plane the user gave so that the tyre is on its positive side, and checks that it

@@ -366,6 +366,126 @@ fn uncompressed_estimate_with_rounded_edges_touches_on_the_top_faces() {
     }
 }
 
+/// `mesh` pressed onto `plate` as `treadmap apply --obstacle` presses an estimate: every
+/// vertex beyond it moved onto it along its normal, its `compression` field saying by how
+/// much.
+fn pressed_onto(mut mesh: TriangleMesh, plate: &Plane) -> TriangleMesh {
+    let mut compression = Vec::with_capacity(mesh.vertices.len());
+    for p in &mut mesh.vertices.positions {
+        let beyond = (-plate.signed_distance(p)).max(0.0);
+        *p += plate.normal * beyond;
+        compression.push(beyond);
+    }
+    mesh.vertices.set_field(crate::geometry::ScalarField::new(
+        crate::apply::COMPRESSION_FIELD,
+        crate::geometry::ScalarType::F32,
+        compression,
+    ));
+    mesh
+}
+
+#[test]
+fn an_estimate_pressed_onto_its_obstacle_touches_where_the_unpressed_one_does() {
+    // The rounded-edge blocks against a plate 1 mm into them, pressed onto it: the rounded
+    // edges that reach the plate are flattened onto it with the top faces, so only the
+    // compression tells them apart.
+    const PRESSED_MM: f64 = 1.0;
+    let tread = PressedTread {
+        edge_radius: 3.0,
+        spacing: 0.5,
+        half_extent: [110.0, 110.0],
+        ..PressedTread::agricultural(10.0)
+    };
+    let exact = tread.contact_area(PRESSED_MM);
+    let (mesh, coefficients) = tread.mesh_in(&camera_pose());
+    let plate = plate_moved_into(&mesh, coefficients, PRESSED_MM);
+    let unpressed = measure_contact(
+        &mesh,
+        &ContactOptions {
+            plane: Some(plate),
+            uncompressed: true,
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    let pressed = pressed_onto(mesh, &plate);
+    let patch = measure_contact(
+        &pressed,
+        &ContactOptions {
+            uncompressed: true,
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    // The plane is the one it was pressed onto, through the pressed vertices.
+    let fit = &patch.plane_fit;
+    assert!(fit.fitted && fit.pressed_vertices > 1000, "{fit:?}");
+    assert!(fit.plane.normal.dot(&plate.normal) > 1.0 - 1e-12, "{fit:?}");
+    assert!((fit.plane.offset - plate.offset).abs() < 1e-6, "{fit:?}");
+    assert_eq!(
+        patch.top_face.unwrap().compression_taken_back,
+        Some(fit.pressed_vertices)
+    );
+    let area = |p: &ContactPatch| p.real_contact.as_ref().unwrap().net_area_mm2;
+    assert!(
+        relative(area(&patch), area(&unpressed)).abs() < 1e-3,
+        "pressed {:.0} vs unpressed {:.0} mm²",
+        area(&patch),
+        area(&unpressed)
+    );
+    assert!(relative(area(&patch), exact).abs() < 0.025);
+    // Without its compression the pressed estimate counts the flattened edges too.
+    let mut forgotten = pressed.clone();
+    forgotten
+        .vertices
+        .remove_field(crate::apply::COMPRESSION_FIELD);
+    let forgotten = measure_contact(
+        &forgotten,
+        &ContactOptions {
+            plane: Some(plate),
+            uncompressed: true,
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        area(&forgotten) > 1.1 * exact,
+        "{:.0} vs {exact:.0}",
+        area(&forgotten)
+    );
+}
+
+#[test]
+fn pressed_vertices_off_one_plane_do_not_make_one() {
+    // "Pressed" vertices all over the tread, blocks and grooves (an obstacle that is not
+    // flat leaves such): no plane of theirs, and the plane is found as for any estimate.
+    let tread = small_tread(12.0);
+    let (mut mesh, _) = tread.mesh_in(&camera_pose());
+    let positions = mesh.positions().to_vec();
+    let crown: Vec<f64> = (0..positions.len())
+        .map(|k| if k % 3 == 0 { 0.5 } else { 0.0 })
+        .collect();
+    assert!(plane_of_pressed_vertices(&positions, &crown, 2.0).is_none());
+    let too_few: Vec<f64> = (0..positions.len())
+        .map(|k| if k < 5 { 0.5 } else { 0.0 })
+        .collect();
+    assert!(plane_of_pressed_vertices(&positions, &too_few, 2.0).is_none());
+    mesh.vertices.set_field(crate::geometry::ScalarField::new(
+        crate::apply::COMPRESSION_FIELD,
+        crate::geometry::ScalarType::F32,
+        crown,
+    ));
+    let patch = measure_contact(
+        &mesh,
+        &ContactOptions {
+            uncompressed: true,
+            ..ContactOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(patch.plane_fit.fitted && patch.plane_fit.pressed_vertices == 0);
+}
+
 /// Radius of the disc round the origin where `footprint_raster`'s surface comes within the
 /// 2 mm band (mm): the tread near the plate, round the contact.
 const NEAR_DISC_MM: f64 = 85.0;
