@@ -7,7 +7,7 @@
 
 use super::error::PrintError;
 use super::footprint::{convex_hull, inside_convex, label_regions};
-use super::raster::{ClearanceRaster, Rect};
+use super::raster::{ClearanceRaster, Rect, cell_index};
 use rayon::prelude::*;
 
 /// Ink and paper must differ by at least this much of the grey scale for an image to hold a
@@ -395,11 +395,13 @@ impl PooledInk {
     }
 
     fn at(&self, [x, y]: [f64; 2]) -> f32 {
-        let (col, row) = ((x / self.cell_mm).floor(), (y / self.cell_mm).floor());
-        if col < 0.0 || row < 0.0 || col as usize >= self.cols || row as usize >= self.rows {
-            return 0.0;
+        match (
+            cell_index(x / self.cell_mm, self.cols),
+            cell_index(y / self.cell_mm, self.rows),
+        ) {
+            (Some(col), Some(row)) => self.fraction[row * self.cols + col],
+            _ => 0.0,
         }
-        self.fraction[row as usize * self.cols + col as usize]
     }
 }
 
@@ -436,16 +438,15 @@ impl<'a> Ink<'a> {
 
     fn is_ink(&self, [x, y]: [f64; 2]) -> bool {
         let p = self.print;
-        let col = (x / p.pixel_mm).floor();
-        let row_from_bottom = (y / p.pixel_mm).floor();
-        if col < 0.0 || row_from_bottom < 0.0 {
-            return false;
+        match (
+            cell_index(x / p.pixel_mm, p.width),
+            cell_index(y / p.pixel_mm, p.height),
+        ) {
+            (Some(col), Some(row_from_bottom)) => {
+                self.ink[(p.height - 1 - row_from_bottom) * p.width + col]
+            }
+            _ => false,
         }
-        let (col, rb) = (col as usize, row_from_bottom as usize);
-        if col >= p.width || rb >= p.height {
-            return false;
-        }
-        self.ink[(p.height - 1 - rb) * p.width + col]
     }
 
     /// Area (mm²) of `samples` on ink, placed.

@@ -100,11 +100,19 @@ impl ClearanceRaster {
 
     /// The cell holding plane point (x, y), if inside.
     pub fn cell_at(&self, [x, y]: [f64; 2]) -> Option<(usize, usize)> {
-        let col = ((x - self.x0) / self.resolution_mm).floor();
-        let row = ((y - self.y0) / self.resolution_mm).floor();
-        (col >= 0.0 && row >= 0.0 && (col as usize) < self.cols && (row as usize) < self.rows)
-            .then_some((col as usize, row as usize))
+        Some((
+            cell_index((x - self.x0) / self.resolution_mm, self.cols)?,
+            cell_index((y - self.y0) / self.resolution_mm, self.rows)?,
+        ))
     }
+}
+
+/// `⌊c⌋` when it is one of `0..n`, else `None` (NaN too). Truncation is the floor for
+/// `c ≥ 0`, and `f64::floor` is a libm call on baseline x86-64 (no SSE4.1): the print
+/// alignment looks up a cell this way for every sample of every placement tried, where the
+/// call was an eighth of a whole `contact --print`.
+pub(crate) fn cell_index(c: f64, n: usize) -> Option<usize> {
+    (c >= 0.0 && c < n as f64).then_some(c as usize)
 }
 
 /// Where cell (col, row) is sampled: a fixed pseudo-random point inside it. Sampling at the
