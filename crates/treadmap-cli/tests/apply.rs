@@ -424,6 +424,61 @@ fn a_section_turn_fit_against_the_wrong_outside_is_refused() {
     assert_eq!(run.code, 2, "{}", run.stderr);
 }
 
+#[test]
+fn each_side_of_the_centreline_takes_its_own_section_turn() {
+    let dir = suite();
+    // Fitted side by side on the plate (a load on the centre): both sides turn alike, as
+    // the one turn does (+0.4…0.5), and the fit says how to give it.
+    let run = apply_plate_30(
+        dir,
+        "sides.ply",
+        &[
+            "--fit-section-turn",
+            "s/plate_30/outer_measured.ply",
+            "--turn-per-side",
+            "--json",
+            "sides.json",
+        ],
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sides.json")).unwrap()).unwrap();
+    let turn = &json["section_turn"];
+    let (minus_v, plus_v) = (
+        turn["minus_v"].as_f64().unwrap(),
+        turn["plus_v"].as_f64().unwrap(),
+    );
+    eprintln!("plate:30 sides: {minus_v:+.3} (v < 0), {plus_v:+.3} (v > 0)");
+    assert!((0.2..=0.8).contains(&minus_v) && (0.2..=0.8).contains(&plus_v));
+    assert!((minus_v - plus_v).abs() < 0.25, "{turn}");
+    let given = format!("{minus_v:.2},{plus_v:.2}");
+    assert!(
+        run.stdout.contains(&format!("--section-turn {given}")),
+        "{}",
+        run.stdout
+    );
+    // Given side by side, the same turn twice is the one turn.
+    for (out, turn) in [("uniform.ply", "0.45"), ("twice.ply", "0.45,0.45")] {
+        let run = apply_plate_30(dir, out, &["--section-turn", turn]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+    }
+    let read = |f: &str| treadmap_io::read_scan(&dir.join(f)).unwrap().mesh;
+    assert_eq!(
+        read("uniform.ply").positions(),
+        read("twice.ply").positions()
+    );
+    // Not a turn, or more than two, or the per-side fit without a fit.
+    for bad in [
+        &["--section-turn", "0.4,1.5"][..],
+        &["--section-turn", "0.1,0.2,0.3"],
+        &["--turn-per-side"],
+    ] {
+        let run = apply_plate_30(dir, "bad_turn.ply", bad);
+        assert_eq!(run.code, 2, "{bad:?}: {}", run.stderr);
+        assert!(!dir.join("bad_turn.ply").exists());
+    }
+}
+
 fn synthetic_frame() -> (treadmap::bake::ThicknessMap, PointCloud, TagSet) {
     let model = TyreModel::new(&TyreSpec::agri()).unwrap();
     let options = SynthOptions::coarse();

@@ -6,7 +6,9 @@ use crate::paths::{ensure_none_is_input, ensure_not_input};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
-use treadmap::apply::{ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle};
+use treadmap::apply::{
+    ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle, SectionTurn,
+};
 use treadmap::compare::{TurnFit, TurnFitError, TurnFitSettings, fit_section_turn};
 use treadmap::geometry::{Plane, pose_from_rows, pose_to_rows};
 use treadmap::spatial::{MeshSurface, Orientation};
@@ -68,15 +70,21 @@ pub struct ApplyArgs {
     smoothing: Option<f64>,
     /// How far the sections turn with the deformed centreline (0: meridian planes through
     /// the axle, as baked; −1: perpendicular to the deformed centreline; positive: the other
-    /// way). +0.4 suits the synthetic agri tyre, 0 the suv; see BENCHMARKS.md
-    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = section_turn)]
-    section_turn: f64,
+    /// way). +0.4 suits the synthetic agri tyre, 0 the suv; see BENCHMARKS.md. Two numbers
+    /// `MINUS_V,PLUS_V` turn the two sides of the centreline (v < 0, v > 0) by their own
+    /// amounts, as a load off the centre needs.
+    #[arg(long, default_value = "0", allow_hyphen_values = true, value_parser = section_turn)]
+    section_turn: SectionTurn,
     /// Fit the section turn to this frame's measured outside (a mesh, same frame and units as
     /// the cloud): the frame is estimated at several turns, each aligned to it by ICP, and the
     /// turn of least RMS is kept and printed. Use it once per tyre, then give the printed
     /// turn to --section-turn for the other frames.
     #[arg(long, conflicts_with_all = ["frames", "section_turn"])]
     fit_section_turn: Option<PathBuf>,
+    /// With --fit-section-turn: after the one turn, fit each side of the centreline on its
+    /// own (about twice as many estimates), for a load off the centre.
+    #[arg(long, requires = "fit_section_turn")]
+    turn_per_side: bool,
     /// A rigid obstacle the tread stands on, in the measurement's frame and units: a plane
     /// `A,B,C,D` (A·x + B·y + C·z + D = 0, either orientation) or a mesh (PLY, OBJ, STL) of
     /// a plate, cleat or road. The rubber stops where each node's normal meets it, and the
@@ -195,11 +203,23 @@ fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
     }
 }
 
-/// A section turn between −1 and 1.
-fn section_turn(text: &str) -> Result<f64, String> {
-    match text.parse::<f64>() {
-        Ok(v) if (-1.0..=1.0).contains(&v) => Ok(v),
-        _ => Err(format!("must be a number from -1 to 1, not {text}")),
+/// A section turn between −1 and 1, or one for each side of the centreline.
+fn section_turn(text: &str) -> Result<SectionTurn, String> {
+    let turns: Vec<Option<f64>> = text
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|v| (-1.0..=1.0).contains(v))
+        })
+        .collect();
+    match turns[..] {
+        [Some(t)] => Ok(SectionTurn::uniform(t)),
+        [Some(minus_v), Some(plus_v)] => Ok(SectionTurn { minus_v, plus_v }),
+        _ => Err(format!(
+            "must be a number from -1 to 1, or two of them (v < 0, v > 0 sides) separated by a comma, not {text}"
+        )),
     }
 }
 
@@ -378,7 +398,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
         let (best, meridian) = (&fit.best, &fit.meridian);
         if fit.decisive {
             println!(
-                "  section turn fitted to {}: {:+.2} (RMS {:.3} mm against it after ICP, {:.1} % within {within} mm; the meridian sections {:.3} mm, {:.1} %), {} turns tried; give --section-turn {:.2} for this tyre's other frames",
+                "  section turn fitted to {}: {} (RMS {:.3} mm against it after ICP, {:.1} % within {within} mm; the meridian sections {:.3} mm, {:.1} %), {} turns tried; give --section-turn {} for this tyre's other frames",
                 path.display(),
                 fit.section_turn,
                 best.rms_mm,
@@ -386,11 +406,11 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
                 meridian.rms_mm,
                 100.0 * meridian.fraction_within,
                 fit.trials.len(),
-                fit.section_turn
+                fit.section_turn.to_arg()
             );
         } else {
             println!(
-                "  section turn: {} does not tell the turns apart (RMS {:.3} mm at the best, {:+.2}, against {:.3} mm with the meridian sections; {} turns tried), so the meridian sections are kept (turn 0)",
+                "  section turn: {} does not tell the turns apart (RMS {:.3} mm at the best, {}, against {:.3} mm with the meridian sections; {} turns tried), so the meridian sections are kept (turn 0)",
                 path.display(),
                 best.rms_mm,
                 best.section_turn,
@@ -423,7 +443,10 @@ fn fit_turn(
         cloud.positions(),
         tags,
         &surface,
-        &TurnFitSettings::default(),
+        &TurnFitSettings {
+            per_side: args.turn_per_side,
+            ..TurnFitSettings::default()
+        },
     )
     .map_err(|e| match e {
         TurnFitError::Apply(e) => error_on_file(e, args, tags_path, inner),

@@ -121,10 +121,11 @@ pub struct DeformedChart {
     /// values turn the other way. On the synthetic agri tyre (deep, round crown) +0.4 took
     /// most of the loaded error at the shoulders away (long-cleat:30 RMS 0.71 → 0.57 mm,
     /// plate:30 0.64 → 0.49 mm) but cost the flatter suv 0.01–0.04 mm: how the sections of a
-    /// loaded tyre turn is its own mechanics, so it is a setting, not a default.
-    pub section_turn: f64,
+    /// loaded tyre turn is its own mechanics, so it is a setting, not a default. Each side
+    /// of the centreline may turn by its own amount ([`SectionTurn`]).
+    pub section_turn: SectionTurn,
     /// Per station: the sine of the turn of the deformed centreline against the reference
-    /// circle (times `−section_turn`), and the centreline's distance from the axle.
+    /// circle, and the centreline's distance from the axle.
     station_tilt: Vec<f64>,
     station_rho: Vec<f64>,
     anchors: Vec<(f64, f64)>,
@@ -476,7 +477,7 @@ impl DeformedChart {
                 0.0
             };
             self.station_tilt
-                .push(self.section_turn * slope / (rho * rho + slope * slope).sqrt());
+                .push(slope / (rho * rho + slope * slope).sqrt());
             self.station_rho.push(rho);
             self.station_index
                 .push(i.rem_euclid(nodes.stations as i64) as usize);
@@ -504,6 +505,7 @@ impl DeformedChart {
         let thetas = &self.station_theta;
         let heights = &self.station_height;
         let tilts = &self.station_tilt;
+        let section_turn = self.section_turn;
         let station_rhos = &self.station_rho;
         let station_index = &self.station_index;
         let phi_samples = &self.phi_samples;
@@ -546,7 +548,7 @@ impl DeformedChart {
                             phi_samples,
                             theta: thetas[station],
                             height: heights[station],
-                            tilt: tilts[station],
+                            tilt: SideTilt::of(tilts[station], section_turn),
                             centre_rho: station_rhos[station],
                             to_output: &to_output,
                         };
@@ -602,11 +604,112 @@ struct Section<'a> {
     theta: f64,
     /// z of the centreline (v = 0) in this section.
     height: f64,
-    /// Sine of the section plane's turn about the centreline point, against the meridian.
-    tilt: f64,
+    /// Sine of the section's turn about the centreline point, against the meridian, on
+    /// each side of the centreline.
+    tilt: SideTilt,
     /// Distance of the centreline point from the axle (mm).
     centre_rho: f64,
     to_output: &'a OutputTransform,
+}
+
+/// How far the sections turn with the deformed centreline ([`DeformedChart::section_turn`]),
+/// on each side of it: `minus_v` for v < 0, `plus_v` for v > 0 (v grows along the axle).
+///
+/// One turn for the whole section is the default. A load off the centre (a cleat under one
+/// shoulder) turns the two halves differently: on the synthetic agri tyre under a cleat
+/// 60 mm off the centre, turns of +0.8 on the far side and 0 on the cleat's side take the
+/// map method's RMS against the truth from 0.545 to 0.442 mm, where one turn does best at
+/// +0.42. The section is then two half-planes meeting at the centreline point.
+///
+/// In JSON a uniform turn is a number, as it was before the sides could differ, and one
+/// that differs by side is `{"minus_v": …, "plus_v": …}`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SectionTurn {
+    pub minus_v: f64,
+    pub plus_v: f64,
+}
+
+impl SectionTurn {
+    /// The whole section turned by `turn`.
+    pub const fn uniform(turn: f64) -> SectionTurn {
+        SectionTurn {
+            minus_v: turn,
+            plus_v: turn,
+        }
+    }
+
+    /// Both sides turn alike.
+    pub fn is_uniform(&self) -> bool {
+        self.minus_v == self.plus_v
+    }
+
+    /// As `treadmap apply --section-turn` takes it: `T`, or `MINUS_V,PLUS_V`.
+    pub fn to_arg(&self) -> String {
+        if self.is_uniform() {
+            format!("{:.2}", self.minus_v)
+        } else {
+            format!("{:.2},{:.2}", self.minus_v, self.plus_v)
+        }
+    }
+}
+
+impl serde::Serialize for SectionTurn {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        if self.is_uniform() {
+            return serializer.serialize_f64(self.minus_v);
+        }
+        let mut sides = serializer.serialize_struct("SectionTurn", 2)?;
+        sides.serialize_field("minus_v", &self.minus_v)?;
+        sides.serialize_field("plus_v", &self.plus_v)?;
+        sides.end()
+    }
+}
+
+impl std::fmt::Display for SectionTurn {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if self.is_uniform() {
+            write!(f, "{:+.2}", self.minus_v)
+        } else {
+            write!(
+                f,
+                "{:+.2} (v < 0), {:+.2} (v > 0)",
+                self.minus_v, self.plus_v
+            )
+        }
+    }
+}
+
+/// A section's turn on each side of the centreline: the sine of the turn and 1 / its cosine.
+#[derive(Clone, Copy, Debug)]
+struct SideTilt {
+    minus_v: (f64, f64),
+    plus_v: (f64, f64),
+}
+
+impl SideTilt {
+    /// `centreline`: the sine of the deformed centreline's turn against the reference circle.
+    fn of(centreline: f64, turn: SectionTurn) -> SideTilt {
+        let side = |t: f64| {
+            let tilt = t * centreline;
+            (tilt, 1.0 / (1.0 - tilt * tilt).max(0.0).sqrt().max(1e-6))
+        };
+        SideTilt {
+            minus_v: side(turn.minus_v),
+            plus_v: side(turn.plus_v),
+        }
+    }
+
+    /// The tilt and 1 / cos of it on the side of `sin_phi` (the sample's side of the
+    /// centreline, v > 0 where positive).
+    #[inline(always)]
+    fn at(&self, sin_phi: f64) -> (f64, f64) {
+        if sin_phi > 0.0 {
+            self.plus_v
+        } else {
+            self.minus_v
+        }
+    }
 }
 
 /// `output_from_view` as a 3 × 4 matrix: a quaternion costs twice the flops per node.
@@ -648,15 +751,16 @@ impl Section<'_> {
     /// in the section plane, from the meridian's distance `d0` and its θ derivative at sample
     /// `k`.
     #[inline(always)]
-    fn sample_point(&self, k: usize, d0: f64, d_theta: f64, inv_cos_tilt: f64) -> (f64, [f64; 2]) {
+    fn sample_point(&self, k: usize, d0: f64, d_theta: f64) -> (f64, [f64; 2]) {
         let samples = self.phi_samples;
+        let (tilt, inv_cos_tilt) = self.tilt.at(samples.sin[k]);
         // The tilted plane meets the circle of the sample's radius a little off the
         // meridian: first order in that turn.
-        let d = if self.tilt == 0.0 {
+        let d = if tilt == 0.0 {
             d0
         } else {
             let rho0 = self.profile.centre_rho + d0 * samples.cos[k];
-            let turn = -self.tilt * (self.centre_rho - rho0) / rho0;
+            let turn = -tilt * (self.centre_rho - rho0) / rho0;
             d0 + turn * d_theta
         };
         let rho = self.profile.centre_rho + d * samples.cos[k];
@@ -678,12 +782,7 @@ impl Section<'_> {
     ///
     /// Without the bridges a hole in the cloud took every node beyond it along the section
     /// with it, and a hole on the centreline the whole section.
-    fn surface_run(
-        &self,
-        scratch: &mut SectionScratch,
-        zero: usize,
-        inv_cos_tilt: f64,
-    ) -> Option<SurfaceRun> {
+    fn surface_run(&self, scratch: &mut SectionScratch, zero: usize) -> Option<SurfaceRun> {
         let count = scratch.distance.len();
         scratch.hole.clear();
         scratch.hole.resize(count, false);
@@ -708,7 +807,7 @@ impl Section<'_> {
             Some(run) => run,
             None => {
                 let (a, b) = (before(scratch, zero)?, after(scratch, zero)?);
-                if !self.bridge(scratch, a, b, inv_cos_tilt) {
+                if !self.bridge(scratch, a, b) {
                     return None;
                 }
                 (a, b)
@@ -717,14 +816,14 @@ impl Section<'_> {
         loop {
             lo = down(scratch, lo);
             match before(scratch, lo) {
-                Some(a) if self.bridge(scratch, a, lo, inv_cos_tilt) => lo = a,
+                Some(a) if self.bridge(scratch, a, lo) => lo = a,
                 _ => break,
             }
         }
         loop {
             hi = up(scratch, hi);
             match after(scratch, hi) {
-                Some(b) if self.bridge(scratch, hi, b, inv_cos_tilt) => hi = b,
+                Some(b) if self.bridge(scratch, hi, b) => hi = b,
                 _ => break,
             }
         }
@@ -735,7 +834,7 @@ impl Section<'_> {
     /// the reference profile and its θ derivative linear between them, as the centreline's
     /// holes are. `false` (nothing changed) when the hole spans more than
     /// [`MAX_SECTION_HOLE_MM`].
-    fn bridge(&self, scratch: &mut SectionScratch, a: usize, b: usize, inv_cos_tilt: f64) -> bool {
+    fn bridge(&self, scratch: &mut SectionScratch, a: usize, b: usize) -> bool {
         let (pa, pb) = (scratch.curve[a], scratch.curve[b]);
         if (pb[0] - pa[0]).hypot(pb[1] - pa[1]) > MAX_SECTION_HOLE_MM {
             return false;
@@ -750,7 +849,7 @@ impl Section<'_> {
             let k = first + i;
             let d0 = samples.radius[k] + wa + (wb - wa) * t;
             let d_theta = qa + (qb - qa) * t;
-            let (d, point) = self.sample_point(k, d0, d_theta, inv_cos_tilt);
+            let (d, point) = self.sample_point(k, d0, d_theta);
             scratch.distance[i] = d;
             scratch.untilted[i] = d0;
             scratch.distance_d_theta[i] = d_theta;
@@ -781,7 +880,6 @@ impl Section<'_> {
         }
         let samples = self.phi_samples;
         let centre = self.profile.centre_rho;
-        let inv_cos_tilt = 1.0 / (1.0 - self.tilt * self.tilt).max(0.0).sqrt().max(1e-6);
         let zero = samples.zero;
         if zero < samples.first || zero >= samples.end {
             return NodeCounts::default();
@@ -807,7 +905,7 @@ impl Section<'_> {
             let w = samples.weights[k];
             let d0 = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
             let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
-            let (d, point) = self.sample_point(k, d0, d_theta, inv_cos_tilt);
+            let (d, point) = self.sample_point(k, d0, d_theta);
             scratch.distance[i] = d;
             scratch.untilted[i] = d0;
             scratch.distance_d_theta[i] = d_theta;
@@ -815,7 +913,7 @@ impl Section<'_> {
         }
         // The run of surface through the centreline, carried over the holes inside it.
         let base = samples.first;
-        let Some(run) = self.surface_run(scratch, zero - base, inv_cos_tilt) else {
+        let Some(run) = self.surface_run(scratch, zero - base) else {
             return NodeCounts::default();
         };
         let (lo, hi) = (run.lo + base, run.hi + base);
@@ -902,10 +1000,11 @@ impl Section<'_> {
             }
             let rho = centre + d * cos;
             // An untilted section is the meridian plane: one θ for all its nodes.
-            let (theta, (st, ct)) = if self.tilt == 0.0 {
+            let (tilt, _) = self.tilt.at(sin);
+            let (theta, (st, ct)) = if tilt == 0.0 {
                 (self.theta, theta_sin_cos)
             } else {
-                let theta = self.theta - self.tilt * (self.centre_rho - rho) / rho;
+                let theta = self.theta - tilt * (self.centre_rho - rho) / rho;
                 (theta, theta.sin_cos())
             };
             let position = Point::new(rho * ct, rho * st, d * sin);
@@ -919,10 +1018,10 @@ impl Section<'_> {
                 d_theta * sin,
             );
             // Along the tilted section the angle moves with ρ: ρ dθ/dφ = tilt ρc ρ_φ / ρ.
-            let along = if self.tilt == 0.0 {
+            let along = if tilt == 0.0 {
                 0.0
             } else {
-                self.tilt * self.centre_rho * rho_phi / rho
+                tilt * self.centre_rho * rho_phi / rho
             };
             let x_phi = Vector::new(
                 rho_phi * ct - along * st,

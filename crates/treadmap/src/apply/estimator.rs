@@ -6,7 +6,9 @@
 //! Buffers live in the estimator and are reused; after the first frame a map or constant
 //! estimate allocates nothing but the small per-frame tag lists.
 
-use super::deformed_chart::{ChartError, DeformedChart, NodeGrid, NodeOffset, TagAnchor};
+use super::deformed_chart::{
+    ChartError, DeformedChart, NodeGrid, NodeOffset, SectionTurn, TagAnchor,
+};
 use super::obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
@@ -64,7 +66,7 @@ pub struct ApplySettings {
     pub rig_pose: Option<Isometry3<f64>>,
     /// How far sections turn with the deformed centreline (see
     /// [`DeformedChart::section_turn`]); 0 keeps the meridian planes.
-    pub section_turn: f64,
+    pub section_turn: SectionTurn,
 }
 
 impl Default for ApplySettings {
@@ -75,7 +77,7 @@ impl Default for ApplySettings {
             tags: TagFitSettings::default(),
             refine: Some(SurfaceFitSettings::default()),
             rig_pose: None,
-            section_turn: 0.0,
+            section_turn: SectionTurn::default(),
         }
     }
 }
@@ -370,7 +372,7 @@ impl Estimator {
 
     /// Sets [`ApplySettings::section_turn`] for the next frames (everything else the
     /// estimator prepared stays).
-    pub fn set_section_turn(&mut self, turn: f64) {
+    pub fn set_section_turn(&mut self, turn: SectionTurn) {
         self.settings.section_turn = turn;
     }
 

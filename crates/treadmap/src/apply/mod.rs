@@ -17,6 +17,7 @@ pub mod register;
 pub mod shell;
 pub mod surface_grid;
 
+pub use deformed_chart::SectionTurn;
 pub use estimator::{
     ApplyError, ApplySettings, Estimate, EstimateSummary, Estimator, FrameEstimate, Method,
     node_mesh,

@@ -349,3 +349,79 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
         with.nodes_beyond_holes
     );
 }
+
+/// A torus whose section centre is pushed in by a smooth bump round θ = 0 (a loaded patch):
+/// its centreline turns against the reference circle, so the sections' turn matters.
+fn dented_torus_cloud(n: usize, seed: u64) -> Vec<Point> {
+    const DENT_MM: f64 = 15.0;
+    const DENT_WIDTH_RAD: f64 = 0.2;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let theta: f64 = rng.random_range(-35f64..35.0).to_radians();
+            let phi: f64 = rng.random_range(-80f64..80.0).to_radians();
+            let centre = SECTION_CENTRE - DENT_MM * (-(theta / DENT_WIDTH_RAD).powi(2)).exp();
+            let rho = centre + SECTION_RADIUS * phi.cos();
+            Point::new(
+                rho * theta.cos(),
+                rho * theta.sin(),
+                SECTION_RADIUS * phi.sin(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn each_side_of_the_centreline_turns_by_its_own_section_turn() {
+    use super::SectionTurn;
+    let profile = profile();
+    let points = dented_torus_cloud(200_000, 3);
+    let mut grid = SurfaceGrid::default();
+    grid.fit(
+        &points,
+        &Isometry3::identity(),
+        &profile,
+        &SurfaceGridSettings::default(),
+    );
+    let nodes = nodes();
+    let chart_at = |turn: SectionTurn| {
+        let mut chart = DeformedChart::default();
+        chart.section_turn = turn;
+        chart
+            .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
+            .unwrap();
+        chart
+    };
+    let turned = chart_at(SectionTurn::uniform(0.6));
+    let meridian = chart_at(SectionTurn::default());
+    let sides = chart_at(SectionTurn {
+        minus_v: 0.6,
+        plus_v: 0.0,
+    });
+    assert_eq!(turned.station_index, sides.station_index);
+    assert_eq!(meridian.station_index, sides.station_index);
+    // Away from the centreline (where the section's spline runs across both halves) each
+    // half is the chart of its own turn, to 1e-4 mm (where the section crosses the
+    // centreline's height, which v counts from, is interpolated between samples of both
+    // halves: 2e-6 mm); and the turn does move the nodes.
+    const CLEAR_OF_CENTRE_MM: f64 = 5.0;
+    let (mut compared, mut moved) = ([0usize; 2], 0.0f64);
+    for k in 0..sides.valid.len() {
+        let v = nodes.v_start + (k % nodes.columns) as f64 * nodes.dv;
+        if !sides.valid[k] || v.abs() < CLEAR_OF_CENTRE_MM {
+            continue;
+        }
+        let same_as = if v < 0.0 { &turned } else { &meridian };
+        assert!(same_as.valid[k], "node {k} (v {v})");
+        let off = (sides.positions[k] - same_as.positions[k]).norm();
+        assert!(off < 1e-4, "node {k} (v {v}): {off} mm off");
+        assert!((sides.normals[k] - same_as.normals[k]).norm() < 1e-6);
+        compared[usize::from(v > 0.0)] += 1;
+        moved = moved.max((turned.positions[k] - meridian.positions[k]).norm());
+    }
+    assert!(compared.iter().all(|&n| n > 10_000), "{compared:?}");
+    assert!(
+        moved > 1.0,
+        "the turn moved the nodes by {moved} mm at most"
+    );
+}

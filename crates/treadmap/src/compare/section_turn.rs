@@ -9,7 +9,7 @@
 //! against it as `compare` does, and the turn of least RMS is kept.
 
 use super::{DistanceStats, IcpError, IcpParams, register_point_to_plane, signed_distances};
-use crate::apply::{ApplyError, Estimator};
+use crate::apply::{ApplyError, Estimator, SectionTurn};
 use crate::geometry::{Point, TagSet};
 use crate::spatial::MeshSurface;
 use nalgebra::Isometry3;
@@ -41,6 +41,9 @@ pub struct TurnFitSettings {
     /// bracketed this closely. Near its minimum the RMS is flat: on the synthetic agri tyre
     /// turns 0.47 and 0.53 differ by 0.002 mm.
     pub tolerance: f64,
+    /// After the one turn for the whole section, fit each side of the centreline on its own
+    /// (the other side held), as a load off the centre needs ([`SectionTurn`]).
+    pub per_side: bool,
 }
 
 impl Default for TurnFitSettings {
@@ -50,6 +53,7 @@ impl Default for TurnFitSettings {
             max_distance_mm: 10.0,
             within_mm: 2.5,
             tolerance: 0.05,
+            per_side: false,
         }
     }
 }
@@ -57,7 +61,7 @@ impl Default for TurnFitSettings {
 /// One estimate of the frame, at one turn, against the measured outside.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct TurnTrial {
-    pub section_turn: f64,
+    pub section_turn: SectionTurn,
     /// RMS of the signed distances (mm) after the alignment.
     pub rms_mm: f64,
     pub fraction_within: f64,
@@ -70,14 +74,14 @@ pub struct TurnTrial {
 pub struct TurnFit {
     /// The turn to use: `best`'s when it lowers the RMS clearly below the meridian sections',
     /// else 0 (the sections the map was baked with).
-    pub section_turn: f64,
+    pub section_turn: SectionTurn,
     /// Whether the measured outside told the turns apart (`best` lowers the RMS by at least
     /// 5 % against the meridian sections).
     pub decisive: bool,
     /// The trial of least RMS.
     pub best: TurnTrial,
     pub meridian: TurnTrial,
-    /// Every turn tried, in increasing turn.
+    /// Every turn tried, in the order tried.
     pub trials: Vec<TurnTrial>,
 }
 
@@ -86,10 +90,10 @@ pub struct TurnFit {
 pub enum TurnFitError {
     #[error(transparent)]
     Apply(#[from] ApplyError),
-    #[error("no node of the map was found on the measured surface (section turn {turn:+.2})")]
-    EmptyEstimate { turn: f64 },
-    #[error("aligning the estimate at section turn {turn:+.2} to the measured outside: {source}")]
-    Icp { turn: f64, source: IcpError },
+    #[error("no node of the map was found on the measured surface (section turn {turn})")]
+    EmptyEstimate { turn: SectionTurn },
+    #[error("aligning the estimate at section turn {turn} to the measured outside: {source}")]
+    Icp { turn: SectionTurn, source: IcpError },
     #[error(
         "no estimate point has measured surface within {max_distance_mm} mm: is this the frame's \
          measured outside, in the same frame and units as the cloud?"
@@ -102,7 +106,9 @@ pub enum TurnFitError {
 /// not tell the turns apart: [`TurnFit::decisive`]).
 ///
 /// The turns of [`COARSE_TURNS`] are tried first, then successive parabolas through the best
-/// one and its neighbours narrow it to `settings.tolerance`: 7–9 estimates in all.
+/// one and its neighbours narrow it to `settings.tolerance`: 7–9 estimates in all. With
+/// `settings.per_side` the same search then runs for the side v < 0 with the other side at
+/// that turn, and for v > 0 with v < 0 at its fitted turn: about twice as many more.
 pub fn fit_section_turn(
     estimator: &mut Estimator,
     cloud: &[Point],
@@ -113,7 +119,7 @@ pub fn fit_section_turn(
     let mut trials: Vec<TurnTrial> = Vec::new();
     // Each alignment starts from the last one: the estimates differ only at the shoulders.
     let mut alignment = Isometry3::identity();
-    let mut trial = |turn: f64| -> Result<TurnTrial, TurnFitError> {
+    let mut trial = |turn: SectionTurn| -> Result<TurnTrial, TurnFitError> {
         if let Some(t) = trials.iter().find(|t| t.section_turn == turn) {
             return Ok(*t);
         }
@@ -129,18 +135,38 @@ pub fn fit_section_turn(
         trials.push(t);
         Ok(t)
     };
-    search_turn(|turn| trial(turn).map(|t| t.rms_mm), settings.tolerance)?;
-    trials.sort_by(|x, y| x.section_turn.total_cmp(&y.section_turn));
-    let best = *trials
-        .iter()
-        .min_by(|x, y| x.rms_mm.total_cmp(&y.rms_mm))
-        .expect("the coarse turns were tried");
-    let meridian = *trials
-        .iter()
-        .find(|t| t.section_turn == 0.0)
-        .expect("turn 0 is a coarse turn");
+    let uniform = search_turn(
+        |t| trial(SectionTurn::uniform(t)).map(|t| t.rms_mm),
+        settings.tolerance,
+    )?;
+    let meridian = trial(SectionTurn::default())?;
+    let mut best = trial(SectionTurn::uniform(uniform))?;
+    if settings.per_side {
+        let minus_v = search_turn(
+            |t| {
+                trial(SectionTurn {
+                    minus_v: t,
+                    plus_v: uniform,
+                })
+                .map(|t| t.rms_mm)
+            },
+            settings.tolerance,
+        )?;
+        let plus_v = search_turn(
+            |t| trial(SectionTurn { minus_v, plus_v: t }).map(|t| t.rms_mm),
+            settings.tolerance,
+        )?;
+        let sides = trial(SectionTurn { minus_v, plus_v })?;
+        if sides.rms_mm < best.rms_mm {
+            best = sides;
+        }
+    }
     let decisive = best.rms_mm <= (1.0 - MIN_RELATIVE_GAIN) * meridian.rms_mm;
-    let section_turn = if decisive { best.section_turn } else { 0.0 };
+    let section_turn = if decisive {
+        best.section_turn
+    } else {
+        SectionTurn::default()
+    };
     estimator.set_section_turn(section_turn);
     Ok(TurnFit {
         section_turn,
@@ -153,8 +179,16 @@ pub fn fit_section_turn(
 
 /// Tries turns with `rms` (the RMS of the estimate at a turn) until the least one is found to
 /// within `tolerance`: the coarse turns, then successive parabolas through the best one and
-/// its neighbours. The caller keeps what was tried.
-fn search_turn<E>(mut rms: impl FnMut(f64) -> Result<f64, E>, tolerance: f64) -> Result<(), E> {
+/// its neighbours. Returns the least-RMS turn tried.
+fn search_turn<E>(mut rms: impl FnMut(f64) -> Result<f64, E>, tolerance: f64) -> Result<f64, E> {
+    let mut least = (f64::INFINITY, 0.0);
+    let mut rms = |turn: f64| -> Result<f64, E> {
+        let f = rms(turn)?;
+        if f < least.0 {
+            least = (f, turn);
+        }
+        Ok(f)
+    };
     let mut coarse = Vec::with_capacity(COARSE_TURNS.len());
     for &turn in &COARSE_TURNS {
         coarse.push(rms(turn)?);
@@ -220,7 +254,7 @@ fn search_turn<E>(mut rms: impl FnMut(f64) -> Result<f64, E>, tolerance: f64) ->
             break;
         }
     }
-    Ok(())
+    Ok(least.1)
 }
 
 /// The frame estimated at `turn`, aligned (from `alignment`, which it updates) and measured
@@ -231,7 +265,7 @@ fn try_turn(
     tags: &TagSet,
     measured: &MeshSurface,
     settings: &TurnFitSettings,
-    turn: f64,
+    turn: SectionTurn,
     alignment: &mut Isometry3<f64>,
 ) -> Result<TurnTrial, TurnFitError> {
     estimator.set_section_turn(turn);
@@ -274,7 +308,7 @@ mod tests {
     /// The turns `search_turn` tries on `rms`, and the least one.
     fn search(rms: impl Fn(f64) -> f64) -> (Vec<f64>, f64) {
         let mut tried = Vec::new();
-        search_turn(
+        let best = search_turn(
             |turn| {
                 tried.push(turn);
                 Ok::<f64, ()>(rms(turn))
@@ -282,10 +316,11 @@ mod tests {
             TurnFitSettings::default().tolerance,
         )
         .unwrap();
-        let best = *tried
+        let least = *tried
             .iter()
             .min_by(|a, b| rms(**a).total_cmp(&rms(**b)))
             .unwrap();
+        assert_eq!(best, least);
         (tried, best)
     }
 

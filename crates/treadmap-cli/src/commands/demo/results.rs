@@ -358,7 +358,7 @@ impl SectionTurnResult {
         let (best, meridian) = (&self.fit.best, &self.fit.meridian);
         if self.fit.decisive {
             format!(
-                "{:+.2}, fitted to {}'s measured outside with the map method (RMS against it after ICP {:.3} mm, against {:.3} mm with the meridian sections; {} turns tried) and used for every case and method",
+                "{}, fitted to {}'s measured outside with the map method (RMS against it after ICP {:.3} mm, against {:.3} mm with the meridian sections; {} turns tried) and used for every case and method",
                 self.fit.section_turn,
                 self.scenario,
                 best.rms_mm,
@@ -367,7 +367,7 @@ impl SectionTurnResult {
             )
         } else {
             format!(
-                "0 (the meridian sections): {}'s measured outside did not tell the turns apart (RMS {:.3} mm at the best, {:+.2}, against {:.3} mm at 0)",
+                "0 (the meridian sections): {}'s measured outside did not tell the turns apart (RMS {:.3} mm at the best, {}, against {:.3} mm at 0)",
                 self.scenario, best.rms_mm, best.section_turn, meridian.rms_mm
             )
         }
