@@ -617,9 +617,10 @@ struct Section<'a> {
 ///
 /// One turn for the whole section is the default. A load off the centre (a cleat under one
 /// shoulder) turns the two halves differently: on the synthetic agri tyre under a cleat
-/// 60 mm off the centre, turns of +0.8 on the far side and 0 on the cleat's side take the
-/// map method's RMS against the truth from 0.545 to 0.442 mm, where one turn does best at
-/// +0.42. The section is then two half-planes meeting at the centreline point.
+/// 60 mm off the centre, +0.75 on the far side and −0.06 on the cleat's side (fitted to that
+/// load's measured outside) take the map method's RMS against the truth from 0.545 mm at the
+/// tyre's one turn (+0.42) to 0.439 mm. The section is then two half-planes meeting at the
+/// centreline point.
 ///
 /// In JSON a uniform turn is a number, as it was before the sides could differ, and one
 /// that differs by side is `{"minus_v": …, "plus_v": …}`.
