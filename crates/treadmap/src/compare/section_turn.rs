@@ -7,6 +7,10 @@
 //! validation scan of the paper's workflow) fixes the turn for that tyre: the frame is
 //! estimated at several turns, each estimate aligned to the measured mesh by ICP and measured
 //! against it as `compare` does, and the turn of least RMS is kept.
+//!
+//! A load off the centre turns the two halves of a section differently; with
+//! [`TurnFitSettings::per_side`] each side is then fitted on its own. That turn belongs to
+//! the load, not the tyre: on the synthetic plates both sides fit alike.
 
 use super::{DistanceStats, IcpError, IcpParams, register_point_to_plane, signed_distances};
 use crate::apply::{ApplyError, Estimator, SectionTurn};
