@@ -319,25 +319,35 @@ fn uncompressed_estimate_touches_where_it_reaches_the_obstacle() {
     assert!(counted > real * 1.05, "{counted} vs {real}");
 }
 
+/// Blocks with 3 mm rounded top edges on a 0.5 mm grid, 220 mm square, at 10 mm deflection.
+fn rounded_edge_blocks() -> PressedTread {
+    PressedTread {
+        edge_radius: 3.0,
+        spacing: 0.5,
+        half_extent: [110.0, 110.0],
+        ..PressedTread::agricultural(10.0)
+    }
+}
+
+/// `--uncompressed` against `plane` (`None`: find it).
+fn uncompressed_against(plane: Option<Plane>) -> ContactOptions {
+    ContactOptions {
+        plane,
+        uncompressed: true,
+        ..ContactOptions::default()
+    }
+}
+
 #[test]
 fn uncompressed_estimate_with_rounded_edges_touches_on_the_top_faces() {
     // Blocks with 3 mm rounded top edges and a plate moved 1 mm into them: what lies beyond
     // the plate is the flat tops reaching it and, round them, the rounded edges reaching it
     // (a fringe ~√(2·3·1) = 2.4 mm wide). Only the flat tops touch.
     const PRESSED_MM: f64 = 1.0;
-    let tread = PressedTread {
-        edge_radius: 3.0,
-        spacing: 0.5,
-        half_extent: [110.0, 110.0],
-        ..PressedTread::agricultural(10.0)
-    };
+    let tread = rounded_edge_blocks();
     let exact = tread.contact_area(PRESSED_MM);
     let (mesh, coefficients) = tread.mesh_in(&camera_pose());
-    let options = ContactOptions {
-        plane: Some(plate_moved_into(&mesh, coefficients, PRESSED_MM)),
-        uncompressed: true,
-        ..ContactOptions::default()
-    };
+    let options = uncompressed_against(Some(plate_moved_into(&mesh, coefficients, PRESSED_MM)));
     for (sigma, allowed) in [(0.0, 0.025), (0.1, 0.07)] {
         let estimate = if sigma > 0.0 {
             with_noise(mesh.clone(), sigma, 4)
@@ -390,33 +400,13 @@ fn an_estimate_pressed_onto_its_obstacle_touches_where_the_unpressed_one_does() 
     // edges that reach the plate are flattened onto it with the top faces, so only the
     // compression tells them apart.
     const PRESSED_MM: f64 = 1.0;
-    let tread = PressedTread {
-        edge_radius: 3.0,
-        spacing: 0.5,
-        half_extent: [110.0, 110.0],
-        ..PressedTread::agricultural(10.0)
-    };
+    let tread = rounded_edge_blocks();
     let exact = tread.contact_area(PRESSED_MM);
     let (mesh, coefficients) = tread.mesh_in(&camera_pose());
     let plate = plate_moved_into(&mesh, coefficients, PRESSED_MM);
-    let unpressed = measure_contact(
-        &mesh,
-        &ContactOptions {
-            plane: Some(plate),
-            uncompressed: true,
-            ..ContactOptions::default()
-        },
-    )
-    .unwrap();
+    let unpressed = measure_contact(&mesh, &uncompressed_against(Some(plate))).unwrap();
     let pressed = pressed_onto(mesh, &plate);
-    let patch = measure_contact(
-        &pressed,
-        &ContactOptions {
-            uncompressed: true,
-            ..ContactOptions::default()
-        },
-    )
-    .unwrap();
+    let patch = measure_contact(&pressed, &uncompressed_against(None)).unwrap();
     // The plane is the one it was pressed onto, through the pressed vertices.
     let fit = &patch.plane_fit;
     assert!(fit.fitted && fit.pressed_vertices > 1000, "{fit:?}");
@@ -439,15 +429,7 @@ fn an_estimate_pressed_onto_its_obstacle_touches_where_the_unpressed_one_does() 
     forgotten
         .vertices
         .remove_field(crate::apply::COMPRESSION_FIELD);
-    let forgotten = measure_contact(
-        &forgotten,
-        &ContactOptions {
-            plane: Some(plate),
-            uncompressed: true,
-            ..ContactOptions::default()
-        },
-    )
-    .unwrap();
+    let forgotten = measure_contact(&forgotten, &uncompressed_against(Some(plate))).unwrap();
     assert!(
         area(&forgotten) > 1.1 * exact,
         "{:.0} vs {exact:.0}",
@@ -475,14 +457,7 @@ fn pressed_vertices_off_one_plane_do_not_make_one() {
         crate::geometry::ScalarType::F32,
         crown,
     ));
-    let patch = measure_contact(
-        &mesh,
-        &ContactOptions {
-            uncompressed: true,
-            ..ContactOptions::default()
-        },
-    )
-    .unwrap();
+    let patch = measure_contact(&mesh, &uncompressed_against(None)).unwrap();
     assert!(patch.plane_fit.fitted && patch.plane_fit.pressed_vertices == 0);
 }
 
