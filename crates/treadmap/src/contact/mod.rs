@@ -243,17 +243,12 @@ pub fn measure_contact(
         plane_fit
     };
     let plane = plane_fit.plane;
-    let clearance: Vec<f64> = match taken_back {
-        Some(compression) => positions
-            .par_iter()
-            .zip(&compression.values)
-            .map(|(p, &c)| plane.signed_distance(p) - if c > 0.0 { c } else { 0.0 })
-            .collect(),
-        None => positions
-            .par_iter()
-            .map(|p| plane.signed_distance(p))
-            .collect(),
-    };
+    // `max` takes a NaN compression (not reached) as 0.
+    let clearance: Vec<f64> = positions
+        .par_iter()
+        .enumerate()
+        .map(|(k, p)| plane.signed_distance(p) - taken_back.map_or(0.0, |c| c.values[k].max(0.0)))
+        .collect();
     let compression_taken_back = taken_back.map(|c| c.values.iter().filter(|&&c| c > 0.0).count());
 
     let mut uncertainty = match options.sigma_mm {
