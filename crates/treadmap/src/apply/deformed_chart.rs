@@ -686,8 +686,6 @@ impl std::fmt::Display for SectionTurn {
 struct SideTilt {
     minus_v: (f64, f64),
     plus_v: (f64, f64),
-    /// Neither side turns: the meridian plane, whose samples and nodes skip the turn terms.
-    none: bool,
 }
 
 impl SideTilt {
@@ -697,11 +695,9 @@ impl SideTilt {
             let tilt = t * centreline;
             (tilt, 1.0 / (1.0 - tilt * tilt).max(0.0).sqrt().max(1e-6))
         };
-        let (minus_v, plus_v) = (side(turn.minus_v), side(turn.plus_v));
         SideTilt {
-            minus_v,
-            plus_v,
-            none: minus_v.0 == 0.0 && plus_v.0 == 0.0,
+            minus_v: side(turn.minus_v),
+            plus_v: side(turn.plus_v),
         }
     }
 
@@ -709,9 +705,7 @@ impl SideTilt {
     /// centreline, v > 0 where positive).
     #[inline(always)]
     fn at(&self, sin_phi: f64) -> (f64, f64) {
-        if self.none {
-            (0.0, 1.0)
-        } else if sin_phi > 0.0 {
+        if sin_phi > 0.0 {
             self.plus_v
         } else {
             self.minus_v
