@@ -22,6 +22,11 @@ use treadmap_synth::generate::{generate_case, generate_reference};
 use treadmap_synth::scenario::Scenario;
 use treadmap_synth::{SynthOptions, TyreModel, TyreSpec};
 
+/// A JSON file in `dir`.
+fn read_json(dir: &Path, name: impl AsRef<Path>) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join(name)).unwrap()).unwrap()
+}
+
 /// The synthetic suite (reference, map, one loaded case), made once for all tests.
 fn suite() -> &'static Path {
     static DIR: OnceLock<tempfile::TempDir> = OnceLock::new();
@@ -107,7 +112,7 @@ fn against_truth(dir: &Path, estimate: &str) -> Value {
         dir,
     );
     assert_eq!(run.code, 0, "{}", run.stderr);
-    serde_json::from_str(&std::fs::read_to_string(dir.join(json)).unwrap()).unwrap()
+    read_json(dir, json)
 }
 
 #[test]
@@ -177,8 +182,7 @@ fn the_section_turn_is_fitted_to_a_measured_outside() {
         "{}",
         run.stdout
     );
-    let json: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("fitted.json")).unwrap()).unwrap();
+    let json = read_json(dir, "fitted.json");
     let fit = &json["section_turn_fit"];
     let turn = fit["section_turn"].as_f64().unwrap();
     let (best, meridian) = (
@@ -212,9 +216,7 @@ fn the_section_turn_is_fitted_to_a_measured_outside() {
 
 /// The plate's plane `A,B,C,D` from `truth.json` (camera frame), scaled by `sign`.
 fn plate_plane(dir: &Path, sign: f64) -> String {
-    let truth: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("s/plate_30/truth.json")).unwrap())
-            .unwrap();
+    let truth = read_json(dir, "s/plate_30/truth.json");
     let plane = truth["obstacle_camera"]["plane"].as_array().unwrap();
     let values: Vec<String> = plane
         .iter()
@@ -258,9 +260,7 @@ fn the_tread_is_pressed_onto_a_given_obstacle() {
     let dir = suite();
     let share = |v: &Value| v["fraction_within"].as_f64().unwrap();
     let rms = |v: &Value| v["rms_mm"].as_f64().unwrap();
-    let truth: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("s/plate_30/truth.json")).unwrap())
-            .unwrap();
+    let truth = read_json(dir, "s/plate_30/truth.json");
     let truth_max = truth["lug_compression"]["max_mm"].as_f64().unwrap();
     for (method, extra) in [
         ("map", vec![]),
@@ -347,7 +347,7 @@ fn the_tread_is_pressed_onto_a_given_obstacle() {
         args.extend_from_slice(extra);
         let run = treadmap(&args, dir);
         assert_eq!(run.code, 0, "{}", run.stderr);
-        serde_json::from_str(&std::fs::read_to_string(dir.join(json)).unwrap()).unwrap()
+        read_json(dir, json)
     };
     let plate = plate_plane(dir, 1.0);
     let free = contact("free_map.ply", "contact_free.json", &["--plane", &plate]);
@@ -441,8 +441,7 @@ fn each_side_of_the_centreline_takes_its_own_section_turn() {
         ],
     );
     assert_eq!(run.code, 0, "{}", run.stderr);
-    let json: Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("sides.json")).unwrap()).unwrap();
+    let json = read_json(dir, "sides.json");
     let turn = &json["section_turn"];
     let (minus_v, plus_v) = (
         turn["minus_v"].as_f64().unwrap(),
