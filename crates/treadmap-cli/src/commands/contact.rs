@@ -490,9 +490,7 @@ fn report(
             beyond_fraction: fit.beyond_fraction,
             max_penetration_mm: fit.max_penetration_mm,
             refinement_iterations: fit.refinement_iterations,
-            parallel_to_axle: (fit.fitted && fit.pressed_vertices == 0)
-                .then(|| axle.map(|a| a.into()))
-                .flatten(),
+            parallel_to_axle: fit.searched().then(|| axle.map(|a| a.into())).flatten(),
         },
         tolerance_mm: args.tolerance,
         tolerance_band: FootprintJson::of(band),

@@ -237,7 +237,7 @@ pub fn measure_contact(
     } else {
         estimate
     };
-    let plane_fit = if plane_fit.fitted && plane_fit.pressed_vertices == 0 {
+    let plane_fit = if plane_fit.searched() {
         level_found_plane_by_area(mesh, plane_fit, tolerance, MIN_REAL_BAND_MM)?
     } else {
         plane_fit

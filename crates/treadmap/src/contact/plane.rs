@@ -269,6 +269,14 @@ pub struct PlaneFit {
     pub pressed_vertices: usize,
 }
 
+impl PlaneFit {
+    /// The plane was searched for in the estimate (RANSAC, then levelled), neither given nor
+    /// the one the estimate was pressed onto.
+    pub fn searched(&self) -> bool {
+        self.fitted && self.pressed_vertices == 0
+    }
+}
+
 /// `sides`: the estimate's `SideCounts` for `plane`, already counted by the caller's check.
 fn fit_summary(
     positions: &[Point],
