@@ -164,12 +164,59 @@ fn plate_30_estimates_against_the_truth() {
 }
 
 #[test]
+fn rows_stretched_as_the_centreline_bring_the_shoulders_in() {
+    // The flattened plate:30 patch draws the shoulders' material towards the middle of the
+    // contact; nodes left on their sections miss that by millimetres at the lug walls.
+    let dir = suite();
+    let rms = |v: &Value| v["rms_mm"].as_f64().unwrap();
+    let share = |v: &Value| v["fraction_within"].as_f64().unwrap();
+    for method in ["map", "shell"] {
+        let mut extra = vec!["--method", method, "--json"];
+        let (rows_out, sections_out) = (
+            format!("rows_{method}.ply"),
+            format!("sections_{method}.ply"),
+        );
+        let rows_json = format!("rows_{method}_apply.json");
+        extra.push(&rows_json);
+        if method == "shell" {
+            extra.extend(["--reference-outer", "s/reference/outer.ply"]);
+        }
+        let run = apply_plate_30(dir, &rows_out, &extra);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        assert_eq!(read_json(dir, &rows_json)["row_strain"], true);
+        extra.push("--nodes-on-sections");
+        let run = apply_plate_30(dir, &sections_out, &extra);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        assert_eq!(read_json(dir, &rows_json)["row_strain"], false);
+        let (rows, sections) = (
+            against_truth(dir, &rows_out),
+            against_truth(dir, &sections_out),
+        );
+        eprintln!(
+            "plate:30 {method}: on sections {:.3} mm ({:.2} %), rows stretched {:.3} mm ({:.2} %)",
+            rms(&sections),
+            100.0 * share(&sections),
+            rms(&rows),
+            100.0 * share(&rows)
+        );
+        assert!(
+            rms(&rows) < 0.9 * rms(&sections) && share(&rows) > share(&sections),
+            "{method}: rows {rows} vs sections {sections}"
+        );
+    }
+}
+
+#[test]
 fn the_section_turn_is_fitted_to_a_measured_outside() {
+    // With the nodes on their sections: with the rows stretched (the default) this coarse
+    // case no longer tells the turns apart (0.74 mm at +0.72 against 0.76 mm at 0), the rows
+    // having taken most of what the turn took.
     let dir = suite();
     let run = apply_plate_30(
         dir,
         "fitted.ply",
         &[
+            "--nodes-on-sections",
             "--fit-section-turn",
             "s/plate_30/outer_measured.ply",
             "--json",
@@ -199,7 +246,7 @@ fn the_section_turn_is_fitted_to_a_measured_outside() {
     assert!((0.25..=0.75).contains(&turn), "turn {turn}");
     assert!(best < 0.8 * meridian, "{best} vs {meridian}");
     // The written estimate is the fitted turn's, and the exact loaded surface agrees.
-    let run = apply_plate_30(dir, "meridian.ply", &[]);
+    let run = apply_plate_30(dir, "meridian.ply", &["--nodes-on-sections"]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     let (fitted, baked) = (
         against_truth(dir, "fitted.ply"),
@@ -428,11 +475,13 @@ fn a_section_turn_fit_against_the_wrong_outside_is_refused() {
 fn each_side_of_the_centreline_takes_its_own_section_turn() {
     let dir = suite();
     // Fitted side by side on the plate (a load on the centre): both sides turn alike, as
-    // the one turn does (+0.4…0.5), and the fit says how to give it.
+    // the one turn does (+0.4…0.5), and the fit says how to give it. With the nodes on their
+    // sections, as in `the_section_turn_is_fitted_to_a_measured_outside`.
     let run = apply_plate_30(
         dir,
         "sides.ply",
         &[
+            "--nodes-on-sections",
             "--fit-section-turn",
             "s/plate_30/outer_measured.ply",
             "--turn-per-side",

@@ -75,6 +75,11 @@ pub struct ApplyArgs {
     /// amounts, as a load off the centre needs.
     #[arg(long, default_value = "0", allow_hyphen_values = true, value_parser = section_turn)]
     section_turn: SectionTurn,
+    /// Leave every node on its station's section. By default each row of nodes (constant v)
+    /// is moved along itself so that it stretches as the centreline does: a flattened tyre
+    /// draws its shoulders towards the middle of the contact, which the sections alone miss.
+    #[arg(long)]
+    nodes_on_sections: bool,
     /// Fit the section turn to this frame's measured outside (a mesh, same frame and units as
     /// the cloud): the frame is estimated at several turns, each aligned to it by ICP, and the
     /// turn of least RMS is kept and printed. Use it once per tyre, then give the printed
@@ -248,6 +253,7 @@ fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
         settings.surface.smoothing_mm = s;
     }
     settings.section_turn = args.section_turn;
+    settings.row_strain = !args.nodes_on_sections;
     if let Some(pose) = &args.rig_pose {
         settings.rig_pose = Some(read_rig_pose(pose)?);
     }
@@ -375,6 +381,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
             "summary": s,
             "wheel_from_camera": pose_to_rows(&estimate.wheel_from_camera),
             "section_turn": estimator.settings().section_turn,
+            "row_strain": estimator.settings().row_strain,
             "section_turn_fit": turn_fit,
         }))?),
         None => None,

@@ -83,6 +83,9 @@ pub struct DeformedChart {
     pub station_theta: Vec<f64>,
     /// Height (z) of each station's centreline point, where v = 0.
     pub station_height: Vec<f64>,
+    /// Arc length of each station's centreline point along the deformed centreline (mm,
+    /// from the start of the run; on the neutral surface when the map has one).
+    pub station_s: Vec<f64>,
     /// Node positions, `station_index.len() × columns`, row-major (output frame, mm). Only
     /// valid nodes are written: the others keep whatever an earlier frame left there.
     pub positions: Vec<Point>,
@@ -453,6 +456,7 @@ impl DeformedChart {
         let u_lo = piecewise(&self.anchors, 0.0, 0);
         let u_hi = piecewise(&self.anchors, s_last, 0);
         self.station_height.clear();
+        self.station_s.clear();
         self.station_tilt.clear();
         self.station_rho.clear();
         self.centre_rho.clear();
@@ -463,6 +467,7 @@ impl DeformedChart {
             let s = piecewise(&self.anchors, u, 1);
             let theta = interpolate(&self.centre_s, &self.centre_theta, s);
             self.station_theta.push(theta);
+            self.station_s.push(s);
             let rho = interpolate(&self.centre_theta, &self.centre_rho, theta);
             let h = TILT_BASELINE_MM / rho.max(1.0);
             let (a, b) = (

@@ -14,6 +14,7 @@ use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
 };
+use super::row_strain::{ReferenceRowLengths, RowStrain};
 use super::shell::{ShellCoordinates, ShellError};
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
 use crate::bake::{CellStatus, ThicknessMap};
@@ -67,6 +68,10 @@ pub struct ApplySettings {
     /// How far sections turn with the deformed centreline (see
     /// [`DeformedChart::section_turn`]); 0 keeps the meridian planes.
     pub section_turn: SectionTurn,
+    /// Whether each row of nodes (constant v) is stretched as the centreline is (see
+    /// [`super::row_strain`]; the default); `false` leaves every node on its station's
+    /// section, as before.
+    pub row_strain: bool,
 }
 
 impl Default for ApplySettings {
@@ -78,6 +83,7 @@ impl Default for ApplySettings {
             refine: Some(SurfaceFitSettings::default()),
             rig_pose: None,
             section_turn: SectionTurn::default(),
+            row_strain: true,
         }
     }
 }
@@ -138,6 +144,9 @@ pub struct EstimateSummary {
     pub nodes_beyond_holes: usize,
     /// Nodes in holes (no surface) or where the map has no thickness.
     pub nodes_holes: usize,
+    /// Of the holes, nodes whose place along their row ([`super::row_strain`]) fell inside
+    /// a hole of the row.
+    pub nodes_off_rows: usize,
     pub points: usize,
     pub points_used: usize,
     pub points_rejected: usize,
@@ -220,6 +229,8 @@ pub struct Estimator {
     thickness_by_station: Vec<f32>,
     /// What the estimate may not pass (output frame).
     obstacle: Option<Obstacle>,
+    reference_rows: ReferenceRowLengths,
+    row_strain: RowStrain,
 }
 
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
@@ -343,6 +354,7 @@ impl Estimator {
             circumference: grid.circumference,
             neutral_offset: map.info.neutral_offset_mm,
         };
+        let settings_row_strain = settings.row_strain;
         Ok(Estimator {
             settings,
             map: map.clone(),
@@ -363,6 +375,12 @@ impl Estimator {
                 .map(|(i, j)| map.thickness[grid.index(i, j)])
                 .collect(),
             obstacle: None,
+            reference_rows: if settings_row_strain {
+                ReferenceRowLengths::of_map(map)
+            } else {
+                ReferenceRowLengths::default()
+            },
+            row_strain: RowStrain::default(),
         })
     }
 
@@ -534,6 +552,12 @@ impl Estimator {
             },
         )?;
         summary.anchors = self.chart.anchors_used;
+        if self.settings.row_strain {
+            let moved = self
+                .row_strain
+                .apply(&mut self.chart, &self.reference_rows, self.nodes.du);
+            summary.nodes_off_rows = moved.dropped;
+        }
 
         // 5. The chart wrote its nodes, offset by the thickness, in the camera frame; its
         // buffers become the frame's (swapped, not copied: the next frame's chart refills

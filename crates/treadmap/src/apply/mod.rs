@@ -4,9 +4,10 @@
 //! [`Estimator`] is built once per map; [`Estimator::estimate_into`] then runs frame after
 //! frame without reallocating: register the measurement ([`register`]), bin and smooth the
 //! cloud as a height field over the reference profile ([`surface_grid`], [`polar_profile`]),
-//! find the map's nodes again on it ([`deformed_chart`]) and offset them, or carry the
-//! reference outer mesh through the deformation ([`shell`]); a given rigid obstacle stops
-//! the rubber ([`obstacle`]).
+//! find the map's nodes again on it ([`deformed_chart`]), move them along their rows as the
+//! centreline stretched ([`row_strain`]) and offset them, or carry the reference outer mesh
+//! through the deformation ([`shell`]); a given rigid obstacle stops the rubber
+//! ([`obstacle`]).
 
 pub mod deformed_chart;
 mod estimator;
@@ -14,6 +15,7 @@ pub mod fast_math;
 pub mod obstacle;
 pub mod polar_profile;
 pub mod register;
+pub mod row_strain;
 pub mod shell;
 pub mod surface_grid;
 
