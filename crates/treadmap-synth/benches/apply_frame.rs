@@ -40,8 +40,15 @@ fn apply_frame(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("apply_frame");
     group.sample_size(20);
-    for (name, refine) in [("map_300k", true), ("map_300k_no_refine", false)] {
-        let mut settings = ApplySettings::default();
+    for (name, refine, row_strain) in [
+        ("map_300k", true, true),
+        ("map_300k_no_refine", false, true),
+        ("map_300k_nodes_on_sections", true, false),
+    ] {
+        let mut settings = ApplySettings {
+            row_strain,
+            ..ApplySettings::default()
+        };
         if !refine {
             settings.refine = None;
         }

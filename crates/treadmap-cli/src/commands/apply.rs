@@ -632,12 +632,20 @@ fn csv_cell(text: &str) -> String {
 /// The summary of an estimate as the lines `treadmap apply` prints (also the demo's notes).
 pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
     let mut lines = vec![format!(
-        "nodes {} in view: {} on surface ({} bridged, {} beyond holes their sections were carried over), {} holes; points {} used of {}",
+        "nodes {} in view: {} on surface ({} bridged, {} beyond holes their sections were carried over), {} holes{}; points {} used of {}",
         s.nodes,
         s.nodes_valid,
         s.nodes_bridged,
         s.nodes_beyond_holes,
         s.nodes_holes,
+        if s.nodes_off_rows > 0 {
+            format!(
+                " ({} of them moved along their rows into a hole)",
+                s.nodes_off_rows
+            )
+        } else {
+            String::new()
+        },
         s.points_used,
         s.points
     )];

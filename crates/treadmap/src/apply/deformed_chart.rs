@@ -114,6 +114,9 @@ pub struct DeformedChart {
     pub output_from_view: Isometry3<f64>,
     /// Tags that anchored the arc length.
     pub anchors_used: usize,
+    /// Whether the nodes are offset later, by [`super::row_strain::RowStrain::apply`]
+    /// after it moved them: the sections then leave `outer` as it was.
+    pub outer_by_rows: bool,
     centre_theta: Vec<f64>,
     centre_s: Vec<f64>,
     centre_points: Vec<[f64; 2]>,
@@ -515,6 +518,7 @@ impl DeformedChart {
         let station_index = &self.station_index;
         let phi_samples = &self.phi_samples;
         let to_output = OutputTransform::new(&self.output_from_view);
+        let outer_by_rows = self.outer_by_rows;
         // Small tasks, so that a core another process holds for a while does not hold the
         // frame up; each task borrows a worker's scratch from the pool.
         let pool = Mutex::new(std::mem::take(&mut self.scratch));
@@ -556,6 +560,7 @@ impl DeformedChart {
                             tilt: SideTilt::of(tilts[station], section_turn),
                             centre_rho: station_rhos[station],
                             to_output: &to_output,
+                            write_outer: !outer_by_rows,
                         };
                         let map_row = station_index[station] * columns;
                         let offset = RowOffset {
@@ -615,6 +620,8 @@ struct Section<'a> {
     /// Distance of the centreline point from the axle (mm).
     centre_rho: f64,
     to_output: &'a OutputTransform,
+    /// Whether to write the outer points (not when the rows move the nodes afterwards).
+    write_outer: bool,
 }
 
 /// How far the sections turn with the deformed centreline ([`DeformedChart::section_turn`]),
@@ -1046,7 +1053,9 @@ impl Section<'_> {
                 );
                 out.positions[j] = inner;
                 out.normals[j] = normal;
-                out.outer[j] = inner + normal * t as f64;
+                if self.write_outer {
+                    out.outer[j] = inner + normal * t as f64;
+                }
                 out.thickness[j] = t;
                 out.valid[j] = true;
                 let (count, residual) = cells.stats(theta, samples.phi[ks] + delta);

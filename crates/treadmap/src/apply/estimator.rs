@@ -539,6 +539,7 @@ impl Estimator {
         };
         let heights = &self.heights;
         self.chart.section_turn = self.settings.section_turn;
+        self.chart.outer_by_rows = self.settings.row_strain;
         self.chart.output_from_view = view_from_camera.inverse();
         self.chart.fit(
             &self.grid,

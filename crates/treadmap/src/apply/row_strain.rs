@@ -21,8 +21,9 @@ use crate::geometry::{Point, Vector};
 use rayon::prelude::*;
 
 /// Columns (v) per parallel task of the first pass (of ~540): a task reads its columns'
-/// nodes station by station, 16 of them side by side.
-const COLUMNS_PER_TASK: usize = 16;
+/// nodes station by station, side by side. 32 (768 bytes of positions a station) let the
+/// prefetcher follow: 16 was latency-bound (26 ns a node on one thread against 14).
+const COLUMNS_PER_TASK: usize = 32;
 /// Stations per parallel task of the second pass.
 const STATIONS_PER_TASK: usize = 8;
 /// Fewest measured nodes in a row for it to be moved.
@@ -109,12 +110,27 @@ impl RowSource {
     }
 }
 
-/// Per-column scratch of the first pass.
+/// Per-task scratch of the first pass: per node of the block (station-major, `[r * width +
+/// b]`) the measured and the model's arc length from the column's first measured node (NaN
+/// where the node is not measured), then one column's measured stations and lengths.
 #[derive(Clone, Debug, Default)]
-struct ColumnScratch {
+struct BlockScratch {
+    block_measured_s: Vec<f64>,
+    block_target_s: Vec<f64>,
     measured: Vec<u32>,
     measured_s: Vec<f64>,
     target_s: Vec<f64>,
+    column: Vec<RowSource>,
+}
+
+/// Where node (station row `r`, column `j` of `columns`) is in [`RowStrain::sources`]:
+/// block by block, each station by station (`[r * width + b]`, the last block narrower).
+#[inline(always)]
+fn source_index(stations: usize, columns: usize, r: usize, j: usize) -> usize {
+    let (block, b) = (j / COLUMNS_PER_TASK, j % COLUMNS_PER_TASK);
+    let start = block * COLUMNS_PER_TASK;
+    let width = COLUMNS_PER_TASK.min(columns - start);
+    start * stations + r * width + b
 }
 
 /// Nodes valid, bridged and beyond a hole after the rows moved.
@@ -127,20 +143,43 @@ pub struct RowStrainCounts {
     pub dropped: usize,
 }
 
+impl RowStrainCounts {
+    fn add(self, other: RowStrainCounts) -> RowStrainCounts {
+        RowStrainCounts {
+            valid: self.valid + other.valid,
+            bridged: self.bridged + other.bridged,
+            beyond_hole: self.beyond_hole + other.beyond_hole,
+            dropped: self.dropped + other.dropped,
+        }
+    }
+}
+
 /// The pass's buffers, reused frame after frame.
 #[derive(Clone, Debug, Default)]
 pub struct RowStrain {
-    /// Column-major (`[j * stations + r]`): the first pass walks a column at a time.
+    /// Per block of [`COLUMNS_PER_TASK`] columns, station by station
+    /// ([`source_index`]): each pass reads it in runs of a block's width.
     sources: Vec<RowSource>,
     stretch: Vec<f64>,
     positions: Vec<Point>,
     normals: Vec<Vector>,
 }
 
+/// What the first pass reads of the chart.
+struct ChartNodes<'a> {
+    positions: &'a [Point],
+    valid: &'a [bool],
+    bridged: &'a [bool],
+    beyond_hole: &'a [bool],
+    station_index: &'a [usize],
+    columns: usize,
+}
+
 impl RowStrain {
     /// Moves the valid nodes of `chart` along their rows (see the module docs) and offsets
-    /// them again by their thickness. `du` is the map's station spacing (mm of reference
-    /// centreline). Works in whatever frame the chart wrote its nodes in.
+    /// them by their thickness (the chart's `outer`, which the sections then need not write).
+    /// `du` is the map's station spacing (mm of reference centreline). Works in whatever
+    /// frame the chart wrote its nodes in.
     pub fn apply(
         &mut self,
         chart: &mut DeformedChart,
@@ -150,37 +189,52 @@ impl RowStrain {
         let stations = chart.station_index.len();
         let columns = reference.columns;
         let n = stations * columns;
-        if stations < MIN_ROW_NODES || chart.positions.len() != n {
-            return RowStrainCounts {
-                valid: chart.nodes_valid,
-                bridged: chart.nodes_bridged,
-                beyond_hole: chart.nodes_beyond_holes,
-                dropped: 0,
-            };
+        let unmoved = RowStrainCounts {
+            valid: chart.nodes_valid,
+            bridged: chart.nodes_bridged,
+            beyond_hole: chart.nodes_beyond_holes,
+            dropped: 0,
+        };
+        if chart.positions.len() != n {
+            // Not this map's chart: nothing moves, but the nodes still get their offset.
+            for (k, outer) in chart.outer.iter_mut().enumerate() {
+                if chart.valid[k] {
+                    *outer = chart.positions[k] + chart.normals[k] * chart.thickness[k] as f64;
+                }
+            }
+            return unmoved;
         }
         // The centreline's stretch from each station to the next.
         self.stretch.clear();
         self.stretch
             .extend(chart.station_s.windows(2).map(|w| (w[1] - w[0]) / du));
 
-        // First pass: per column, where each measured node goes.
+        // First pass, a block of columns at a time: where each measured node goes.
         self.sources.resize(n, RowSource::default());
-        let (positions, valid) = (&chart.positions, &chart.valid);
-        let (stretch, station_index) = (&self.stretch, &chart.station_index);
-        self.sources
-            .par_chunks_mut(COLUMNS_PER_TASK * stations)
+        let nodes = ChartNodes {
+            positions: &chart.positions,
+            valid: &chart.valid,
+            bridged: &chart.bridged,
+            beyond_hole: &chart.beyond_hole,
+            station_index: &chart.station_index,
+            columns,
+        };
+        let stretch = &self.stretch;
+        let lost = self
+            .sources
+            .par_chunks_mut(COLUMNS_PER_TASK * stations.max(1))
             .enumerate()
-            .for_each_init(ColumnScratch::default, |scratch, (task, sources)| {
-                for (k, column_sources) in sources.chunks_mut(stations).enumerate() {
-                    let j = task * COLUMNS_PER_TASK + k;
-                    place_column(
-                        scratch,
-                        column_sources,
-                        |r| valid[r * columns + j].then(|| positions[r * columns + j]),
-                        |r| stretch[r] * reference.at(station_index[r], j),
-                    );
-                }
-            });
+            .map_init(BlockScratch::default, |scratch, (task, sources)| {
+                place_block(
+                    scratch,
+                    sources,
+                    task * COLUMNS_PER_TASK,
+                    &nodes,
+                    stretch,
+                    reference,
+                )
+            })
+            .reduce(RowStrainCounts::default, RowStrainCounts::add);
 
         // Second pass, station by station: the nodes at their new places.
         self.positions.resize(n, Point::origin());
@@ -188,31 +242,24 @@ impl RowStrain {
         let sources = &self.sources;
         let (old_positions, old_normals) = (&chart.positions, &chart.normals);
         let chunk = STATIONS_PER_TASK * columns;
-        let counts = self
-            .positions
+        self.positions
             .par_chunks_mut(chunk)
             .zip(self.normals.par_chunks_mut(chunk))
             .zip(chart.valid.par_chunks_mut(chunk))
             .zip(chart.outer.par_chunks_mut(chunk))
             .zip(chart.thickness.par_chunks(chunk))
-            .zip(chart.bridged.par_chunks(chunk))
-            .zip(chart.beyond_hole.par_chunks(chunk))
             .enumerate()
-            .map(
-                |(
-                    task,
-                    ((((((positions, normals), valid), outer), thickness), bridged), beyond_hole),
-                )| {
-                    let mut counts = RowStrainCounts::default();
+            .for_each(
+                |(task, ((((positions, normals), valid), outer), thickness))| {
+                    let first_station = task * STATIONS_PER_TASK;
                     for (k, is_valid) in valid.iter_mut().enumerate() {
                         if !*is_valid {
                             continue;
                         }
-                        let (r, j) = (task * STATIONS_PER_TASK + k / columns, k % columns);
-                        let source = sources[j * stations + r];
+                        let (r, j) = (first_station + k / columns, k % columns);
+                        let source = sources[source_index(stations, columns, r, j)];
                         if source.from == RowSource::NONE {
                             *is_valid = false;
-                            counts.dropped += 1;
                             continue;
                         }
                         let (a, b) = (
@@ -227,21 +274,17 @@ impl RowStrain {
                         positions[k] = p;
                         normals[k] = normal;
                         outer[k] = p + normal * thickness[k] as f64;
-                        counts.valid += 1;
-                        counts.bridged += bridged[k] as usize;
-                        counts.beyond_hole += beyond_hole[k] as usize;
                     }
-                    counts
                 },
-            )
-            .reduce(RowStrainCounts::default, |a, b| RowStrainCounts {
-                valid: a.valid + b.valid,
-                bridged: a.bridged + b.bridged,
-                beyond_hole: a.beyond_hole + b.beyond_hole,
-                dropped: a.dropped + b.dropped,
-            });
+            );
         std::mem::swap(&mut chart.positions, &mut self.positions);
         std::mem::swap(&mut chart.normals, &mut self.normals);
+        let counts = RowStrainCounts {
+            valid: unmoved.valid - lost.valid,
+            bridged: unmoved.bridged - lost.bridged,
+            beyond_hole: unmoved.beyond_hole - lost.beyond_hole,
+            dropped: lost.dropped,
+        };
         chart.nodes_valid = counts.valid;
         chart.nodes_bridged = counts.bridged;
         chart.nodes_beyond_holes = counts.beyond_hole;
@@ -249,53 +292,98 @@ impl RowStrain {
     }
 }
 
-/// One column's sources: `node(r)` is the measured node at station row `r` (if any),
-/// `reference_step(r)` the model's length of the row from station `r` to `r + 1`.
-fn place_column(
-    scratch: &mut ColumnScratch,
+/// The sources of the columns `first_column..` that `sources` (column-major, whole columns)
+/// holds. The chart is read station by station, the block's columns side by side; each
+/// column is then walked on its own. Returns the nodes dropped (as counts of what they were).
+fn place_block(
+    scratch: &mut BlockScratch,
     sources: &mut [RowSource],
-    node: impl Fn(usize) -> Option<Point>,
-    reference_step: impl Fn(usize) -> f64,
-) {
-    let ColumnScratch {
-        measured,
-        measured_s,
-        target_s,
+    first_column: usize,
+    nodes: &ChartNodes,
+    stretch: &[f64],
+    reference: &ReferenceRowLengths,
+) -> RowStrainCounts {
+    let stations = nodes.station_index.len();
+    let width = sources.len() / stations;
+    let columns = nodes.columns;
+    let BlockScratch {
+        block_measured_s,
+        block_target_s,
+        ..
     } = scratch;
-    measured.clear();
-    measured_s.clear();
-    target_s.clear();
-    let mut previous: Option<Point> = None;
+    block_measured_s.clear();
+    block_measured_s.resize(stations * width, f64::NAN);
+    block_target_s.clear();
+    block_target_s.resize(stations * width, f64::NAN);
+    // Per column of the block: the last measured node, and the arc lengths so far.
+    let mut previous = [None::<Point>; COLUMNS_PER_TASK];
+    let mut measured_so_far = [0.0f64; COLUMNS_PER_TASK];
+    let mut target_so_far = [0.0f64; COLUMNS_PER_TASK];
+    for r in 0..stations {
+        let row = r * columns + first_column;
+        for b in 0..width {
+            if r > 0 && previous[b].is_some() {
+                target_so_far[b] +=
+                    stretch[r - 1] * reference.at(nodes.station_index[r - 1], first_column + b);
+            }
+            if !nodes.valid[row + b] {
+                continue;
+            }
+            let p = nodes.positions[row + b];
+            if let Some(q) = previous[b] {
+                measured_so_far[b] += (p - q).norm();
+            }
+            previous[b] = Some(p);
+            block_measured_s[r * width + b] = measured_so_far[b];
+            block_target_s[r * width + b] = target_so_far[b];
+        }
+    }
+    let mut lost = RowStrainCounts::default();
+    for b in 0..width {
+        scratch.measured.clear();
+        scratch.measured_s.clear();
+        scratch.target_s.clear();
+        for r in 0..stations {
+            let s = scratch.block_measured_s[r * width + b];
+            if !s.is_nan() {
+                scratch.measured.push(r as u32);
+                scratch.measured_s.push(s);
+                scratch.target_s.push(scratch.block_target_s[r * width + b]);
+            }
+        }
+        scratch.column.resize(stations, RowSource::default());
+        walk_column(
+            &scratch.measured,
+            &scratch.measured_s,
+            &scratch.target_s,
+            &mut scratch.column,
+        );
+        for (r, &source) in scratch.column.iter().enumerate() {
+            sources[r * width + b] = source;
+        }
+        for &r in &scratch.measured {
+            if scratch.column[r as usize].from == RowSource::NONE {
+                let k = r as usize * columns + first_column + b;
+                lost.valid += 1;
+                lost.bridged += nodes.bridged[k] as usize;
+                lost.beyond_hole += nodes.beyond_hole[k] as usize;
+                lost.dropped += 1;
+            }
+        }
+    }
+    lost
+}
+
+/// One column's sources from its measured stations (increasing), their measured arc
+/// lengths along the column's polyline and the model's arc lengths (both from the first).
+/// The model's lengths are scaled to the measured length; each node then takes the place on
+/// the polyline at its model length.
+fn walk_column(measured: &[u32], measured_s: &[f64], target_s: &[f64], sources: &mut [RowSource]) {
     for (r, source) in sources.iter_mut().enumerate() {
         *source = RowSource::stay(r);
-        if let Some(p) = node(r) {
-            let s = match (previous, measured_s.last()) {
-                (Some(q), Some(&s)) => s + (p - q).norm(),
-                _ => 0.0,
-            };
-            measured.push(r as u32);
-            measured_s.push(s);
-            previous = Some(p);
-        }
     }
     if measured.len() < MIN_ROW_NODES {
         return;
-    }
-    // The model's arc length at each measured node, from the first.
-    let (first, last) = (
-        measured[0] as usize,
-        *measured.last().expect("measured") as usize,
-    );
-    let mut s = 0.0;
-    let mut next = 0;
-    for r in first..=last {
-        if measured[next] as usize == r {
-            target_s.push(s);
-            next += 1;
-        }
-        if r < last {
-            s += reference_step(r);
-        }
     }
     let (measured_length, model_length) = (
         *measured_s.last().expect("measured"),
@@ -305,7 +393,7 @@ fn place_column(
         return;
     }
     let scale = measured_length / model_length;
-    // Walk the polyline of measured nodes once: the targets increase along it.
+    // Walk the polyline once: the targets increase along it.
     let mut m = 0;
     for (k, &r) in measured.iter().enumerate() {
         let target = target_s[k] * scale;
@@ -336,17 +424,109 @@ fn place_column(
 mod tests {
     use super::*;
 
+    /// One column's sources the obvious way: its measured nodes `node(r)`, their chord
+    /// lengths summed, the model's steps `step(r)` summed from the first measured node.
+    fn column_sources(
+        stations: usize,
+        node: impl Fn(usize) -> Option<Point>,
+        step: impl Fn(usize) -> f64,
+    ) -> Vec<RowSource> {
+        let measured: Vec<u32> = (0..stations)
+            .filter(|&r| node(r).is_some())
+            .map(|r| r as u32)
+            .collect();
+        let point = |k: usize| node(measured[k] as usize).expect("measured");
+        let measured_s: Vec<f64> = (0..measured.len())
+            .map(|k| (1..=k).map(|i| (point(i) - point(i - 1)).norm()).sum())
+            .collect();
+        let target_s: Vec<f64> = measured
+            .iter()
+            .map(|&r| (measured[0]..r).map(|q| step(q as usize)).sum())
+            .collect();
+        let mut sources = vec![RowSource::default(); stations];
+        walk_column(&measured, &measured_s, &target_s, &mut sources);
+        sources
+    }
+
     /// A column's sources for measured nodes on a straight line at `positions` (mm along
     /// it, `None` for a hole) and reference steps `steps`.
     fn sources_for(positions: &[Option<f64>], steps: &[f64]) -> Vec<RowSource> {
-        let mut sources = vec![RowSource::default(); positions.len()];
-        place_column(
-            &mut ColumnScratch::default(),
-            &mut sources,
+        column_sources(
+            positions.len(),
             |r| positions[r].map(|x| Point::new(x, 0.0, 0.0)),
             |r| steps[r],
-        );
-        sources
+        )
+    }
+
+    #[test]
+    fn the_block_pass_places_every_column_as_the_obvious_walk_does() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(19);
+        let (stations, columns) = (57, 37);
+        let mut positions = Vec::with_capacity(stations * columns);
+        let mut valid = Vec::with_capacity(stations * columns);
+        for r in 0..stations {
+            for j in 0..columns {
+                // A bent, noisy row with holes.
+                let x = r as f64 * (1.0 + 0.002 * j as f64);
+                positions.push(Point::new(
+                    x + rng.random_range(-0.2..0.2),
+                    j as f64,
+                    0.01 * x * x + rng.random_range(-0.1..0.1),
+                ));
+                valid.push(rng.random_bool(0.85) && !(20..26).contains(&r) || j == 5);
+            }
+        }
+        let flags: Vec<bool> = (0..stations * columns).map(|k| k % 7 == 0).collect();
+        let station_index: Vec<usize> = (0..stations).map(|r| (r + 40) % 60).collect();
+        let stretch: Vec<f64> = (0..stations - 1)
+            .map(|_| rng.random_range(0.9..1.1))
+            .collect();
+        let reference = ReferenceRowLengths {
+            by_station: (0..60 * columns)
+                .map(|_| rng.random_range(0.8..1.2))
+                .collect(),
+            columns,
+        };
+        let nodes = ChartNodes {
+            positions: &positions,
+            valid: &valid,
+            bridged: &flags,
+            beyond_hole: &flags,
+            station_index: &station_index,
+            columns,
+        };
+        let mut fast = vec![RowSource::default(); stations * columns];
+        let mut lost = RowStrainCounts::default();
+        for (task, sources) in fast.chunks_mut(COLUMNS_PER_TASK * stations).enumerate() {
+            lost = lost.add(place_block(
+                &mut BlockScratch::default(),
+                sources,
+                task * COLUMNS_PER_TASK,
+                &nodes,
+                &stretch,
+                &reference,
+            ));
+        }
+        let mut dropped = 0;
+        for j in 0..columns {
+            let slow = column_sources(
+                stations,
+                |r| valid[r * columns + j].then(|| positions[r * columns + j]),
+                |r| stretch[r] * reference.at(station_index[r], j),
+            );
+            for r in 0..stations {
+                let (f, s) = (fast[source_index(stations, columns, r, j)], slow[r]);
+                assert_eq!((f.from, f.to), (s.from, s.to), "column {j}, station {r}");
+                assert!(
+                    (f.t - s.t).abs() < 1e-5,
+                    "column {j}, station {r}: {f:?} {s:?}"
+                );
+                dropped += (valid[r * columns + j] && s.from == RowSource::NONE) as usize;
+            }
+        }
+        assert_eq!(lost.dropped, dropped);
+        assert!(dropped > 0, "the holes drop some nodes");
     }
 
     fn place(positions: &[Option<f64>], source: RowSource) -> Option<f64> {
