@@ -152,10 +152,11 @@ fn plate_30_estimates_against_the_truth() {
         rows.push((method, within, rms));
     }
     let (map, shell, constant) = (rows[0], rows[1], rows[2]);
-    // Reached: map 97.1 %, 0.85 mm; shell 93.0 %, 1.23 mm (the coarse reference's 5 mm facets
-    // limit the shell method most).
-    assert!(map.1 >= 0.965 && map.2 <= 0.9, "map {map:?}");
-    assert!(shell.1 >= 0.92 && shell.2 <= 1.3, "shell {shell:?}");
+    // Reached: map 98.9 %, 0.67 mm; shell 97.6 %, 0.93 mm (the coarse reference's 5 mm facets
+    // limit the shell method most). With the nodes on their sections: 97.5 %, 0.80 mm and
+    // 93.3 %, 1.20 mm (`rows_stretched_as_the_centreline_bring_the_shoulders_in`).
+    assert!(map.1 >= 0.98 && map.2 <= 0.75, "map {map:?}");
+    assert!(shell.1 >= 0.965 && shell.2 <= 1.0, "shell {shell:?}");
     // The map's whole point: the uniform thickness is several times worse.
     assert!(
         constant.2 > 3.0 * map.2,

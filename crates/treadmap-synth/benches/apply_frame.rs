@@ -1,7 +1,8 @@
 //! Apply per frame, the camera's loop: one estimator per map, then frame after frame into
 //! the same buffers. The frame is the synthetic agri tyre at plate:30 with the camera's full
 //! 300 000-point cloud (the coarse 5 mm reference keeps the setup short; the map grid is the
-//! default 1 mm × 1 mm either way).
+//! default 1 mm × 1 mm either way). `map_300k_nodes_on_sections` is the chart without its
+//! row pass (`apply --nodes-on-sections`), for the pass's cost.
 //!
 //! ```sh
 //! cargo bench -p treadmap-synth --bench apply_frame
