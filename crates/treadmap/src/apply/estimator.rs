@@ -354,7 +354,12 @@ impl Estimator {
             circumference: grid.circumference,
             neutral_offset: map.info.neutral_offset_mm,
         };
-        let settings_row_strain = settings.row_strain;
+        // Only a chart whose rows follow the centreline needs the reference rows' lengths.
+        let reference_rows = if settings.row_strain {
+            ReferenceRowLengths::of_map(map)
+        } else {
+            ReferenceRowLengths::default()
+        };
         Ok(Estimator {
             settings,
             map: map.clone(),
@@ -375,11 +380,7 @@ impl Estimator {
                 .map(|(i, j)| map.thickness[grid.index(i, j)])
                 .collect(),
             obstacle: None,
-            reference_rows: if settings_row_strain {
-                ReferenceRowLengths::of_map(map)
-            } else {
-                ReferenceRowLengths::default()
-            },
+            reference_rows,
             row_strain: RowStrain::default(),
         })
     }

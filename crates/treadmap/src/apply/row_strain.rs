@@ -2,8 +2,8 @@
 //!
 //! The sections put every node of a station on one (turned) meridian plane. A loaded tyre's
 //! material does not stay there: flattened on a plate, two meridian planes cut the flat
-//! patch a distance apart that does not depend on v, while the carcass keeps the length each
-//! row (line of constant v) had, and the shoulders' rows were shorter (smaller radius). So
+//! patch a distance apart that does not depend on v, while the carcass keeps about the length
+//! each row (line of constant v) had, and the shoulders' rows were shorter (smaller radius). So
 //! the shoulders' material is drawn towards the middle of the contact, and the estimate,
 //! left on the sections, puts it too far out. On the synthetic agri tyre at plate:40 that was
 //! up to 3.5 mm along u at |v| = 120 mm, zero on the centreline (where the tags anchor u),
@@ -13,7 +13,9 @@
 //! at every u is the centreline's there (which the tags measure), and the row's length
 //! between its first and last measured node is what was measured. Each node is moved along
 //! its row's polyline of measured nodes to the arc length the model gives it. The ends of a
-//! row, far out in the camera's view, stay where the sections put them.
+//! row, far out in the camera's view, stay where the sections put them. With a map baked on
+//! the neutral surface (`--neutral-offset`) the centreline's strain is the neutral surface's
+//! and the rows are measured on the inner nodes: close, not exact.
 
 use super::deformed_chart::DeformedChart;
 use crate::bake::ThicknessMap;
