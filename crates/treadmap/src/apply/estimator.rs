@@ -14,6 +14,7 @@ use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
 };
+use super::rim_normals::{RimNodes, RimNormals};
 use super::row_strain::{ReferenceRowLengths, RowStrain};
 use super::shell::{ShellCoordinates, ShellError};
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
@@ -72,6 +73,9 @@ pub struct ApplySettings {
     /// [`super::row_strain`]; the default); `false` leaves every node on its station's
     /// section, as before.
     pub row_strain: bool,
+    /// Whether the nodes at the rim of a hole take the normal of the plane through their
+    /// neighbours (see [`super::rim_normals`]; the default).
+    pub rim_normals: bool,
 }
 
 impl Default for ApplySettings {
@@ -84,6 +88,7 @@ impl Default for ApplySettings {
             rig_pose: None,
             section_turn: SectionTurn::default(),
             row_strain: true,
+            rim_normals: true,
         }
     }
 }
@@ -147,6 +152,9 @@ pub struct EstimateSummary {
     /// Of the holes, nodes whose place along their row ([`super::row_strain`]) fell inside
     /// a hole of the row.
     pub nodes_off_rows: usize,
+    /// Nodes at the rim of a hole whose normal came from their neighbours' positions
+    /// ([`super::rim_normals`]).
+    pub nodes_rim_normals: usize,
     pub points: usize,
     pub points_used: usize,
     pub points_rejected: usize,
@@ -231,6 +239,7 @@ pub struct Estimator {
     obstacle: Option<Obstacle>,
     reference_rows: ReferenceRowLengths,
     row_strain: RowStrain,
+    rim_normals: RimNormals,
 }
 
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
@@ -382,6 +391,7 @@ impl Estimator {
             obstacle: None,
             reference_rows,
             row_strain: RowStrain::default(),
+            rim_normals: RimNormals::default(),
         })
     }
 
@@ -559,6 +569,17 @@ impl Estimator {
                 .row_strain
                 .apply(&mut self.chart, &self.reference_rows, self.nodes.du);
             summary.nodes_off_rows = moved.dropped;
+        }
+        if self.settings.rim_normals {
+            summary.nodes_rim_normals = self.rim_normals.apply(RimNodes {
+                positions: &self.chart.positions,
+                normals: &mut self.chart.normals,
+                outer: &mut self.chart.outer,
+                thickness: &self.chart.thickness,
+                valid: &self.chart.valid,
+                stations: self.chart.station_index.len(),
+                columns: self.nodes.columns,
+            });
         }
 
         // 5. The chart wrote its nodes, offset by the thickness, in the camera frame; its

@@ -5,7 +5,8 @@
 //! frame without reallocating: register the measurement ([`register`]), bin and smooth the
 //! cloud as a height field over the reference profile ([`surface_grid`], [`polar_profile`]),
 //! find the map's nodes again on it ([`deformed_chart`]), move them along their rows as the
-//! centreline stretched ([`row_strain`]) and offset them, or carry the reference outer mesh
+//! centreline stretched ([`row_strain`]), mend the normals at the rims of holes
+//! ([`rim_normals`]) and offset them, or carry the reference outer mesh
 //! through the deformation ([`shell`]); a given rigid obstacle stops the rubber
 //! ([`obstacle`]).
 
@@ -15,6 +16,7 @@ pub mod fast_math;
 pub mod obstacle;
 pub mod polar_profile;
 pub mod register;
+pub mod rim_normals;
 pub mod row_strain;
 pub mod shell;
 pub mod surface_grid;

@@ -1,0 +1,274 @@
+//! Normals of the nodes at the rim of a hole, from the node positions around them.
+//!
+//! Next to a hole in the cloud the chart's derivatives of the smoothed surface go wrong: on
+//! the synthetic agri plate:40 the normals of the nodes within a few mm of a hole's rim
+//! differed from the cloud's own (a plane through its points within 6 mm) by 8–15°, against
+//! about 1° elsewhere, and a 30–42 mm lug offset along such a normal landed 3–10 mm off along
+//! its wall. The positions of those nodes are right (0.6 mm from the cloud), so their normal
+//! is taken from them: the plane through the valid nodes of the window around the node,
+//! fitted as a linear function of the grid offsets (two tangents, their cross product).
+
+use crate::geometry::{Point, Vector};
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+/// A valid node this many nodes or fewer from an invalid one of the grid, along u or v, is at
+/// a rim.
+const RIM_REACH: usize = 4;
+/// Half-width (nodes) of the window the plane is fitted to: ±3 mm on the 1 mm map grid.
+const WINDOW: usize = 3;
+/// Fewest valid nodes in the window for a plane.
+const MIN_WINDOW_NODES: usize = 8;
+/// Stations per parallel task.
+const STATIONS_PER_TASK: usize = 16;
+
+/// The nodes of one frame's chart that [`RimNormals::apply`] reads and writes: `stations ×
+/// columns`, station-major.
+pub struct RimNodes<'a> {
+    pub positions: &'a [Point],
+    pub normals: &'a mut [Vector],
+    pub outer: &'a mut [Point],
+    pub thickness: &'a [f32],
+    pub valid: &'a [bool],
+    pub stations: usize,
+    pub columns: usize,
+}
+
+/// The pass's buffers, reused frame after frame.
+#[derive(Clone, Debug, Default)]
+pub struct RimNormals {
+    /// Whether each node is at a rim.
+    at_rim: Vec<bool>,
+    /// Per column: the station of the last invalid node seen in the sweep.
+    last_invalid: Vec<usize>,
+    fixes: Vec<(usize, Vector)>,
+}
+
+impl RimNormals {
+    /// Gives every valid node at a rim the normal of the plane through its neighbours and
+    /// offsets it again by its thickness. Returns how many nodes it changed.
+    pub fn apply(&mut self, nodes: RimNodes) -> usize {
+        let (stations, columns) = (nodes.stations, nodes.columns);
+        let n = stations * columns;
+        if n == 0 || nodes.positions.len() != n {
+            return 0;
+        }
+        self.mark_rims(nodes.valid, stations, columns);
+        let at_rim = &self.at_rim;
+        let (positions, valid, normals) = (nodes.positions, nodes.valid, &*nodes.normals);
+        let chunk = STATIONS_PER_TASK * columns;
+        self.fixes.clear();
+        self.fixes.par_extend(
+            (0..n.div_ceil(chunk))
+                .into_par_iter()
+                .flat_map_iter(|task| {
+                    (task * chunk..((task + 1) * chunk).min(n))
+                        .filter(|&k| at_rim[k])
+                        .filter_map(|k| {
+                            let normal = window_normal(positions, valid, stations, columns, k)?;
+                            // Keep the chart's side: inner → outer.
+                            let normal = if normal.dot(&normals[k]) < 0.0 {
+                                -normal
+                            } else {
+                                normal
+                            };
+                            Some((k, normal))
+                        })
+                        .collect::<Vec<_>>()
+                }),
+        );
+        for &(k, normal) in &self.fixes {
+            nodes.normals[k] = normal;
+            nodes.outer[k] = nodes.positions[k] + normal * nodes.thickness[k] as f64;
+        }
+        self.fixes.len()
+    }
+
+    /// `at_rim[k]`: node k is valid and an invalid node lies within [`RIM_REACH`] of it along
+    /// its station (v) or its column (u), inside the grid.
+    fn mark_rims(&mut self, valid: &[bool], stations: usize, columns: usize) {
+        let n = stations * columns;
+        self.at_rim.clear();
+        self.at_rim.resize(n, false);
+        // Along v, within each station.
+        self.at_rim
+            .par_chunks_mut(columns)
+            .zip(valid.par_chunks(columns))
+            .for_each(|(rim, valid)| mark_along(valid, rim));
+        // Along u, a sweep over the stations each way.
+        for forward in [true, false] {
+            self.last_invalid.clear();
+            self.last_invalid.resize(columns, usize::MAX);
+            for step in 0..stations {
+                let r = if forward { step } else { stations - 1 - step };
+                let row = r * columns;
+                for j in 0..columns {
+                    if !valid[row + j] {
+                        self.last_invalid[j] = r;
+                    } else if self.last_invalid[j] != usize::MAX
+                        && self.last_invalid[j].abs_diff(r) <= RIM_REACH
+                    {
+                        self.at_rim[row + j] = true;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Marks the valid entries of one line within [`RIM_REACH`] of an invalid one.
+fn mark_along(valid: &[bool], rim: &mut [bool]) {
+    let len = valid.len();
+    for (j, &ok) in valid.iter().enumerate() {
+        if ok {
+            continue;
+        }
+        for d in 1..=RIM_REACH {
+            for neighbour in [j.checked_sub(d), Some(j + d).filter(|&x| x < len)]
+                .into_iter()
+                .flatten()
+            {
+                if valid[neighbour] {
+                    rim[neighbour] = true;
+                }
+            }
+        }
+    }
+}
+
+/// The unit normal of the plane through the valid nodes of the window around node `k`:
+/// positions fitted as P0 + a·dr + b·dj over the window's station and column offsets,
+/// normal a × b (`None` with too few nodes or a degenerate fit).
+fn window_normal(
+    positions: &[Point],
+    valid: &[bool],
+    stations: usize,
+    columns: usize,
+    k: usize,
+) -> Option<Vector> {
+    let (r, j) = (k / columns, k % columns);
+    let (r0, r1) = (r.saturating_sub(WINDOW), (r + WINDOW).min(stations - 1));
+    let (j0, j1) = (j.saturating_sub(WINDOW), (j + WINDOW).min(columns - 1));
+    let origin = positions[k];
+    let mut design = Matrix3::<f64>::zeros();
+    let mut rhs = [Vector3::<f64>::zeros(); 3];
+    let mut count = 0;
+    for rr in r0..=r1 {
+        for jj in j0..=j1 {
+            let m = rr * columns + jj;
+            if !valid[m] {
+                continue;
+            }
+            let basis = Vector3::new(1.0, rr as f64 - r as f64, jj as f64 - j as f64);
+            design += basis * basis.transpose();
+            let p = positions[m] - origin;
+            for axis in 0..3 {
+                rhs[axis] += basis * p[axis];
+            }
+            count += 1;
+        }
+    }
+    if count < MIN_WINDOW_NODES {
+        return None;
+    }
+    let inverse = design.try_inverse()?;
+    let coefficients = rhs.map(|b| inverse * b);
+    let along_u = Vector::new(coefficients[0][1], coefficients[1][1], coefficients[2][1]);
+    let along_v = Vector::new(coefficients[0][2], coefficients[1][2], coefficients[2][2]);
+    along_u.cross(&along_v).try_normalize(1e-12)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A node grid on the plane z = 0.2·x + 0.1·y (x along stations, y along columns, 1 mm),
+    /// with a hole.
+    fn tilted_plane(stations: usize, columns: usize) -> (Vec<Point>, Vec<bool>) {
+        let mut positions = Vec::new();
+        let mut valid = Vec::new();
+        for r in 0..stations {
+            for j in 0..columns {
+                let (x, y) = (r as f64, j as f64);
+                positions.push(Point::new(x, y, 0.2 * x + 0.1 * y));
+                let in_hole = (x - 15.0).powi(2) + (y - 12.0).powi(2) < 25.0;
+                valid.push(!in_hole);
+            }
+        }
+        (positions, valid)
+    }
+
+    #[test]
+    fn nodes_at_a_rim_get_the_plane_of_their_neighbours() {
+        let (stations, columns) = (30, 25);
+        let (positions, valid) = tilted_plane(stations, columns);
+        let truth = Vector::new(-0.2, -0.1, 1.0).normalize();
+        // The chart's normals are 10° off everywhere; only the rim's are mended.
+        let wrong =
+            nalgebra::Rotation3::from_axis_angle(&Vector::y_axis(), 10f64.to_radians()) * truth;
+        let mut normals = vec![wrong; stations * columns];
+        let mut outer = vec![Point::origin(); stations * columns];
+        let thickness = vec![30.0f32; stations * columns];
+        let changed = RimNormals::default().apply(RimNodes {
+            positions: &positions,
+            normals: &mut normals,
+            outer: &mut outer,
+            thickness: &thickness,
+            valid: &valid,
+            stations,
+            columns,
+        });
+        assert!(changed > 20, "{changed} rim nodes");
+        let mut rim = 0;
+        for k in 0..stations * columns {
+            let (r, j) = ((k / columns) as f64, (k % columns) as f64);
+            let from_hole = ((r - 15.0).powi(2) + (j - 12.0).powi(2)).sqrt() - 5.0;
+            if !valid[k] {
+                continue;
+            }
+            if normals[k] != wrong {
+                rim += 1;
+                assert!(
+                    normals[k].dot(&truth) > 1.0 - 1e-9,
+                    "node {k}: {:?}",
+                    normals[k]
+                );
+                let expected = positions[k] + truth * 30.0;
+                assert!((outer[k] - expected).norm() < 1e-6, "node {k}");
+                assert!(
+                    from_hole < RIM_REACH as f64 + 1.0,
+                    "node {k} is not at the rim"
+                );
+            } else {
+                assert!(
+                    from_hole > 1.0,
+                    "node {k}, {from_hole} mm from the hole, was left"
+                );
+            }
+        }
+        assert_eq!(rim, changed);
+    }
+
+    #[test]
+    fn a_grid_without_holes_is_left_alone() {
+        let (stations, columns) = (12, 10);
+        let positions: Vec<Point> = (0..stations * columns)
+            .map(|k| Point::new((k / columns) as f64, (k % columns) as f64, 0.0))
+            .collect();
+        let valid = vec![true; stations * columns];
+        let mut normals = vec![Vector::new(0.3, 0.0, 1.0).normalize(); stations * columns];
+        let before = normals.clone();
+        let mut outer = vec![Point::origin(); stations * columns];
+        let changed = RimNormals::default().apply(RimNodes {
+            positions: &positions,
+            normals: &mut normals,
+            outer: &mut outer,
+            thickness: &vec![1.0; stations * columns],
+            valid: &valid,
+            stations,
+            columns,
+        });
+        assert_eq!(changed, 0);
+        assert_eq!(normals, before);
+    }
+}
