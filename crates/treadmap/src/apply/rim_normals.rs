@@ -19,8 +19,6 @@ const RIM_REACH: usize = 4;
 const WINDOW: usize = 3;
 /// Fewest valid nodes in the window for a plane.
 const MIN_WINDOW_NODES: usize = 8;
-/// Stations per parallel task.
-const STATIONS_PER_TASK: usize = 16;
 
 /// The nodes of one frame's chart that [`RimNormals::apply`] reads and writes: `stations ×
 /// columns`, station-major.
@@ -56,25 +54,20 @@ impl RimNormals {
         self.mark_rims(nodes.valid, stations, columns);
         let at_rim = &self.at_rim;
         let (positions, valid, normals) = (nodes.positions, nodes.valid, &*nodes.normals);
-        let chunk = STATIONS_PER_TASK * columns;
         self.fixes.clear();
         self.fixes.par_extend(
-            (0..n.div_ceil(chunk))
+            (0..n)
                 .into_par_iter()
-                .flat_map_iter(|task| {
-                    (task * chunk..((task + 1) * chunk).min(n))
-                        .filter(|&k| at_rim[k])
-                        .filter_map(|k| {
-                            let normal = window_normal(positions, valid, stations, columns, k)?;
-                            // Keep the chart's side: inner → outer.
-                            let normal = if normal.dot(&normals[k]) < 0.0 {
-                                -normal
-                            } else {
-                                normal
-                            };
-                            Some((k, normal))
-                        })
-                        .collect::<Vec<_>>()
+                .filter(|&k| at_rim[k])
+                .filter_map(|k| {
+                    let normal = window_normal(positions, valid, stations, columns, k)?;
+                    // Keep the chart's side: inner → outer.
+                    let normal = if normal.dot(&normals[k]) < 0.0 {
+                        -normal
+                    } else {
+                        normal
+                    };
+                    Some((k, normal))
                 }),
         );
         for &(k, normal) in &self.fixes {
