@@ -565,10 +565,9 @@ impl Estimator {
         )?;
         summary.anchors = self.chart.anchors_used;
         if self.settings.row_strain {
-            let moved = self
-                .row_strain
-                .apply(&mut self.chart, &self.reference_rows, self.nodes.du);
-            summary.nodes_off_rows = moved.dropped;
+            summary.nodes_off_rows =
+                self.row_strain
+                    .apply(&mut self.chart, &self.reference_rows, self.nodes.du);
         }
         if self.settings.rim_normals {
             summary.nodes_rim_normals = self.rim_normals.apply(RimNodes {

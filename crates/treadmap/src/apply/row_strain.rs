@@ -135,23 +135,21 @@ fn source_index(stations: usize, columns: usize, r: usize, j: usize) -> usize {
     start * stations + r * width + b
 }
 
-/// Nodes valid, bridged and beyond a hole after the rows moved.
+/// The nodes whose place fell inside a hole of their row, and how many of them were
+/// bridged and beyond a hole: what the chart's counts lose.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RowStrainCounts {
-    pub valid: usize,
-    pub bridged: usize,
-    pub beyond_hole: usize,
-    /// Nodes whose place fell inside a hole of their row, no longer part of the estimate.
-    pub dropped: usize,
+struct Dropped {
+    nodes: usize,
+    bridged: usize,
+    beyond_hole: usize,
 }
 
-impl RowStrainCounts {
-    fn add(self, other: RowStrainCounts) -> RowStrainCounts {
-        RowStrainCounts {
-            valid: self.valid + other.valid,
+impl Dropped {
+    fn add(self, other: Dropped) -> Dropped {
+        Dropped {
+            nodes: self.nodes + other.nodes,
             bridged: self.bridged + other.bridged,
             beyond_hole: self.beyond_hole + other.beyond_hole,
-            dropped: self.dropped + other.dropped,
         }
     }
 }
@@ -181,22 +179,17 @@ impl RowStrain {
     /// Moves the valid nodes of `chart` along their rows (see the module docs) and offsets
     /// them by their thickness (the chart's `outer`, which the sections then need not write).
     /// `du` is the map's station spacing (mm of reference centreline). Works in whatever
-    /// frame the chart wrote its nodes in.
+    /// frame the chart wrote its nodes in. The chart's node counts follow; returns the nodes
+    /// dropped because their place fell inside a hole of their row.
     pub fn apply(
         &mut self,
         chart: &mut DeformedChart,
         reference: &ReferenceRowLengths,
         du: f64,
-    ) -> RowStrainCounts {
+    ) -> usize {
         let stations = chart.station_index.len();
         let columns = reference.columns;
         let n = stations * columns;
-        let unmoved = RowStrainCounts {
-            valid: chart.nodes_valid,
-            bridged: chart.nodes_bridged,
-            beyond_hole: chart.nodes_beyond_holes,
-            dropped: 0,
-        };
         if chart.positions.len() != n {
             // Not this map's chart: nothing moves, but the nodes still get their offset.
             for (k, outer) in chart.outer.iter_mut().enumerate() {
@@ -204,7 +197,7 @@ impl RowStrain {
                     *outer = chart.positions[k] + chart.normals[k] * chart.thickness[k] as f64;
                 }
             }
-            return unmoved;
+            return 0;
         }
         // The centreline's stretch from each station to the next.
         self.stretch.clear();
@@ -236,7 +229,7 @@ impl RowStrain {
                     reference,
                 )
             })
-            .reduce(RowStrainCounts::default, RowStrainCounts::add);
+            .reduce(Dropped::default, Dropped::add);
 
         // Second pass, station by station: the nodes at their new places.
         self.positions.resize(n, Point::origin());
@@ -281,22 +274,16 @@ impl RowStrain {
             );
         std::mem::swap(&mut chart.positions, &mut self.positions);
         std::mem::swap(&mut chart.normals, &mut self.normals);
-        let counts = RowStrainCounts {
-            valid: unmoved.valid - lost.valid,
-            bridged: unmoved.bridged - lost.bridged,
-            beyond_hole: unmoved.beyond_hole - lost.beyond_hole,
-            dropped: lost.dropped,
-        };
-        chart.nodes_valid = counts.valid;
-        chart.nodes_bridged = counts.bridged;
-        chart.nodes_beyond_holes = counts.beyond_hole;
-        counts
+        chart.nodes_valid -= lost.nodes;
+        chart.nodes_bridged -= lost.bridged;
+        chart.nodes_beyond_holes -= lost.beyond_hole;
+        lost.nodes
     }
 }
 
-/// The sources of the columns `first_column..` that `sources` (column-major, whole columns)
-/// holds. The chart is read station by station, the block's columns side by side; each
-/// column is then walked on its own. Returns the nodes dropped (as counts of what they were).
+/// The sources of the block of columns `first_column..` that `sources` holds (station by
+/// station, [`source_index`]). The chart is read station by station, the block's columns
+/// side by side; each column is then walked on its own. Returns the nodes dropped.
 fn place_block(
     scratch: &mut BlockScratch,
     sources: &mut [RowSource],
@@ -304,7 +291,7 @@ fn place_block(
     nodes: &ChartNodes,
     stretch: &[f64],
     reference: &ReferenceRowLengths,
-) -> RowStrainCounts {
+) -> Dropped {
     let stations = nodes.station_index.len();
     let width = sources.len() / stations;
     let columns = nodes.columns;
@@ -340,7 +327,7 @@ fn place_block(
             block_target_s[r * width + b] = target_so_far[b];
         }
     }
-    let mut lost = RowStrainCounts::default();
+    let mut lost = Dropped::default();
     for b in 0..width {
         scratch.measured.clear();
         scratch.measured_s.clear();
@@ -366,10 +353,9 @@ fn place_block(
         for &r in &scratch.measured {
             if scratch.column[r as usize].from == RowSource::NONE {
                 let k = r as usize * columns + first_column + b;
-                lost.valid += 1;
+                lost.nodes += 1;
                 lost.bridged += nodes.bridged[k] as usize;
                 lost.beyond_hole += nodes.beyond_hole[k] as usize;
-                lost.dropped += 1;
             }
         }
     }
@@ -499,7 +485,7 @@ mod tests {
             columns,
         };
         let mut fast = vec![RowSource::default(); stations * columns];
-        let mut lost = RowStrainCounts::default();
+        let mut lost = Dropped::default();
         for (task, sources) in fast.chunks_mut(COLUMNS_PER_TASK * stations).enumerate() {
             lost = lost.add(place_block(
                 &mut BlockScratch::default(),
@@ -527,7 +513,7 @@ mod tests {
                 dropped += (valid[r * columns + j] && s.from == RowSource::NONE) as usize;
             }
         }
-        assert_eq!(lost.dropped, dropped);
+        assert_eq!(lost.nodes, dropped);
         assert!(dropped > 0, "the holes drop some nodes");
     }
 
