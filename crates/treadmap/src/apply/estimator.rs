@@ -6,6 +6,7 @@
 //! Buffers live in the estimator and are reused; after the first frame a map or constant
 //! estimate allocates nothing but the small per-frame tag lists.
 
+use super::centreline_shift::{CentrelineShift, TagShift};
 use super::deformed_chart::{
     ChartError, DeformedChart, NodeGrid, NodeOffset, SectionTurn, TagAnchor,
 };
@@ -229,6 +230,7 @@ pub struct Estimator {
     grid: SurfaceGrid,
     chart: DeformedChart,
     anchors: Vec<TagAnchor>,
+    tag_shifts: Vec<TagShift>,
     /// The buffers [`Estimator::estimate`] estimates into.
     frame: FrameEstimate,
     refiner: SurfaceRefiner,
@@ -382,6 +384,7 @@ impl Estimator {
             grid: SurfaceGrid::default(),
             chart: DeformedChart::default(),
             anchors: Vec::new(),
+            tag_shifts: Vec::new(),
             frame: FrameEstimate::default(),
             refiner: SurfaceRefiner::default(),
             thickness_by_station: (0..grid.n_u)
@@ -533,21 +536,21 @@ impl Estimator {
                 });
             }
         }
-        // The centreline height follows the reference tags, shifted by how far the tags seen
-        // sit from them along the axle (median: a moved tag does not drag it).
-        let mut shifts: Vec<f64> = tags
-            .iter()
-            .filter_map(|t| {
-                let reference = self.reference_tags.get(t.id)?;
-                Some((wheel_from_camera * t.centre).z - reference.centre.z)
-            })
-            .collect();
-        let shift = if shifts.is_empty() {
-            0.0
-        } else {
-            let mid = shifts.len() / 2;
-            *shifts.select_nth_unstable_by(mid, f64::total_cmp).1
-        };
+        // The centreline height follows the reference tags, shifted along the axle by as much
+        // as the tags seen moved, each at its own u.
+        self.tag_shifts.clear();
+        for t in tags.iter() {
+            if let (Some(reference), Some(&(_, u))) = (
+                self.reference_tags.get(t.id),
+                self.tag_u.iter().find(|(id, _)| *id == t.id),
+            ) {
+                self.tag_shifts.push(TagShift {
+                    u,
+                    shift_mm: (wheel_from_camera * t.centre).z - reference.centre.z,
+                });
+            }
+        }
+        let shift = CentrelineShift::of_tags(&self.tag_shifts, self.nodes.circumference);
         let heights = &self.heights;
         self.chart.section_turn = self.settings.section_turn;
         self.chart.outer_by_rows = self.settings.row_strain;
@@ -557,7 +560,7 @@ impl Estimator {
             &self.profile,
             &self.nodes,
             &self.anchors,
-            &|u| heights.eval(u) + shift,
+            &|u| heights.eval(u) + shift.at(u),
             NodeOffset {
                 by_station: &self.thickness_by_station,
                 constant: self.constant.map(|c| c as f32),

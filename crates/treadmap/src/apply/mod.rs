@@ -4,12 +4,14 @@
 //! [`Estimator`] is built once per map; [`Estimator::estimate_into`] then runs frame after
 //! frame without reallocating: register the measurement ([`register`]), bin and smooth the
 //! cloud as a height field over the reference profile ([`surface_grid`], [`polar_profile`]),
-//! find the map's nodes again on it ([`deformed_chart`]), move them along their rows as the
+//! find the map's nodes again on it ([`deformed_chart`], its centreline where the tags moved
+//! along the axle: [`centreline_shift`]), move them along their rows as the
 //! centreline stretched ([`row_strain`]), mend the normals at the rims of holes
 //! ([`rim_normals`]) and offset them, or carry the reference outer mesh
 //! through the deformation ([`shell`]); a given rigid obstacle stops the rubber
 //! ([`obstacle`]).
 
+pub mod centreline_shift;
 pub mod deformed_chart;
 mod estimator;
 pub mod fast_math;
