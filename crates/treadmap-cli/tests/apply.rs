@@ -493,14 +493,20 @@ fn each_side_of_the_centreline_takes_its_own_section_turn() {
     assert_eq!(run.code, 0, "{}", run.stderr);
     let json = read_json(dir, "sides.json");
     let turn = &json["section_turn"];
-    let (minus_v, plus_v) = (
-        turn["minus_v"].as_f64().unwrap(),
-        turn["plus_v"].as_f64().unwrap(),
-    );
+    // A number when no turn by side beat the one turn (JSON writes a uniform turn so).
+    let (minus_v, plus_v, given) = match turn.as_f64() {
+        Some(one) => (one, one, format!("{one:.2}")),
+        None => {
+            let (minus_v, plus_v) = (
+                turn["minus_v"].as_f64().unwrap(),
+                turn["plus_v"].as_f64().unwrap(),
+            );
+            (minus_v, plus_v, format!("{minus_v:.2},{plus_v:.2}"))
+        }
+    };
     eprintln!("plate:30 sides: {minus_v:+.3} (v < 0), {plus_v:+.3} (v > 0)");
     assert!((0.2..=0.8).contains(&minus_v) && (0.2..=0.8).contains(&plus_v));
     assert!((minus_v - plus_v).abs() < 0.25, "{turn}");
-    let given = format!("{minus_v:.2},{plus_v:.2}");
     assert!(
         run.stdout.contains(&format!("--section-turn {given}")),
         "{}",

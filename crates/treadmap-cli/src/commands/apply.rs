@@ -7,7 +7,7 @@ use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use treadmap::apply::{
-    ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle, SectionTurn,
+    ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle, RowAnchor, SectionTurn,
 };
 use treadmap::compare::{TurnFit, TurnFitError, TurnFitSettings, fit_section_turn};
 use treadmap::geometry::{Plane, pose_from_rows, pose_to_rows};
@@ -24,6 +24,14 @@ enum MethodArg {
     Shell,
     /// One uniform thickness (the baseline).
     Constant,
+}
+
+#[derive(Clone, Copy, ValueEnum, PartialEq)]
+enum RowAnchorArg {
+    /// Each row runs out from its node at the middle of the contact.
+    Contact,
+    /// Each row is fitted between its first and last node (before stop 20).
+    Ends,
 }
 
 #[derive(Args)]
@@ -80,6 +88,17 @@ pub struct ApplyArgs {
     /// draws its shoulders towards the middle of the contact, which the sections alone miss.
     #[arg(long)]
     nodes_on_sections: bool,
+    /// Where each row of nodes is laid out from: `contact` (default) keeps the node at the
+    /// middle of the contact (where the centreline came in most) where its section put it
+    /// and runs the row out from there; `ends` keeps the row's first and last node, far out
+    /// in the view, as before. A frame without a contact is anchored at the ends.
+    #[arg(
+        long,
+        value_enum,
+        default_value = "contact",
+        conflicts_with = "nodes_on_sections"
+    )]
+    row_anchor: RowAnchorArg,
     /// Fit the section turn to this frame's measured outside (a mesh, same frame and units as
     /// the cloud): the frame is estimated at several turns, each aligned to it by ICP, and the
     /// turn of least RMS is kept and printed. Use it once per tyre, then give the printed
@@ -254,6 +273,10 @@ fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
     }
     settings.section_turn = args.section_turn;
     settings.row_strain = !args.nodes_on_sections;
+    settings.row_anchor = match args.row_anchor {
+        RowAnchorArg::Contact => RowAnchor::Contact,
+        RowAnchorArg::Ends => RowAnchor::Ends,
+    };
     if let Some(pose) = &args.rig_pose {
         settings.rig_pose = Some(read_rig_pose(pose)?);
     }
@@ -382,6 +405,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
             "wheel_from_camera": pose_to_rows(&estimate.wheel_from_camera),
             "section_turn": estimator.settings().section_turn,
             "row_strain": estimator.settings().row_strain,
+            "row_anchor": estimator.settings().row_anchor,
             "section_turn_fit": turn_fit,
         }))?),
         None => None,

@@ -131,9 +131,10 @@ pub struct DeformedChart {
     /// of the centreline may turn by its own amount ([`SectionTurn`]).
     pub section_turn: SectionTurn,
     /// Per station: the sine of the turn of the deformed centreline against the reference
-    /// circle, and the centreline's distance from the axle.
+    /// circle.
     station_tilt: Vec<f64>,
-    station_rho: Vec<f64>,
+    /// Per station: the centreline point's distance from the axle (mm).
+    pub station_rho: Vec<f64>,
     anchors: Vec<(f64, f64)>,
     phi_samples: PhiSamples,
     scratch: Vec<SectionScratch>,

@@ -16,7 +16,7 @@ use super::register::{
     RegistrationError, SurfaceFitSettings, SurfaceRefiner, TagFitSettings, register_tags,
 };
 use super::rim_normals::{RimNodes, RimNormals};
-use super::row_strain::{ReferenceRowLengths, RowStrain};
+use super::row_strain::{ReferenceRowLengths, RowAnchor, RowStrain};
 use super::shell::{ShellCoordinates, ShellError};
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
 use crate::bake::{CellStatus, ThicknessMap};
@@ -74,6 +74,8 @@ pub struct ApplySettings {
     /// [`super::row_strain`]; the default); `false` leaves every node on its station's
     /// section, as before.
     pub row_strain: bool,
+    /// Where each row is laid out from when the rows are stretched ([`RowAnchor`]).
+    pub row_anchor: RowAnchor,
     /// Whether the nodes at the rim of a hole take the normal of the plane through their
     /// neighbours (see [`super::rim_normals`]; the default).
     pub rim_normals: bool,
@@ -89,6 +91,7 @@ impl Default for ApplySettings {
             rig_pose: None,
             section_turn: SectionTurn::default(),
             row_strain: true,
+            row_anchor: RowAnchor::default(),
             rim_normals: true,
         }
     }
@@ -153,6 +156,9 @@ pub struct EstimateSummary {
     /// Of the holes, nodes whose place along their row ([`super::row_strain`]) fell inside
     /// a hole of the row.
     pub nodes_off_rows: usize,
+    /// u (mm) of the station the rows were laid out from (the middle of the contact), `None`
+    /// when they were anchored at their ends ([`RowAnchor`]).
+    pub rows_anchored_at_u: Option<f64>,
     /// Nodes at the rim of a hole whose normal came from their neighbours' positions
     /// ([`super::rim_normals`]).
     pub nodes_rim_normals: usize,
@@ -568,9 +574,16 @@ impl Estimator {
         )?;
         summary.anchors = self.chart.anchors_used;
         if self.settings.row_strain {
-            summary.nodes_off_rows =
-                self.row_strain
-                    .apply(&mut self.chart, &self.reference_rows, self.nodes.du);
+            let moved = self.row_strain.apply(
+                &mut self.chart,
+                &self.reference_rows,
+                self.nodes.du,
+                self.settings.row_anchor,
+            );
+            summary.nodes_off_rows = moved.dropped;
+            summary.rows_anchored_at_u = moved
+                .anchor_station
+                .map(|r| self.chart.station_index[r] as f64 * self.nodes.du);
         }
         if self.settings.rim_normals {
             summary.nodes_rim_normals = self.rim_normals.apply(RimNodes {

@@ -29,6 +29,7 @@ pub use estimator::{
     node_mesh,
 };
 pub use obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary};
+pub use row_strain::RowAnchor;
 
 #[cfg(test)]
 mod tests;

@@ -10,10 +10,15 @@
 //! and most of the shell method's error at the lug walls.
 //!
 //! The liner has no features to see this by, so it is a model: along each row, the strain
-//! at every u is the centreline's there (which the tags measure), and the row's length
-//! between its first and last measured node is what was measured. Each node is moved along
-//! its row's polyline of measured nodes to the arc length the model gives it. The ends of a
-//! row, far out in the camera's view, stay where the sections put them. With a map baked on
+//! at every u is the centreline's there (which the tags measure), and the row runs out from
+//! its node at the middle of the contact, which stays where the sections put it
+//! ([`RowAnchor::Contact`]): a load on the middle leaves that section in place by symmetry.
+//! Each node is moved along its row's polyline of measured nodes to the arc length the model
+//! gives it. Stop 19 anchored each row at its first and last node instead, far out in the
+//! camera's view, the model scaled between them ([`RowAnchor::Ends`]); but a load off the
+//! middle turns the sections there too, by ±2.6 mm along u at the shoulders of the synthetic
+//! suv at long-cleat:30:60 (opposite at the two ends of the view), and anchored at the
+//! contact the shell method's RMS there went 0.637 → 0.399 mm. With a map baked on
 //! the neutral surface (`--neutral-offset`) the centreline's strain is the neutral surface's
 //! and the rows are measured on the inner nodes: close, not exact.
 
@@ -30,6 +35,30 @@ const COLUMNS_PER_TASK: usize = 32;
 const STATIONS_PER_TASK: usize = 8;
 /// Fewest measured nodes in a row for it to be moved.
 const MIN_ROW_NODES: usize = 3;
+
+/// Which node of each row stays where the sections put it; the rest of the row is laid out
+/// from it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RowAnchor {
+    /// The node at the middle of the contact (where the centreline came in most towards
+    /// the axle); the row runs out from it as the model says, and its ends fall where they
+    /// do. A frame without a contact (less than 2 mm) is anchored at the ends.
+    #[default]
+    Contact,
+    /// The first and last measured node of the row, the model scaled between them.
+    Ends,
+}
+
+/// What [`RowStrain::apply`] did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct RowsMoved {
+    /// Nodes whose place fell inside a hole of their row or past its ends.
+    pub dropped: usize,
+    /// The station row (index into the chart's stations) the rows were anchored at; `None`
+    /// when they were anchored at their ends.
+    pub anchor_station: Option<usize>,
+}
 
 /// The reference inner surface's length from each map station to the next, per node column
 /// (mm), station-major: `[i * columns + j]` is the row `j`'s length from station `i` to
@@ -179,14 +208,14 @@ impl RowStrain {
     /// Moves the valid nodes of `chart` along their rows (see the module docs) and offsets
     /// them by their thickness (the chart's `outer`, which the sections then need not write).
     /// `du` is the map's station spacing (mm of reference centreline). Works in whatever
-    /// frame the chart wrote its nodes in. The chart's node counts follow; returns the nodes
-    /// dropped because their place fell inside a hole of their row.
+    /// frame the chart wrote its nodes in. The chart's node counts follow the nodes dropped.
     pub fn apply(
         &mut self,
         chart: &mut DeformedChart,
         reference: &ReferenceRowLengths,
         du: f64,
-    ) -> usize {
+        anchor: RowAnchor,
+    ) -> RowsMoved {
         let stations = chart.station_index.len();
         let columns = reference.columns;
         let n = stations * columns;
@@ -197,13 +226,17 @@ impl RowStrain {
                     *outer = chart.positions[k] + chart.normals[k] * chart.thickness[k] as f64;
                 }
             }
-            return 0;
+            return RowsMoved::default();
         }
         // The centreline's stretch from each station to the next.
         self.stretch.clear();
         self.stretch
             .extend(chart.station_s.windows(2).map(|w| (w[1] - w[0]) / du));
 
+        let anchor_station = match anchor {
+            RowAnchor::Contact => contact_station(&chart.station_rho),
+            RowAnchor::Ends => None,
+        };
         // First pass, a block of columns at a time: where each measured node goes.
         self.sources.resize(n, RowSource::default());
         let nodes = ChartNodes {
@@ -227,6 +260,7 @@ impl RowStrain {
                     &nodes,
                     stretch,
                     reference,
+                    anchor_station,
                 )
             })
             .reduce(Dropped::default, Dropped::add);
@@ -277,13 +311,17 @@ impl RowStrain {
         chart.nodes_valid -= lost.nodes;
         chart.nodes_bridged -= lost.bridged;
         chart.nodes_beyond_holes -= lost.beyond_hole;
-        lost.nodes
+        RowsMoved {
+            dropped: lost.nodes,
+            anchor_station,
+        }
     }
 }
 
 /// The sources of the block of columns `first_column..` that `sources` holds (station by
 /// station, [`source_index`]). The chart is read station by station, the block's columns
-/// side by side; each column is then walked on its own. Returns the nodes dropped.
+/// side by side; each column is then walked on its own (`anchor_station`: see
+/// [`walk_column`]). Returns the nodes dropped.
 fn place_block(
     scratch: &mut BlockScratch,
     sources: &mut [RowSource],
@@ -291,6 +329,7 @@ fn place_block(
     nodes: &ChartNodes,
     stretch: &[f64],
     reference: &ReferenceRowLengths,
+    anchor_station: Option<usize>,
 ) -> Dropped {
     let stations = nodes.station_index.len();
     let width = sources.len() / stations;
@@ -346,6 +385,7 @@ fn place_block(
             &scratch.measured_s,
             &scratch.target_s,
             &mut scratch.column,
+            anchor_station,
         );
         for (r, &source) in scratch.column.iter().enumerate() {
             sources[r * width + b] = source;
@@ -364,9 +404,18 @@ fn place_block(
 
 /// One column's sources from its measured stations (increasing), their measured arc
 /// lengths along the column's polyline and the model's arc lengths (both from the first).
-/// The model's lengths are scaled to the measured length; each node then takes the place on
-/// the polyline at its model length.
-fn walk_column(measured: &[u32], measured_s: &[f64], target_s: &[f64], sources: &mut [RowSource]) {
+/// With `anchor_station`, the measured node nearest that station stays and the model's
+/// lengths run from it; without, the model's lengths are scaled to the measured length
+/// between the first and last node. Each node then takes the place on the polyline at its
+/// model length, up to [`MAX_EXTRAPOLATION_MM`] past either end along the end segment;
+/// further, or inside a hole of the row, it is dropped.
+fn walk_column(
+    measured: &[u32],
+    measured_s: &[f64],
+    target_s: &[f64],
+    sources: &mut [RowSource],
+    anchor_station: Option<usize>,
+) {
     for (r, source) in sources.iter_mut().enumerate() {
         *source = RowSource::stay(r);
     }
@@ -380,20 +429,33 @@ fn walk_column(measured: &[u32], measured_s: &[f64], target_s: &[f64], sources: 
     if !(model_length > 0.0 && measured_length > 0.0 && model_length.is_finite()) {
         return;
     }
-    let scale = measured_length / model_length;
+    let (scale, offset) = match anchor_station {
+        None => (measured_length / model_length, 0.0),
+        Some(station) => {
+            let k = nearest_measured(measured, station);
+            (1.0, measured_s[k] - target_s[k])
+        }
+    };
+    let last_segment = measured.len() - 2;
     // Walk the polyline once: the targets increase along it.
     let mut m = 0;
     for (k, &r) in measured.iter().enumerate() {
-        let target = target_s[k] * scale;
-        while m + 2 < measured.len() && measured_s[m + 1] < target {
+        let target = target_s[k] * scale + offset;
+        while m < last_segment && measured_s[m + 1] < target {
             m += 1;
         }
         let (s0, s1) = (measured_s[m], measured_s[m + 1]);
-        let t = if s1 > s0 {
-            ((target - s0) / (s1 - s0)).clamp(0.0, 1.0)
+        let before = if m == 0 { MAX_EXTRAPOLATION_MM } else { 0.0 };
+        let after = if m == last_segment {
+            MAX_EXTRAPOLATION_MM
         } else {
             0.0
         };
+        if target < s0 - before || target > s1 + after || s1 <= s0 {
+            sources[r as usize] = RowSource::dropped();
+            continue;
+        }
+        let t = (target - s0) / (s1 - s0);
         let (from, to) = (measured[m], measured[m + 1]);
         let across_hole = to - from > 1 && t > 0.0 && t < 1.0;
         sources[r as usize] = if across_hole {
@@ -408,6 +470,51 @@ fn walk_column(measured: &[u32], measured_s: &[f64], target_s: &[f64], sources: 
     }
 }
 
+/// The index in `measured` (increasing stations) of the station nearest `station` (the
+/// earlier on a tie).
+fn nearest_measured(measured: &[u32], station: usize) -> usize {
+    let after = measured.partition_point(|&r| (r as usize) < station);
+    match (after.checked_sub(1), measured.get(after)) {
+        (Some(before), Some(&next))
+            if next as usize - station < station - measured[before] as usize =>
+        {
+            after
+        }
+        (Some(before), _) => before,
+        (None, _) => 0,
+    }
+}
+
+/// How far past the first or last measured node of a row a node may be placed, along the
+/// row's end segment (mm): a node or two of the 1 mm grid, where the rows anchored at the
+/// contact come out a little longer than the view.
+const MAX_EXTRAPOLATION_MM: f64 = 2.0;
+/// A frame whose centreline came in towards the axle by less than this (mm) has no contact
+/// to anchor the rows at: they are anchored at their ends.
+const MIN_CONTACT_DEFLECTION_MM: f64 = 2.0;
+
+/// The station row at the middle of the contact: the centroid of the stations whose
+/// centreline came in towards the axle by more than half the most any did (against the
+/// station farthest from it), `None` when none came in by [`MIN_CONTACT_DEFLECTION_MM`].
+fn contact_station(station_rho: &[f64]) -> Option<usize> {
+    let far = station_rho
+        .iter()
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let near = station_rho.iter().copied().fold(f64::INFINITY, f64::min);
+    let most = far - near;
+    if !(most > MIN_CONTACT_DEFLECTION_MM) {
+        return None;
+    }
+    let (mut sum, mut weight) = (0.0, 0.0);
+    for (r, &rho) in station_rho.iter().enumerate() {
+        let w = (far - rho - 0.5 * most).max(0.0);
+        sum += w * r as f64;
+        weight += w;
+    }
+    (weight > 0.0).then(|| (sum / weight).round() as usize)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -418,6 +525,7 @@ mod tests {
         stations: usize,
         node: impl Fn(usize) -> Option<Point>,
         step: impl Fn(usize) -> f64,
+        anchor_station: Option<usize>,
     ) -> Vec<RowSource> {
         let measured: Vec<u32> = (0..stations)
             .filter(|&r| node(r).is_some())
@@ -432,17 +540,32 @@ mod tests {
             .map(|&r| (measured[0]..r).map(|q| step(q as usize)).sum())
             .collect();
         let mut sources = vec![RowSource::default(); stations];
-        walk_column(&measured, &measured_s, &target_s, &mut sources);
+        walk_column(
+            &measured,
+            &measured_s,
+            &target_s,
+            &mut sources,
+            anchor_station,
+        );
         sources
     }
 
     /// A column's sources for measured nodes on a straight line at `positions` (mm along
     /// it, `None` for a hole) and reference steps `steps`.
     fn sources_for(positions: &[Option<f64>], steps: &[f64]) -> Vec<RowSource> {
+        anchored_sources(positions, steps, None)
+    }
+
+    fn anchored_sources(
+        positions: &[Option<f64>],
+        steps: &[f64],
+        anchor_station: Option<usize>,
+    ) -> Vec<RowSource> {
         column_sources(
             positions.len(),
             |r| positions[r].map(|x| Point::new(x, 0.0, 0.0)),
             |r| steps[r],
+            anchor_station,
         )
     }
 
@@ -484,37 +607,91 @@ mod tests {
             station_index: &station_index,
             columns,
         };
-        let mut fast = vec![RowSource::default(); stations * columns];
-        let mut lost = Dropped::default();
-        for (task, sources) in fast.chunks_mut(COLUMNS_PER_TASK * stations).enumerate() {
-            lost = lost.add(place_block(
-                &mut BlockScratch::default(),
-                sources,
-                task * COLUMNS_PER_TASK,
-                &nodes,
-                &stretch,
-                &reference,
-            ));
-        }
-        let mut dropped = 0;
-        for j in 0..columns {
-            let slow = column_sources(
-                stations,
-                |r| valid[r * columns + j].then(|| positions[r * columns + j]),
-                |r| stretch[r] * reference.at(station_index[r], j),
-            );
-            for r in 0..stations {
-                let (f, s) = (fast[source_index(stations, columns, r, j)], slow[r]);
-                assert_eq!((f.from, f.to), (s.from, s.to), "column {j}, station {r}");
-                assert!(
-                    (f.t - s.t).abs() < 1e-5,
-                    "column {j}, station {r}: {f:?} {s:?}"
+        for anchor_station in [None, Some(31)] {
+            let mut fast = vec![RowSource::default(); stations * columns];
+            let mut lost = Dropped::default();
+            for (task, sources) in fast.chunks_mut(COLUMNS_PER_TASK * stations).enumerate() {
+                lost = lost.add(place_block(
+                    &mut BlockScratch::default(),
+                    sources,
+                    task * COLUMNS_PER_TASK,
+                    &nodes,
+                    &stretch,
+                    &reference,
+                    anchor_station,
+                ));
+            }
+            let mut dropped = 0;
+            for j in 0..columns {
+                let slow = column_sources(
+                    stations,
+                    |r| valid[r * columns + j].then(|| positions[r * columns + j]),
+                    |r| stretch[r] * reference.at(station_index[r], j),
+                    anchor_station,
                 );
-                dropped += (valid[r * columns + j] && s.from == RowSource::NONE) as usize;
+                for r in 0..stations {
+                    let (f, s) = (fast[source_index(stations, columns, r, j)], slow[r]);
+                    let at = format!("{anchor_station:?}, column {j}, station {r}");
+                    assert_eq!((f.from, f.to), (s.from, s.to), "{at}");
+                    assert!((f.t - s.t).abs() < 1e-5, "{at}: {f:?} {s:?}");
+                    dropped += (valid[r * columns + j] && s.from == RowSource::NONE) as usize;
+                }
+            }
+            assert_eq!(lost.nodes, dropped, "{anchor_station:?}");
+            assert!(dropped > 0, "the holes drop some nodes");
+        }
+    }
+
+    #[test]
+    fn a_row_anchored_at_the_contact_runs_out_from_it() {
+        // Nodes 1 mm apart over 0..=40 mm, the model 1.2 mm a station: anchored at station
+        // 20, node r belongs at 20 + 1.2 (r − 20). Past the row's ends by up to 2 mm a node
+        // is placed along the end segment; further, it is dropped.
+        let positions: Vec<Option<f64>> = (0..=40).map(|i| Some(i as f64)).collect();
+        let sources = anchored_sources(&positions, &[1.2; 41], Some(20));
+        for (r, s) in sources.iter().enumerate() {
+            let expected = 20.0 + 1.2 * (r as f64 - 20.0);
+            match place(&positions, *s) {
+                Some(x) => {
+                    assert!(
+                        (x - expected).abs() < 1e-5,
+                        "node {r} at {x}, not {expected}"
+                    );
+                    assert!((-2.0..=42.0).contains(&x), "node {r} at {x}");
+                }
+                None => assert!(
+                    !(-2.0..=42.0).contains(&expected),
+                    "node {r} dropped, its place {expected} is near the row"
+                ),
             }
         }
-        assert_eq!(lost.nodes, dropped);
-        assert!(dropped > 0, "the holes drop some nodes");
+        // Nodes 0 and 1 belong at −4.0 and −2.8 mm, node 2 at −1.6; 40 and 39 at 44.0 and
+        // 42.8, 38 at 41.6.
+        let kept: Vec<bool> = sources.iter().map(|s| s.from != RowSource::NONE).collect();
+        assert_eq!(&kept[..3], &[false, false, true]);
+        assert_eq!(&kept[38..], &[true, false, false]);
+        // A hole at the anchor: the nearest measured node stays.
+        let holed: Vec<Option<f64>> = (0..=40)
+            .map(|i| (!(19..=21).contains(&i)).then_some(i as f64))
+            .collect();
+        let sources = anchored_sources(&holed, &[1.0; 41], Some(20));
+        for r in [0, 10, 18, 22, 40] {
+            let x = place(&holed, sources[r]).expect("kept");
+            assert!((x - r as f64).abs() < 1e-9, "node {r} at {x}");
+        }
+    }
+
+    #[test]
+    fn the_contact_is_where_the_centreline_came_in_most() {
+        // A flat patch 40 mm below a 500 mm radius around station 70 of 100, not centred
+        // in the view.
+        let rho: Vec<f64> = (0..100)
+            .map(|r| 500.0 - (40.0 - 0.05 * (r as f64 - 70.0).powi(2)).max(0.0))
+            .collect();
+        assert_eq!(contact_station(&rho), Some(70));
+        // Unloaded (noise well under the 2 mm a contact needs): no anchor.
+        let round: Vec<f64> = (0..100).map(|r| 500.0 + 0.3 * (r as f64).sin()).collect();
+        assert_eq!(contact_station(&round), None);
     }
 
     fn place(positions: &[Option<f64>], source: RowSource) -> Option<f64> {
