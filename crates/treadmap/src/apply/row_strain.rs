@@ -503,7 +503,7 @@ fn contact_station(station_rho: &[f64]) -> Option<usize> {
         .fold(f64::NEG_INFINITY, f64::max);
     let near = station_rho.iter().copied().fold(f64::INFINITY, f64::min);
     let most = far - near;
-    if !(most > MIN_CONTACT_DEFLECTION_MM) {
+    if most.is_nan() || most <= MIN_CONTACT_DEFLECTION_MM {
         return None;
     }
     let (mut sum, mut weight) = (0.0, 0.0);
