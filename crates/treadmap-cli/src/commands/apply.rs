@@ -664,7 +664,7 @@ pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
         s.nodes_holes,
         if s.nodes_off_rows > 0 {
             format!(
-                " ({} of them moved along their rows into a hole)",
+                " ({} of them moved along their rows into a hole or out of the view)",
                 s.nodes_off_rows
             )
         } else {

@@ -154,7 +154,7 @@ pub struct EstimateSummary {
     /// Nodes in holes (no surface) or where the map has no thickness.
     pub nodes_holes: usize,
     /// Of the holes, nodes whose place along their row ([`super::row_strain`]) fell inside
-    /// a hole of the row.
+    /// a hole of the row or more than 2 mm past its ends.
     pub nodes_off_rows: usize,
     /// u (mm) of the station the rows were laid out from (the middle of the contact), `None`
     /// when they were anchored at their ends ([`RowAnchor`]).

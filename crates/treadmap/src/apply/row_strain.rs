@@ -451,11 +451,15 @@ fn walk_column(
         } else {
             0.0
         };
-        if target < s0 - before || target > s1 + after || s1 <= s0 {
+        if target < s0 - before || target > s1 + after {
             sources[r as usize] = RowSource::dropped();
             continue;
         }
-        let t = (target - s0) / (s1 - s0);
+        let t = if s1 > s0 {
+            (target - s0) / (s1 - s0)
+        } else {
+            0.0
+        };
         let (from, to) = (measured[m], measured[m + 1]);
         let across_hole = to - from > 1 && t > 0.0 && t < 1.0;
         sources[r as usize] = if across_hole {
