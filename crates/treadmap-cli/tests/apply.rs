@@ -293,14 +293,73 @@ fn plate_through_the_cloud(root: &Path) -> [f64; 4] {
 }
 
 fn compression_of(dir: &Path, estimate: &str) -> Vec<f64> {
+    field_of(dir, estimate, "compression")
+}
+
+fn field_of(dir: &Path, estimate: &str, name: &str) -> Vec<f64> {
     let mesh = treadmap_io::read_scan(&dir.join(estimate)).unwrap().mesh;
     mesh.vertices
         .fields
         .iter()
-        .find(|f| f.name == "compression")
-        .unwrap_or_else(|| panic!("{estimate} has no compression field"))
+        .find(|f| f.name == name)
+        .unwrap_or_else(|| panic!("{estimate} has no {name} field"))
         .values
         .clone()
+}
+
+#[test]
+fn rows_are_anchored_at_the_middle_of_the_contact() {
+    let dir = suite();
+    let run = apply_plate_30(
+        dir,
+        "anchor_contact.ply",
+        &["--json", "anchor_contact.json"],
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let json = read_json(dir, "anchor_contact.json");
+    assert_eq!(json["row_anchor"], "contact");
+    let anchor_u = json["summary"]["rows_anchored_at_u"].as_f64().unwrap();
+    // The plate's contact is in the middle of the view: the anchor is in its middle third.
+    let u = field_of(dir, "anchor_contact.ply", "u");
+    let (lo, hi) = u
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &x| {
+            (lo.min(x), hi.max(x))
+        });
+    eprintln!("plate:30: rows anchored at u = {anchor_u:.1} mm, view u {lo:.1}…{hi:.1} mm");
+    let third = (hi - lo) / 3.0;
+    assert!((lo + third..=hi - third).contains(&anchor_u), "{anchor_u}");
+    // Fitted between their ends instead: said so, and a different estimate.
+    let run = apply_plate_30(
+        dir,
+        "anchor_ends.ply",
+        &["--row-anchor", "ends", "--json", "anchor_ends.json"],
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let json = read_json(dir, "anchor_ends.json");
+    assert_eq!(json["row_anchor"], "ends");
+    assert!(json["summary"]["rows_anchored_at_u"].is_null());
+    let read = |f: &str| treadmap_io::read_scan(&dir.join(f)).unwrap().mesh;
+    assert_ne!(
+        read("anchor_contact.ply").positions(),
+        read("anchor_ends.ply").positions()
+    );
+    // Both are real estimates of the plate.
+    for estimate in ["anchor_contact.ply", "anchor_ends.ply"] {
+        let error = against_truth(dir, estimate);
+        assert!(
+            error["rms_mm"].as_f64().unwrap() < 0.8,
+            "{estimate}: {error}"
+        );
+    }
+    // The rows' anchor means nothing with the nodes left on their sections.
+    let run = apply_plate_30(
+        dir,
+        "anchor_bad.ply",
+        &["--row-anchor", "ends", "--nodes-on-sections"],
+    );
+    assert_eq!(run.code, 2, "{}", run.stderr);
+    assert!(!dir.join("anchor_bad.ply").exists());
 }
 
 #[test]
