@@ -66,16 +66,17 @@ impl CentrelineShift {
         // Each tag's 0.2 mm of noise is as large as the shift on a light load: a straight
         // line through each tag and its neighbours (two each side) keeps a trend and takes
         // the noise down by √5. One each side and three were tried: see SMOOTHING_NEIGHBOURS.
-        let outlier_free: Vec<(f64, f64)> = samples.clone();
-        for (i, sample) in samples.iter_mut().enumerate() {
-            let window = &outlier_free[i.saturating_sub(SMOOTHING_NEIGHBOURS)
-                ..(i + SMOOTHING_NEIGHBOURS + 1).min(outlier_free.len())];
-            sample.1 = line_at(window, sample.0);
-        }
+        let smoothed = (0..samples.len())
+            .map(|i| {
+                let window = &samples[i.saturating_sub(SMOOTHING_NEIGHBOURS)
+                    ..(i + SMOOTHING_NEIGHBOURS + 1).min(samples.len())];
+                (samples[i].0, line_at(window, samples[i].0))
+            })
+            .collect();
         CentrelineShift {
             origin_u,
             circumference,
-            along_u: Interp1::new(samples, None),
+            along_u: Interp1::new(smoothed, None),
         }
     }
 

@@ -530,26 +530,22 @@ impl Estimator {
             });
         }
 
-        // 4. The chart again: anchors at every visible tag the map knows.
+        // 4. The chart again: anchors at every visible tag the map knows. The centreline
+        // height follows the reference tags, shifted along the axle by as much as the tags
+        // seen moved, each at its own u.
         self.anchors.clear();
-        for t in tags.iter() {
-            if let Some(&(_, u)) = self.tag_u.iter().find(|(id, _)| *id == t.id) {
-                let p = view_from_camera * t.centre;
-                self.anchors.push(TagAnchor {
-                    id: t.id,
-                    u,
-                    theta: p.y.atan2(p.x),
-                });
-            }
-        }
-        // The centreline height follows the reference tags, shifted along the axle by as much
-        // as the tags seen moved, each at its own u.
         self.tag_shifts.clear();
         for t in tags.iter() {
-            if let (Some(reference), Some(&(_, u))) = (
-                self.reference_tags.get(t.id),
-                self.tag_u.iter().find(|(id, _)| *id == t.id),
-            ) {
+            let Some(&(_, u)) = self.tag_u.iter().find(|(id, _)| *id == t.id) else {
+                continue;
+            };
+            let p = view_from_camera * t.centre;
+            self.anchors.push(TagAnchor {
+                id: t.id,
+                u,
+                theta: p.y.atan2(p.x),
+            });
+            if let Some(reference) = self.reference_tags.get(t.id) {
                 self.tag_shifts.push(TagShift {
                     u,
                     shift_mm: (wheel_from_camera * t.centre).z - reference.centre.z,
