@@ -73,6 +73,8 @@ fn main() -> Result<()> {
         for (p, c) in mesh.vertices.positions.iter_mut().zip(compression) {
             *p -= true_plane.normal * c;
         }
+        // Moved back already: `contact --uncompressed` must not take it back a second time.
+        mesh.vertices.remove_field("compression");
         mesh
     };
     let estimate = if args[2] == "unloaded" {
@@ -210,8 +212,11 @@ impl<'a> Diagnosis<'a> {
             |f: &dyn Fn(usize) -> bool| (0..t.len()).filter(|&i| f(i)).count() as f64 * cell;
         let (est, truth_in_view) = (count(&|i| e[i]), count(&|i| t[i]));
         let iou = count(&|i| e[i] && t[i]) / count(&|i| e[i] || t[i]);
+        // Where the estimate has a surface: what the estimate says, without its holes.
+        let measured = |i: usize| !self.raster().clearance[i].is_nan();
+        let iou_measured = count(&|i| e[i] && t[i]) / count(&|i| measured(i) && (e[i] || t[i]));
         println!(
-            "areas: truth.json {truth_area:.0} mm², truth contact {truth_in_view:.0}, estimate {est:.0} ({:+.1} % vs truth.json); mask IoU {iou:.3}",
+            "areas: truth.json {truth_area:.0} mm², truth contact {truth_in_view:.0}, estimate {est:.0} ({:+.1} % vs truth.json); mask IoU {iou:.3} ({iou_measured:.3} where the estimate has a surface)",
             100.0 * (est - truth_area) / truth_area
         );
     }

@@ -180,7 +180,8 @@ pub struct ContactPatch {
 pub struct TopFaceSummary {
     /// Largest height above the local top face counted as contact (mm).
     pub window_mm: f64,
-    /// Area beyond the obstacle left out as rounded edges and wall tops (mm²).
+    /// Area beyond the obstacle left out: rounded edges, wall tops, and faces whose plane
+    /// lies short of the obstacle (mm²).
     pub fringe_area_mm2: f64,
     /// For an estimate pressed onto its obstacle (a `compression` field): the vertices whose
     /// compression was taken back out before the top face was found.
@@ -300,31 +301,21 @@ pub fn measure_contact(
         measure_footprint(&raster, tolerance).ok_or_else(|| nothing_near(&clearance, tolerance))?;
     let (real_contact_mask, top_face, pressed_clearance) = if options.uncompressed {
         let face = top_face_contact(&raster, uncertainty.band_mm);
-        let pressed: Vec<f32> = raster
-            .clearance
-            .iter()
-            .zip(&face.height_above_face)
-            .zip(&face.mask)
-            .map(|((&c, &h), &touching)| match (touching, h.is_nan()) {
-                (true, _) => 0.0,
-                (false, true) => c,
-                (false, false) => h,
-            })
-            .collect();
         uncertainty.sigma_mm = face.sigma_mm;
         uncertainty.samples = face.samples;
-        let beyond = raster
+        let band = uncertainty.band_mm as f32;
+        let left_out = raster
             .clearance
             .iter()
-            .filter(|&&c| c <= uncertainty.band_mm as f32)
+            .zip(&face.mask)
+            .filter(|&(&c, &touching)| c <= band && !touching)
             .count();
-        let kept = face.mask.iter().filter(|&&m| m).count();
         let summary = TopFaceSummary {
             window_mm: face.window_mm,
-            fringe_area_mm2: (beyond - kept) as f64 * raster.cell_area(),
+            fringe_area_mm2: left_out as f64 * raster.cell_area(),
             compression_taken_back,
         };
-        (face.mask, Some(summary), Some(pressed))
+        (face.mask, Some(summary), Some(face.pressed_clearance))
     } else {
         (contact_mask(&raster, uncertainty.band_mm), None, None)
     };

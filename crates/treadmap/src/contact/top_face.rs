@@ -9,12 +9,19 @@
 //! edge pressed 0.65 mm in). On the synthetic agri plates that fringe is a quarter of the
 //! area beyond the plate even for the exact unloaded surface.
 //!
-//! So the contact of such an estimate is the part beyond the obstacle that lies on the top
-//! face: within a window of the local plane of the surface beyond the obstacle, fitted over a
-//! few mm round each point with everything above it trimmed away (a rounded edge or a wall
-//! only ever rises above the face it belongs to). The window follows the estimate's roughness
-//! on the top face (2σ, σ from the residuals below the local planes, which no edge reaches),
-//! so an exact surface keeps only the face and a noisy one is not torn apart.
+//! So the contact of such an estimate is the part of the top face that lies at or beyond the
+//! obstacle. The face is the local plane of the surface at, beyond or just short of the
+//! obstacle, fitted over a few mm round each point with everything above it trimmed away (a
+//! rounded edge or a wall only ever rises above the face it belongs to); a point is on it
+//! within a window that follows the estimate's roughness on the top face (2σ, σ from the
+//! residuals below the local planes, which no edge reaches), so an exact surface keeps only
+//! the face and a noisy one is not torn apart.
+//!
+//! Whether the face is beyond the obstacle is read from that plane, not from each point's own
+//! clearance: where a block is pressed in by less than the estimate's roughness (at the edge of
+//! the contact, and over most of the footprint of a tyre with thin tread), deciding point by
+//! point tore its face into specks in and out of contact. The plane is fitted to the face's
+//! points on both sides of the line where it crosses the obstacle, and cuts it there.
 
 use super::raster::ClearanceRaster;
 use super::{MIN_REAL_BAND_MM, REAL_BAND_SIGMAS};
@@ -32,6 +39,11 @@ const FIT_SAMPLE_MM: f64 = 0.5;
 /// Window of the first pass, before the roughness is known (mm): wide enough for the noise
 /// of a scanned estimate, narrow enough to leave most of a fringe out of the fits.
 const FIRST_WINDOW_MM: f64 = 0.5;
+/// How far short of the obstacle the surface is still fitted as part of a top face (mm):
+/// several times the roughness of a scanned estimate's faces (σ 0.01–0.1 mm), so that a face
+/// crossing the obstacle is fitted on both sides of the crossing. (0.25 and 0.5 mm gave the
+/// same masks to within 0.3 % IoU on the synthetic plates.)
+const FACE_MARGIN_MM: f64 = 0.5;
 /// Passes of "fit with the window, σ from the residuals, window = 2σ".
 const PASSES: usize = 3;
 /// Trimming rounds of one local fit.
@@ -45,17 +57,29 @@ const SLOPE_RIDGE_MM2: f64 = 1e-3;
 /// The top-face contact of an uncompressed estimate.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TopFace {
-    /// Raster cells in contact (beyond the obstacle and on the top face).
+    /// Raster cells in contact (on a top face that lies at or beyond the obstacle).
     pub mask: Vec<bool>,
-    /// Per raster cell beyond the obstacle: its height above the local top face (mm), the gap
-    /// it would have to the obstacle with the lug pressed in (0 on the face). NaN elsewhere.
+    /// Per raster cell at, beyond or within [`FACE_MARGIN_MM`] of the obstacle: its height
+    /// above the local top face (mm; 0 on the face). NaN elsewhere.
     pub height_above_face: Vec<f32>,
+    /// Per raster cell: the clearance with the pressed lugs taken back, that is the cell's
+    /// clearance less how far its top face lies beyond the obstacle (0 on a face in contact,
+    /// the height above the face on the rounded edges and wall tops of a pressed lug, the
+    /// clearance itself elsewhere). NaN where the estimate has no surface.
+    pub pressed_clearance: Vec<f32>,
     /// Roughness of the estimate on the top face (mm, 1σ).
     pub sigma_mm: f64,
     /// Residuals σ was estimated from.
     pub samples: usize,
     /// Largest height above the local top face still counted as contact (mm).
     pub window_mm: f64,
+}
+
+/// One raster cell judged against its local top face.
+struct JudgedCell {
+    height_above_face: f32,
+    pressed_clearance: f32,
+    contact: bool,
 }
 
 /// A local plane `level + slope · (p − centre)` in plane coordinates (mm).
@@ -102,7 +126,10 @@ fn fit_plane(samples: &[[f64; 3]], keep: &[bool], centre: [f64; 2]) -> Option<Lo
 }
 
 /// The plane of the lowest sheet among `samples`: least squares, then again without what lies
-/// more than `window` above, until nothing changes.
+/// more than `window` above, until nothing changes. Trimmed only from above, it lies low by a
+/// share of the roughness (the noise's upper tail is cut, its lower kept). Refitted to the
+/// points within the window on both sides, the suites' suv estimates lost 1–3 % of their
+/// contact area and the agri's masks gained nothing, so the bias is left.
 fn trimmed_plane(samples: &[[f64; 3]], centre: [f64; 2], window: f64) -> Option<LocalPlane> {
     let mut keep = vec![true; samples.len()];
     let mut plane = fit_plane(samples, &keep, centre)?;
@@ -124,10 +151,11 @@ fn trimmed_plane(samples: &[[f64; 3]], centre: [f64; 2], window: f64) -> Option<
     Some(plane)
 }
 
-/// The cells with clearance ≤ `band` that lie on the top face (see the module docs).
+/// The cells on a top face whose local plane lies within `band` of the obstacle or beyond it
+/// (see the module docs).
 pub fn top_face_contact(raster: &ClearanceRaster, band: f64) -> TopFace {
-    let band32 = band as f32;
-    let candidate: Vec<bool> = raster.clearance.iter().map(|&c| c <= band32).collect();
+    let fitted_band = (band + FACE_MARGIN_MM) as f32;
+    let candidate: Vec<bool> = raster.clearance.iter().map(|&c| c <= fitted_band).collect();
     let res = raster.resolution_mm;
     let k = ((FIT_CELL_MM / res).round() as usize).max(1);
     let step = ((FIT_SAMPLE_MM / res).round() as usize).max(1);
@@ -216,32 +244,156 @@ pub fn top_face_contact(raster: &ClearanceRaster, band: f64) -> TopFace {
     for (&c, plane) in occupied.iter().zip(planes) {
         plane_of[c] = plane;
     }
-    let height_above_face: Vec<f32> = (0..raster.clearance.len())
+    let judged: Vec<JudgedCell> = (0..raster.clearance.len())
         .into_par_iter()
         .map(|i| {
+            let clearance = raster.clearance[i] as f64;
             if !candidate[i] {
-                return f32::NAN;
+                return JudgedCell {
+                    height_above_face: f32::NAN,
+                    pressed_clearance: clearance as f32,
+                    contact: false,
+                };
             }
             let (col, row) = (i % raster.cols, i / raster.cols);
-            match plane_of[(row / k) * cols + col / k] {
-                Some(plane) => {
-                    (raster.clearance[i] as f64 - plane.at(raster.cell_centre(col, row))).max(0.0)
-                        as f32
-                }
-                // Too little beyond the obstacle round it for a face: nothing to trim.
-                None => 0.0,
+            // Too little round it for a face: the cell is its own face, nothing to trim.
+            let face = plane_of[(row / k) * cols + col / k]
+                .map_or(clearance, |plane| plane.at(raster.cell_centre(col, row)));
+            let height = (clearance - face).max(0.0);
+            let contact = face <= band && height <= window;
+            JudgedCell {
+                height_above_face: height as f32,
+                pressed_clearance: if contact {
+                    0.0
+                } else {
+                    (height + face.max(0.0)) as f32
+                },
+                contact,
             }
         })
         .collect();
-    let mask = height_above_face
-        .iter()
-        .map(|&h| h <= window as f32)
-        .collect();
     TopFace {
-        mask,
-        height_above_face,
+        mask: judged.iter().map(|j| j.contact).collect(),
+        height_above_face: judged.iter().map(|j| j.height_above_face).collect(),
+        pressed_clearance: judged.iter().map(|j| j.pressed_clearance).collect(),
         sigma_mm: sigma,
         samples: count,
         window_mm: window,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::{Plane, PlaneFrame};
+    use crate::geometry::{Point, Vector};
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+    use rand_distr::{Distribution, Normal};
+
+    /// Side of the test block (mm).
+    const BLOCK_MM: f64 = 30.0;
+
+    /// A 30 mm block face in a 60 mm raster of 0.25 mm cells, its clearance running from
+    /// −`tilt`/2 to +`tilt`/2 across x (crossing the obstacle at x = 0), with noise of `sigma`
+    /// constant over 1 mm patches (an estimate's roughness is correlated over its mesh's
+    /// spacing); grooves 5 mm clear round it.
+    fn tilted_block(tilt: f64, sigma: f64, seed: u64) -> ClearanceRaster {
+        const HALF_BLOCK_MM: f64 = 0.5 * BLOCK_MM;
+        const GROOVE_MM: f32 = 5.0;
+        let resolution = 0.25;
+        let n = 240;
+        let x0 = -30.0;
+        let plane = Plane {
+            normal: Vector::z(),
+            offset: 0.0,
+        };
+        let mut raster = ClearanceRaster {
+            frame: PlaneFrame::with_any_axes(&plane, Point::origin()),
+            resolution_mm: resolution,
+            cols: n,
+            rows: n,
+            x0,
+            y0: x0,
+            clearance: vec![GROOVE_MM; n * n],
+            u: None,
+            v: None,
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let normal = Normal::new(0.0, sigma.max(1e-12)).unwrap();
+        let patches: Vec<f64> = (0..(n / 4) * (n / 4))
+            .map(|_| {
+                if sigma > 0.0 {
+                    normal.sample(&mut rng)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        for row in 0..n {
+            for col in 0..n {
+                let [x, y] = raster.cell_centre(col, row);
+                if x.abs() < HALF_BLOCK_MM && y.abs() < HALF_BLOCK_MM {
+                    let face = tilt * x / (2.0 * HALF_BLOCK_MM);
+                    raster.clearance[row * n + col] =
+                        (face + patches[(row / 4) * (n / 4) + col / 4]) as f32;
+                }
+            }
+        }
+        raster
+    }
+
+    /// Share of the block's cells (away from its own outline) where `mask` says contact
+    /// exactly where the face itself lies within `band` of the obstacle or beyond it (x <
+    /// `cut`).
+    fn agreement(raster: &ClearanceRaster, cut: f64, mask: impl Fn(usize) -> bool) -> f64 {
+        let (mut agree, mut total) = (0usize, 0usize);
+        for row in 0..raster.rows {
+            for col in 0..raster.cols {
+                let [x, y] = raster.cell_centre(col, row);
+                if x.abs() < 14.0 && y.abs() < 14.0 {
+                    total += 1;
+                    agree += usize::from(mask(row * raster.cols + col) == (x < cut));
+                }
+            }
+        }
+        agree as f64 / total as f64
+    }
+
+    #[test]
+    fn a_face_pressed_in_less_than_its_roughness_is_cut_where_its_plane_crosses_the_obstacle() {
+        // A block at the edge of the contact, 0.1 mm into the obstacle at one side and
+        // 0.1 mm short of it at the other, with 0.04 mm of roughness: cell by cell, its
+        // clearance says "beyond" at random over most of the face; its plane says it once
+        // (what it misses is the cells rougher than the window, and under a mm at the cut,
+        // where the trimmed plane's low bias moves the crossing).
+        const TILT_MM: f64 = 0.2;
+        let band = crate::contact::MIN_REAL_BAND_MM;
+        let cut = band * BLOCK_MM / TILT_MM;
+        for seed in 1..=3 {
+            let raster = tilted_block(TILT_MM, 0.04, seed);
+            let face = top_face_contact(&raster, band);
+            let by_plane = agreement(&raster, cut, |i| face.mask[i]);
+            let by_cell = agreement(&raster, cut, |i| raster.clearance[i] <= band as f32);
+            assert!(
+                by_plane > 0.94,
+                "seed {seed}: {by_plane} (cell by cell {by_cell})"
+            );
+            assert!(by_cell < 0.86, "seed {seed}: {by_cell}");
+            // The face in contact reads 0 pressed in; the grooves keep their clearance.
+            for (i, &c) in raster.clearance.iter().enumerate() {
+                let p = face.pressed_clearance[i];
+                if face.mask[i] {
+                    assert_eq!(p, 0.0, "cell {i}");
+                } else if c > 1.0 {
+                    assert_eq!(p, c, "cell {i}");
+                }
+            }
+        }
+        // An exact face is cut at the crossing to within a cell.
+        let raster = tilted_block(TILT_MM, 0.0, 1);
+        let face = top_face_contact(&raster, band);
+        let exact = agreement(&raster, cut, |i| face.mask[i]);
+        assert!(exact > 0.99, "{exact}");
     }
 }
