@@ -17,7 +17,8 @@
 //! turned about its contact's centre to the orientation of the area-weighted least squares on
 //! everything beyond it and up to W mm above it, iterated). `--variants` prints the other
 //! orientations tried, fitted on the raster of PLANE.
-//! Writes OUT_PREFIX_overlay.png (black: both in contact; red: truth only; blue: estimate
+//! Writes OUT_PREFIX_print.png (the truth's contact as a 100 dpi ink print, as the demo
+//! renders it), OUT_PREFIX_overlay.png (black: both in contact; red: truth only; blue: estimate
 //! only; yellow: no estimate surface; grey: clearance) and OUT_PREFIX_diff.png (estimate minus
 //! unloaded clearance, ±0.5 mm, red where the estimate is further from the plate).
 
@@ -26,6 +27,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde_json::Value;
 use std::collections::VecDeque;
 use std::path::Path;
+use treadmap::contact::analytic::{PrintRendering, scan_footprint};
 use treadmap::contact::{
     ClearanceRaster, ContactOptions, ContactPatch, Plane, measure_contact, top_face_contact,
 };
@@ -136,6 +138,19 @@ fn main() -> Result<()> {
         },
     )?;
     let unloaded = measure_contact(&unloaded_mesh, &uncompressed(Some(true_plane)))?;
+    // The truth's contact as a scanned ink print (100 dpi, noise, a smudge, turned 3°,
+    // mirrored), for `contact --print OUT_PREFIX_print.png --print-dpi 100`.
+    let rendering = PrintRendering::default();
+    let scan = scan_footprint(
+        &truth_patch.raster,
+        &truth_patch.real_contact_mask,
+        &rendering,
+    );
+    let mut print = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
+    for (pixel, &l) in print.pixels.chunks_mut(3).zip(&scan.luminance) {
+        pixel.fill((l * 255.0).round() as u8);
+    }
+    write_png(Path::new(&format!("{}_print.png", args[4])), &print)?;
     let d = Diagnosis::new(&truth_patch, &patch, &unloaded);
     d.plane(&true_plane, &centre);
     d.areas(truth_area);

@@ -240,6 +240,8 @@ fn print_with_noise_smudge_and_rotation() {
         Some(0.0),
         "{print}"
     );
+    // No hole: the IoU where the estimate has a surface is the IoU.
+    assert_eq!(print["iou_where_measured"].as_f64(), Some(iou), "{print}");
     let area = print["area_mm2"].as_f64().unwrap();
     assert!(
         relative(area, tread.contact_area(0.0)).abs() < 0.02,

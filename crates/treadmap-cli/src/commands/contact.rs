@@ -284,6 +284,8 @@ struct PrintJson {
     ink_without_estimate_mm2: f64,
     /// Against the real-contact footprint (the print was aligned to it).
     iou: f64,
+    /// The same where the estimate has a surface (the ink over its holes left out).
+    iou_where_measured: f64,
     /// Against the tolerance-band footprint, same alignment.
     iou_tolerance_band: f64,
     rotation_deg: f64,
@@ -531,6 +533,7 @@ fn report(
             stray_ink_regions: c.stray_ink_regions,
             ink_without_estimate_mm2: c.ink_without_estimate_mm2,
             iou: c.iou,
+            iou_where_measured: c.iou_where_measured,
             iou_tolerance_band: c.iou_other,
             rotation_deg: c.rotation_deg,
             mirrored: c.mirrored,
@@ -858,8 +861,8 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
         }
         if p.ink_without_estimate_mm2 > 0.0 {
             println!(
-                "  {:.0} mm² of the print's ink lies where the estimate has no surface",
-                p.ink_without_estimate_mm2
+                "  {:.0} mm² of the print's ink lies where the estimate has no surface (IoU {:.3} without it)",
+                p.ink_without_estimate_mm2, p.iou_where_measured
             );
         }
     }

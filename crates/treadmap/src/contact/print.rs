@@ -237,6 +237,9 @@ pub struct PrintComparison {
     /// estimate, or beyond its edge): the estimate cannot say whether that touched (mm²;
     /// counted in the IoU as not matched).
     pub ink_without_estimate_mm2: f64,
+    /// Intersection over union where the estimate has a surface: `iou` without that ink, so
+    /// that a hole in the camera's cloud over the contact does not read as estimation error.
+    pub iou_where_measured: f64,
 }
 
 /// Cell of the grid the global alignment search runs on (mm): fine enough to tell lugs and
@@ -814,7 +817,8 @@ pub fn compare_print(
             regions: stray_regions,
         });
     }
-    let iou = ink.iou(&samples.fine, &placement);
+    let overlap = ink.overlap(&samples.fine, &placement);
+    let iou = overlap / (samples.fine.area + ink.area - overlap);
     let other_samples = fine_samples(raster, other);
     let iou_other = if other_samples.points.is_empty() {
         0.0
@@ -829,6 +833,9 @@ pub fn compare_print(
                 .is_none_or(|(col, row)| raster.clearance[row * raster.cols + col].is_nan())
         })
         .count();
+    let without_estimate_mm2 = without_estimate as f64 * pixel_area;
+    let iou_where_measured =
+        overlap / (samples.fine.area + (ink.area - without_estimate_mm2).max(0.0) - overlap);
     let degrees = placement.rotation.to_degrees().rem_euclid(360.0);
     Ok(PrintComparison {
         area_mm2: ink.area,
@@ -843,7 +850,8 @@ pub fn compare_print(
         mirrored: placement.mirrored,
         stray_ink_mm2: stray_mm2,
         stray_ink_regions: stray_regions,
-        ink_without_estimate_mm2: without_estimate as f64 * pixel_area,
+        ink_without_estimate_mm2: without_estimate_mm2,
+        iou_where_measured,
     })
 }
 

@@ -600,6 +600,12 @@ fn stray_ink_is_left_out_and_missing_contact_is_not() {
         (comparison.ink_without_estimate_mm2 - in_hole).abs() < 0.05 * in_hole,
         "{comparison:?}"
     );
+    // Without the ink over the hole only the missing block counts against it.
+    let measured = footprint / (footprint + extra);
+    assert!(
+        (comparison.iou_where_measured - measured).abs() < 0.01,
+        "{comparison:?} against {measured}"
+    );
 }
 
 #[test]
