@@ -1,6 +1,6 @@
 //! `contact` on the synthetic plate scenarios against their ground truth — the issue's "done
-//! when" figures. It needs `treadmap synth` (and, for the estimates, `bake` and `apply`),
-//! which are not on main yet, so it is ignored until they land:
+//! when" figures. It synthesizes, bakes and estimates the full-size agri suite (several
+//! minutes on two cores), so it is ignored in the test suite; run it with:
 //!
 //! ```sh
 //! cargo test --release -p treadmap-cli --test contact_synth -- --ignored --nocapture
@@ -87,7 +87,7 @@ fn real_area(json: &Value) -> f64 {
 }
 
 #[test]
-#[ignore = "needs `treadmap synth` (and bake/apply for the estimates); run with --ignored"]
+#[ignore = "full-size synth, bake and apply: several minutes; run with --ignored"]
 fn plate_scenarios_against_truth() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
