@@ -220,6 +220,7 @@ fn bad_scenarios_and_options_are_usage_errors() {
         ("--scenarios", "plate:0", "deflection"),
         ("--noise", "-1", "negative"),
         ("--resolution", "0", "more than 0"),
+        ("--truth-resolution", "-0.5", "more than 0"),
     ] {
         let mut args = vec![
             "synth",
@@ -279,4 +280,43 @@ fn bad_output_fails_cleanly_and_leaves_nothing() {
         run.stderr
     );
     assert!(!dir.path().join("fresh").exists());
+}
+
+#[test]
+fn a_finer_truth_leaves_the_reference_and_the_measurements_as_they_are() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = fast(dir.path(), "a", "3", &[]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let run = fast(dir.path(), "b", "3", &["--truth-resolution", "3"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let (a, b) = (files(&dir.path().join("a")), files(&dir.path().join("b")));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (name, bytes) in &a {
+        if !name.ends_with("outer_truth.ply") && !name.ends_with("/truth.json") {
+            assert!(
+                b[name] == *bytes,
+                "{name} changed with the truth's resolution"
+            );
+        }
+    }
+    let truth = |root: &str| -> (usize, serde_json::Value) {
+        let case = dir.path().join(root).join("plate_20");
+        let mesh = treadmap_io::read_scan(&case.join("outer_truth.ply"))
+            .unwrap()
+            .mesh;
+        let json = std::fs::read_to_string(case.join("truth.json")).unwrap();
+        (mesh.vertices.len(), serde_json::from_str(&json).unwrap())
+    };
+    let ((coarse, coarse_json), (fine, fine_json)) = (truth("a"), truth("b"));
+    // Half the edge: about four times the vertices, the same exact contact.
+    assert!(fine > 3 * coarse, "{fine} against {coarse}");
+    assert_eq!(coarse_json["contact"], fine_json["contact"]);
+    assert_eq!(
+        coarse_json["wheel_from_camera"],
+        fine_json["wheel_from_camera"]
+    );
+    assert_eq!(
+        fine_json["options"]["case"]["measurement"]["truth_edge_mm"].as_f64(),
+        Some(3.0)
+    );
 }

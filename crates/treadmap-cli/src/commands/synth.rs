@@ -40,6 +40,11 @@ pub struct SynthArgs {
     /// outside gets a third more.
     #[arg(long, value_parser = positive)]
     resolution: Option<f64>,
+    /// Edge length of outer_truth.ply alone (mm; after --resolution): a truth finer than the
+    /// reference scan, to score contact footprints against (the default 1.5 mm truth's contact
+    /// is 2–9 % short of truth.json's exact area; 0.5 mm is within 2.5 %).
+    #[arg(long, value_parser = positive)]
+    truth_resolution: Option<f64>,
     /// Points in each inner cloud (before holes).
     #[arg(long)]
     points: Option<usize>,
@@ -122,6 +127,9 @@ fn options(args: &SynthArgs) -> SynthOptions {
         o.reference.edge_mm = r;
         m.truth_edge_mm = r;
         m.outer_edge_mm = r * 4.0 / 3.0;
+    }
+    if let Some(r) = args.truth_resolution {
+        m.truth_edge_mm = r;
     }
     if let Some(p) = args.points {
         m.inner_points = p;
