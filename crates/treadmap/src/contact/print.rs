@@ -464,9 +464,13 @@ impl<'a> Ink<'a> {
     }
 
     fn iou(&self, samples: &Samples, placement: &Placement) -> f64 {
-        let overlap = self.overlap(samples, placement);
-        overlap / (samples.area + self.area - overlap)
+        intersection_over_union(self.overlap(samples, placement), samples.area, self.area)
     }
+}
+
+/// Intersection over union of two regions of areas `a` and `b` that overlap by `overlap`.
+fn intersection_over_union(overlap: f64, a: f64, b: f64) -> f64 {
+    overlap / (a + b - overlap)
 }
 
 /// Centres of the `ink` pixels in print coordinates (mm): x right, y up from the lower left.
@@ -818,7 +822,7 @@ pub fn compare_print(
         });
     }
     let overlap = ink.overlap(&samples.fine, &placement);
-    let iou = overlap / (samples.fine.area + ink.area - overlap);
+    let iou = intersection_over_union(overlap, samples.fine.area, ink.area);
     let other_samples = fine_samples(raster, other);
     let iou_other = if other_samples.points.is_empty() {
         0.0
@@ -834,8 +838,11 @@ pub fn compare_print(
         })
         .count();
     let without_estimate_mm2 = without_estimate as f64 * pixel_area;
-    let iou_where_measured =
-        overlap / (samples.fine.area + (ink.area - without_estimate_mm2).max(0.0) - overlap);
+    let iou_where_measured = intersection_over_union(
+        overlap,
+        samples.fine.area,
+        (ink.area - without_estimate_mm2).max(0.0),
+    );
     let degrees = placement.rotation.to_degrees().rem_euclid(360.0);
     Ok(PrintComparison {
         area_mm2: ink.area,

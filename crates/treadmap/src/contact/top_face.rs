@@ -41,8 +41,8 @@ const FIT_SAMPLE_MM: f64 = 0.5;
 const FIRST_WINDOW_MM: f64 = 0.5;
 /// How far short of the obstacle the surface is still fitted as part of a top face (mm):
 /// several times the roughness of a scanned estimate's faces (σ 0.01–0.1 mm), so that a face
-/// crossing the obstacle is fitted on both sides of the crossing. (0.25 and 0.5 mm gave the
-/// same masks to within 0.3 % IoU on the synthetic plates.)
+/// crossing the obstacle is fitted on both sides of the crossing. (0.25 mm gave masks within
+/// 0.006 IoU of these on the synthetic plates, most a little lower.)
 const FACE_MARGIN_MM: f64 = 0.5;
 /// Passes of "fit with the window, σ from the residuals, window = 2σ".
 const PASSES: usize = 3;
@@ -291,15 +291,15 @@ mod tests {
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
 
-    /// Side of the test block (mm).
+    /// Side of the test block (mm), and its half.
     const BLOCK_MM: f64 = 30.0;
+    const HALF_BLOCK_MM: f64 = 0.5 * BLOCK_MM;
 
     /// A 30 mm block face in a 60 mm raster of 0.25 mm cells, its clearance running from
     /// −`tilt`/2 to +`tilt`/2 across x (crossing the obstacle at x = 0), with noise of `sigma`
     /// constant over 1 mm patches (an estimate's roughness is correlated over its mesh's
     /// spacing); grooves 5 mm clear round it.
     fn tilted_block(tilt: f64, sigma: f64, seed: u64) -> ClearanceRaster {
-        const HALF_BLOCK_MM: f64 = 0.5 * BLOCK_MM;
         const GROOVE_MM: f32 = 5.0;
         let resolution = 0.25;
         let n = 240;
@@ -351,7 +351,8 @@ mod tests {
         for row in 0..raster.rows {
             for col in 0..raster.cols {
                 let [x, y] = raster.cell_centre(col, row);
-                if x.abs() < 14.0 && y.abs() < 14.0 {
+                let inside = HALF_BLOCK_MM - 1.0;
+                if x.abs() < inside && y.abs() < inside {
                     total += 1;
                     agree += usize::from(mask(row * raster.cols + col) == (x < cut));
                 }
