@@ -9,7 +9,7 @@
 //! fitted as a linear function of the grid offsets (two tangents, their cross product).
 
 use crate::geometry::{Point, Vector};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Matrix3;
 use rayon::prelude::*;
 
 /// A valid node this many nodes or fewer from an invalid one of the grid, along u or v, is at
@@ -37,8 +37,6 @@ pub struct RimNodes<'a> {
 pub struct RimNormals {
     /// Whether each node is at a rim.
     at_rim: Vec<bool>,
-    /// Per column: the station of the last invalid node seen in the sweep.
-    last_invalid: Vec<usize>,
     fixes: Vec<(usize, Vector)>,
 }
 
@@ -78,60 +76,42 @@ impl RimNormals {
     }
 
     /// `at_rim[k]`: node k is valid and an invalid node lies within [`RIM_REACH`] of it along
-    /// its station (v) or its column (u), inside the grid.
+    /// its station (v) or its column (u), inside the grid. Each station is marked on its own,
+    /// in parallel, from the stations within reach (a sequential sweep along u took as long as
+    /// the window fits).
     fn mark_rims(&mut self, valid: &[bool], stations: usize, columns: usize) {
         let n = stations * columns;
         self.at_rim.clear();
         self.at_rim.resize(n, false);
-        // Along v, within each station.
         self.at_rim
             .par_chunks_mut(columns)
-            .zip(valid.par_chunks(columns))
-            .for_each(|(rim, valid)| mark_along(valid, rim));
-        // Along u, a sweep over the stations each way.
-        for forward in [true, false] {
-            self.last_invalid.clear();
-            self.last_invalid.resize(columns, usize::MAX);
-            for step in 0..stations {
-                let r = if forward { step } else { stations - 1 - step };
-                let row = r * columns;
-                for j in 0..columns {
-                    if !valid[row + j] {
-                        self.last_invalid[j] = r;
-                    } else if self.last_invalid[j] != usize::MAX
-                        && self.last_invalid[j].abs_diff(r) <= RIM_REACH
-                    {
-                        self.at_rim[row + j] = true;
-                    }
-                }
-            }
-        }
+            .enumerate()
+            .for_each(|(r, rim)| mark_station(valid, stations, columns, r, rim));
     }
 }
 
-/// Marks the valid entries of one line within [`RIM_REACH`] of an invalid one.
-fn mark_along(valid: &[bool], rim: &mut [bool]) {
-    let len = valid.len();
-    for (j, &ok) in valid.iter().enumerate() {
-        if ok {
+/// Marks the valid nodes of station `r` that have an invalid node within [`RIM_REACH`] along
+/// the station or along their column.
+fn mark_station(valid: &[bool], stations: usize, columns: usize, r: usize, rim: &mut [bool]) {
+    let row = &valid[r * columns..(r + 1) * columns];
+    let invalid_at = |rr: usize, j: usize| !valid[rr * columns + j];
+    for (j, at_rim) in rim.iter_mut().enumerate() {
+        if !row[j] {
             continue;
         }
-        for d in 1..=RIM_REACH {
-            for neighbour in [j.checked_sub(d), Some(j + d).filter(|&x| x < len)]
-                .into_iter()
-                .flatten()
-            {
-                if valid[neighbour] {
-                    rim[neighbour] = true;
-                }
-            }
-        }
+        *at_rim = (1..=RIM_REACH).any(|d| {
+            (j >= d && !row[j - d])
+                || (j + d < columns && !row[j + d])
+                || (r >= d && invalid_at(r - d, j))
+                || (r + d < stations && invalid_at(r + d, j))
+        });
     }
 }
 
 /// The unit normal of the plane through the valid nodes of the window around node `k`:
 /// positions fitted as P0 + a·dr + b·dj over the window's station and column offsets,
-/// normal a × b (`None` with too few nodes or a degenerate fit).
+/// normal a × b (`None` with too few nodes or a degenerate fit). The normal equations are
+/// summed as scalars, not as a 3 × 3 outer product per node.
 fn window_normal(
     positions: &[Point],
     valid: &[bool],
@@ -143,31 +123,37 @@ fn window_normal(
     let (r0, r1) = (r.saturating_sub(WINDOW), (r + WINDOW).min(stations - 1));
     let (j0, j1) = (j.saturating_sub(WINDOW), (j + WINDOW).min(columns - 1));
     let origin = positions[k];
-    let mut design = Matrix3::<f64>::zeros();
-    let mut rhs = [Vector3::<f64>::zeros(); 3];
-    let mut count = 0;
+    // Sums over the window of 1, dr, dj, dr², dr·dj, dj², and of p, dr·p, dj·p.
+    let (mut n, mut sr, mut sj, mut srr, mut srj, mut sjj) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut sp, mut srp, mut sjp) = (Vector::zeros(), Vector::zeros(), Vector::zeros());
     for rr in r0..=r1 {
+        let dr = rr as f64 - r as f64;
         for jj in j0..=j1 {
             let m = rr * columns + jj;
             if !valid[m] {
                 continue;
             }
-            let basis = Vector3::new(1.0, rr as f64 - r as f64, jj as f64 - j as f64);
-            design += basis * basis.transpose();
+            let dj = jj as f64 - j as f64;
             let p = positions[m] - origin;
-            for axis in 0..3 {
-                rhs[axis] += basis * p[axis];
-            }
-            count += 1;
+            n += 1.0;
+            sr += dr;
+            sj += dj;
+            srr += dr * dr;
+            srj += dr * dj;
+            sjj += dj * dj;
+            sp += p;
+            srp += p * dr;
+            sjp += p * dj;
         }
     }
-    if count < MIN_WINDOW_NODES {
+    if n < MIN_WINDOW_NODES as f64 {
         return None;
     }
-    let inverse = design.try_inverse()?;
-    let coefficients = rhs.map(|b| inverse * b);
-    let along_u = Vector::new(coefficients[0][1], coefficients[1][1], coefficients[2][1]);
-    let along_v = Vector::new(coefficients[0][2], coefficients[1][2], coefficients[2][2]);
+    let inverse = Matrix3::new(n, sr, sj, sr, srr, srj, sj, srj, sjj).try_inverse()?;
+    // Rows 1 and 2 of the inverse give each axis's coefficients of dr and dj.
+    let coefficients =
+        |row: usize| sp * inverse[(row, 0)] + srp * inverse[(row, 1)] + sjp * inverse[(row, 2)];
+    let (along_u, along_v) = (coefficients(1), coefficients(2));
     along_u.cross(&along_v).try_normalize(1e-12)
 }
 
@@ -240,6 +226,99 @@ mod tests {
             }
         }
         assert_eq!(rim, changed);
+    }
+
+    /// The obvious versions: every node's neighbours within reach looked at one by one, and
+    /// the window's least squares as a 3 × 3 system of outer products.
+    fn obvious_rims(valid: &[bool], stations: usize, columns: usize) -> Vec<bool> {
+        let mut rim = vec![false; stations * columns];
+        for r in 0..stations {
+            for j in 0..columns {
+                let k = r * columns + j;
+                if !valid[k] {
+                    continue;
+                }
+                for rr in r.saturating_sub(RIM_REACH)..=(r + RIM_REACH).min(stations - 1) {
+                    for jj in j.saturating_sub(RIM_REACH)..=(j + RIM_REACH).min(columns - 1) {
+                        let on_a_line = rr == r || jj == j;
+                        if on_a_line && !valid[rr * columns + jj] {
+                            rim[k] = true;
+                        }
+                    }
+                }
+            }
+        }
+        rim
+    }
+
+    fn obvious_window_normal(
+        positions: &[Point],
+        valid: &[bool],
+        stations: usize,
+        columns: usize,
+        k: usize,
+    ) -> Option<Vector> {
+        let (r, j) = (k / columns, k % columns);
+        let mut design = Matrix3::<f64>::zeros();
+        let mut rhs = [nalgebra::Vector3::<f64>::zeros(); 3];
+        let mut count = 0;
+        for rr in r.saturating_sub(WINDOW)..=(r + WINDOW).min(stations - 1) {
+            for jj in j.saturating_sub(WINDOW)..=(j + WINDOW).min(columns - 1) {
+                let m = rr * columns + jj;
+                if !valid[m] {
+                    continue;
+                }
+                let basis = nalgebra::Vector3::new(1.0, rr as f64 - r as f64, jj as f64 - j as f64);
+                design += basis * basis.transpose();
+                let p = positions[m] - positions[k];
+                for axis in 0..3 {
+                    rhs[axis] += basis * p[axis];
+                }
+                count += 1;
+            }
+        }
+        if count < MIN_WINDOW_NODES {
+            return None;
+        }
+        let inverse = design.try_inverse()?;
+        let c = rhs.map(|b| inverse * b);
+        let along_u = Vector::new(c[0][1], c[1][1], c[2][1]);
+        let along_v = Vector::new(c[0][2], c[1][2], c[2][2]);
+        along_u.cross(&along_v).try_normalize(1e-12)
+    }
+
+    #[test]
+    fn rims_and_window_normals_match_the_obvious_versions() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+        let (stations, columns) = (40, 33);
+        for round in 0..5 {
+            // Random holes of a few nodes and a rough, curved surface.
+            let valid: Vec<bool> = (0..stations * columns)
+                .map(|_| rng.random::<f64>() > 0.04 * round as f64)
+                .collect();
+            let positions: Vec<Point> = (0..stations * columns)
+                .map(|k| {
+                    let (x, y) = ((k / columns) as f64, (k % columns) as f64);
+                    Point::new(x, y, 0.01 * x * x - 0.02 * y + rng.random::<f64>() * 0.3)
+                })
+                .collect();
+            let mut pass = RimNormals::default();
+            pass.mark_rims(&valid, stations, columns);
+            assert_eq!(
+                pass.at_rim,
+                obvious_rims(&valid, stations, columns),
+                "round {round}"
+            );
+            for k in 0..stations * columns {
+                let fast = window_normal(&positions, &valid, stations, columns, k);
+                let slow = obvious_window_normal(&positions, &valid, stations, columns, k);
+                match (fast, slow) {
+                    (Some(a), Some(b)) => assert!((a - b).norm() < 1e-9, "node {k}: {a} {b}"),
+                    (a, b) => assert_eq!(a.is_some(), b.is_some(), "node {k}"),
+                }
+            }
+        }
     }
 
     #[test]
