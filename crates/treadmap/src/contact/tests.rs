@@ -472,24 +472,9 @@ fn footprint_raster(
     size: f64,
     mask: impl Fn(f64, f64) -> bool,
 ) -> (ClearanceRaster, Vec<bool>, Vec<bool>) {
-    let plane = Plane {
-        normal: Vector::z(),
-        offset: 0.0,
-    };
     let resolution = 0.25;
     let n = (size / resolution).round() as usize;
-    let x0 = -0.5 * size;
-    let mut raster = ClearanceRaster {
-        frame: PlaneFrame::with_any_axes(&plane, Point::origin()),
-        resolution_mm: resolution,
-        cols: n,
-        rows: n,
-        x0,
-        y0: x0,
-        clearance: vec![10.0; n * n],
-        u: None,
-        v: None,
-    };
+    let mut raster = square_raster(n, resolution, 10.0);
     let mut cells = vec![false; n * n];
     for row in 0..n {
         for col in 0..n {
@@ -504,6 +489,27 @@ fn footprint_raster(
     }
     let band = contact_mask(&raster, 2.0);
     (raster, cells, band)
+}
+
+/// An `n` × `n` raster of `resolution` mm cells on the plane z = 0, centred on its origin,
+/// every cell at `clearance` (mm).
+pub(super) fn square_raster(n: usize, resolution: f64, clearance: f32) -> ClearanceRaster {
+    let plane = Plane {
+        normal: Vector::z(),
+        offset: 0.0,
+    };
+    let x0 = -0.5 * n as f64 * resolution;
+    ClearanceRaster {
+        frame: PlaneFrame::with_any_axes(&plane, Point::origin()),
+        resolution_mm: resolution,
+        cols: n,
+        rows: n,
+        x0,
+        y0: x0,
+        clearance: vec![clearance; n * n],
+        u: None,
+        v: None,
+    }
 }
 
 /// Five blocks of different sizes round a circle: a footprint whose principal axes say

@@ -285,8 +285,7 @@ pub fn top_face_contact(raster: &ClearanceRaster, band: f64) -> TopFace {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::contact::{Plane, PlaneFrame};
-    use crate::geometry::{Point, Vector};
+    use crate::contact::tests::square_raster;
     use rand::SeedableRng;
     use rand_chacha::ChaCha8Rng;
     use rand_distr::{Distribution, Normal};
@@ -301,24 +300,8 @@ mod tests {
     /// spacing); grooves 5 mm clear round it.
     fn tilted_block(tilt: f64, sigma: f64, seed: u64) -> ClearanceRaster {
         const GROOVE_MM: f32 = 5.0;
-        let resolution = 0.25;
         let n = 240;
-        let x0 = -30.0;
-        let plane = Plane {
-            normal: Vector::z(),
-            offset: 0.0,
-        };
-        let mut raster = ClearanceRaster {
-            frame: PlaneFrame::with_any_axes(&plane, Point::origin()),
-            resolution_mm: resolution,
-            cols: n,
-            rows: n,
-            x0,
-            y0: x0,
-            clearance: vec![GROOVE_MM; n * n],
-            u: None,
-            v: None,
-        };
+        let mut raster = square_raster(n, 0.25, GROOVE_MM);
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let normal = Normal::new(0.0, sigma.max(1e-12)).unwrap();
         let patches: Vec<f64> = (0..(n / 4) * (n / 4))
