@@ -146,10 +146,7 @@ fn main() -> Result<()> {
         &truth_patch.real_contact_mask,
         &rendering,
     );
-    let mut print = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
-    for (pixel, &l) in print.pixels.chunks_mut(3).zip(&scan.luminance) {
-        pixel.fill((l * 255.0).round() as u8);
-    }
+    let print = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
     write_png(Path::new(&format!("{}_print.png", args[4])), &print)?;
     let d = Diagnosis::new(&truth_patch, &patch, &unloaded);
     d.plane(&true_plane, &centre);

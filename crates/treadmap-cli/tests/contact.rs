@@ -31,10 +31,7 @@ fn write_estimate(dir: &Path, name: &str, mesh: &TriangleMesh) {
 
 fn write_print(dir: &Path, name: &str, tread: &PressedTread, rendering: &PrintRendering) {
     let scan = tread.render_print(rendering);
-    let mut image = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
-    for (pixel, &l) in image.pixels.chunks_mut(3).zip(&scan.luminance) {
-        pixel.fill((l * 255.0).round() as u8);
-    }
+    let image = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
     write_png(&dir.join(name), &image).unwrap();
 }
 

@@ -174,10 +174,7 @@ fn plate_scenarios_against_truth() {
             .unwrap();
             let rendering = PrintRendering::default();
             let scan = scan_footprint(&patch.raster, &patch.real_contact_mask, &rendering);
-            let mut image = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
-            for (pixel, &l) in image.pixels.chunks_mut(3).zip(&scan.luminance) {
-                pixel.fill((l * 255.0).round() as u8);
-            }
+            let image = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
             write_png(&d.join("print.png"), &image).unwrap();
             for method in ["map", "shell", "constant"] {
                 let estimate = d.join(format!("estimate_{method}.ply"));

@@ -24,6 +24,16 @@ impl RgbImage {
         }
     }
 
+    /// A grey picture from `luminance` (0 black … 1 white, rows top to bottom), e.g. a
+    /// scanned ink print.
+    pub fn from_luminance(width: usize, height: usize, luminance: &[f32]) -> RgbImage {
+        let mut image = RgbImage::new(width as u32, height as u32, [255; 3]);
+        for (pixel, &l) in image.pixels.chunks_mut(3).zip(luminance) {
+            pixel.fill((l * 255.0).round() as u8);
+        }
+        image
+    }
+
     pub fn pixel(&self, x: u32, y: u32) -> [u8; 3] {
         let i = (y as usize * self.width as usize + x as usize) * 3;
         [self.pixels[i], self.pixels[i + 1], self.pixels[i + 2]]

@@ -425,10 +425,7 @@ pub fn truth_contact(case: &Case, settings: &DemoSettings) -> Result<Option<Trut
     };
     let scan = scan_footprint(&patch.raster, mask, &rendering);
     let print = threshold_print(&scan, rendering.dpi).context("the rendered print")?;
-    let mut picture = RgbImage::new(scan.width as u32, scan.height as u32, [255; 3]);
-    for (pixel, &l) in picture.pixels.chunks_mut(3).zip(&scan.luminance) {
-        pixel.fill((l * 255.0).round() as u8);
-    }
+    let picture = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
     let figures = figures(&patch, case.truth.contact.net_area_mm2, None)?;
     Ok(Some(TruthContact {
         figures,
