@@ -234,7 +234,7 @@ struct RealContactJson {
     band_sigmas: f64,
     /// Uncompressed estimates: the real contact is kept to the top face of the tread, up to
     /// this height above it (mm); what lies beyond the obstacle outside it (rounded edges, wall
-    /// tops) is left out (mm²).
+    /// tops, and faces whose plane falls short of the obstacle) is left out (mm²).
     #[serde(skip_serializing_if = "Option::is_none")]
     top_face_window_mm: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -827,7 +827,7 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
     }
     if let Some(t) = &patch.top_face {
         println!(
-            "  top face: within {:.3} mm of it; {:.0} mm² beyond the obstacle left out as rounded edges and wall tops",
+            "  top face: within {:.3} mm of it; {:.0} mm² beyond the obstacle left out (rounded edges, wall tops, faces whose plane falls short of it)",
             t.window_mm, t.fringe_area_mm2
         );
         if let Some(n) = t.compression_taken_back {
