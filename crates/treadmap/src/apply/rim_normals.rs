@@ -7,6 +7,11 @@
 //! its wall. The positions of those nodes are right (0.6 mm from the cloud), so their normal
 //! is taken from them: the plane through the valid nodes of the window around the node,
 //! fitted as a linear function of the grid offsets (two tangents, their cross product).
+//!
+//! The surface grid now refits the cells at a rim as local planes (`SurfaceGrid`'s
+//! lopsided cells), which took most of that tilt out (11.5° → 2.7° within 1.5 mm of the rim
+//! on plate:40); this pass still mends what is left: without it the shell's worst lug-wall
+//! vertices at rims were 7–8 mm off on the agri lat-cleat:30 and plate:30, against 4–5 mm.
 
 use crate::geometry::{Point, Vector};
 use nalgebra::Matrix3;

@@ -125,6 +125,11 @@ pub struct SurfaceGrid {
     max: Vec<f32>,
     scratch: Vec<f32>,
     kernel: Vec<f32>,
+    /// Per cell: an empty cell (or the grid's edge) lies within the kernel's reach.
+    near_empty: Vec<bool>,
+    /// [`SurfaceGrid::point_spread`] of the frame's points as binned.
+    point_spread: Option<f32>,
+    scratch_marks: Vec<u16>,
 }
 
 /// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
@@ -173,6 +178,194 @@ fn convolve(field: &mut [f32], rows: usize, cols: usize, kernel: &[f32], scratch
             }
         }
     });
+}
+
+/// Ridge on the slopes of a lopsided cell's linear fit, as a share of its weight (cells²):
+/// keeps a fit over a sliver of data (a corner of the view) from extrapolating its noise,
+/// against a second moment of about one (σ = one cell) over even data.
+const LOPSIDED_SLOPE_RIDGE: f64 = 0.01;
+
+/// `near_empty[k]`: an empty cell, or the outside of the grid, lies within `radius` cells of
+/// cell k along both θ and φ (the kernel's square). Two passes of running counts.
+fn mark_near_empty(
+    count: &[f32],
+    rows: usize,
+    cols: usize,
+    radius: usize,
+    near_empty: &mut Vec<bool>,
+    along_phi: &mut Vec<u16>,
+) {
+    // Along φ: whether the row holds an empty cell (or its end) within reach of each cell.
+    along_phi.clear();
+    along_phi.resize(rows * cols, 0);
+    along_phi
+        .par_chunks_mut(cols)
+        .zip(count.par_chunks(cols))
+        .for_each(|(out, row)| {
+            let mut last_empty: Option<usize> = None;
+            for (c, o) in out.iter_mut().enumerate() {
+                if row[c] == 0.0 {
+                    last_empty = Some(c);
+                }
+                let behind = last_empty.is_some_and(|e| c - e <= radius) || c < radius;
+                *o = behind as u16;
+            }
+            let mut next_empty: Option<usize> = None;
+            for c in (0..cols).rev() {
+                if row[c] == 0.0 {
+                    next_empty = Some(c);
+                }
+                let ahead = next_empty.is_some_and(|e| e - c <= radius) || c + radius >= cols;
+                out[c] |= ahead as u16;
+            }
+        });
+    // Along θ: any row within reach marked.
+    near_empty.clear();
+    near_empty.resize(rows * cols, false);
+    let marks: &[u16] = along_phi;
+    near_empty
+        .par_chunks_mut(cols)
+        .enumerate()
+        .for_each(|(r, out)| {
+            if r < radius || r + radius >= rows {
+                out.fill(true);
+                return;
+            }
+            for i in r - radius..=r + radius {
+                for (o, &m) in out.iter_mut().zip(&marks[i * cols..(i + 1) * cols]) {
+                    *o |= m != 0;
+                }
+            }
+        });
+}
+
+/// The binned points of a rows × cols grid: per cell, their count and the sum of their
+/// offsets (mm).
+#[derive(Clone, Copy)]
+struct Bins<'a> {
+    count: &'a [f32],
+    sum: &'a [f32],
+    rows: usize,
+    cols: usize,
+}
+
+/// The level at cell (r, c) of the plane fitted by weighted least squares to the means of
+/// the cells around it, each weighted by its point count and the kernel (index units), its
+/// step from the weighted mean (the local-constant level) shrunk by its own signal to noise;
+/// `None` when the weights do not pin a plane down.
+///
+/// The step is what the slope says about the rim, and where the data are a sliver (the tip
+/// of the round view) it is mostly the noise of extrapolating a slope: shrunk by δ²/(δ² + v)
+/// (v the variance the plane adds to the level for points of variance `point_variance`), it
+/// stays whole where the slope is clear and fades where it is not. (At the far end of the
+/// synthetic agri plate:10's view, where the data are thinnest, the worst node of the map
+/// estimate was 1.7 mm off the truth with the local-constant fit, 3.1 mm with the plane
+/// unshrunk and 2.7 mm shrunk; everywhere else the shrunk plane is as good as the unshrunk.)
+fn local_linear_level(
+    bins: &Bins,
+    kernel: &[f32],
+    r: usize,
+    c: usize,
+    point_variance: f64,
+) -> Option<f32> {
+    let Bins {
+        count,
+        sum,
+        rows,
+        cols,
+    } = *bins;
+    let radius = kernel.len() / 2;
+    let (r_lo, r_hi) = (r.saturating_sub(radius), (r + radius + 1).min(rows));
+    let (c_lo, c_hi) = (c.saturating_sub(radius), (c + radius + 1).min(cols));
+    // Normal equations of (a, b, d) in a + b·x + d·y, x along θ and y along φ (cells), with
+    // weights w = k·n, and Σ k²·n·[1 x y]ᵀ[1 x y], which the variance of the fit needs (a cell
+    // mean of n points has variance σ²/n). Summed as f32 scalars a row at a time, without a
+    // branch on empty cells (their weight is zero), so that the row loop vectorises: this
+    // runs on every cell round every rim, every frame.
+    let mut sums = [0.0f32; 15];
+    for i in r_lo..r_hi {
+        let kr = kernel[i + radius - r];
+        let x = i as f32 - r as f32;
+        let row = i * cols;
+        let mut row_sums = [0.0f32; 8];
+        for j in c_lo..c_hi {
+            let k = kernel[j + radius - c];
+            let y = j as f32 - c as f32;
+            let (w, q, t) = (k * count[row + j], k * k * count[row + j], k * sum[row + j]);
+            row_sums[0] += w;
+            row_sums[1] += w * y;
+            row_sums[2] += w * y * y;
+            row_sums[3] += q;
+            row_sums[4] += q * y;
+            row_sums[5] += q * y * y;
+            row_sums[6] += t;
+            row_sums[7] += t * y;
+        }
+        let (kq, x2) = (kr * kr, x * x);
+        let [w0, w1, w2, q0, q1, q2, t0, t1] = row_sums;
+        for (total, term) in sums.iter_mut().zip([
+            kr * w0,
+            kr * w0 * x,
+            kr * w1,
+            kr * w0 * x2,
+            kr * w1 * x,
+            kr * w2,
+            kq * q0,
+            kq * q0 * x,
+            kq * q1,
+            kq * q0 * x2,
+            kq * q1 * x,
+            kq * q2,
+            kr * t0,
+            kr * t0 * x,
+            kr * t1,
+        ]) {
+            *total += term;
+        }
+    }
+    let [
+        s0,
+        sx,
+        sy,
+        sxx,
+        sxy,
+        syy,
+        q0,
+        qx,
+        qy,
+        qxx,
+        qxy,
+        qyy,
+        t0,
+        tx,
+        ty,
+    ] = sums.map(|v| v as f64);
+    let mut normal = nalgebra::Matrix3::new(s0, sx, sy, sx, sxx, sxy, sy, sxy, syy);
+    let spread = nalgebra::Matrix3::new(q0, qx, qy, qx, qxx, qxy, qy, qxy, qyy);
+    let rhs = nalgebra::Vector3::new(t0, tx, ty);
+    let s0 = normal[(0, 0)];
+    if s0 <= 0.0 {
+        return None;
+    }
+    let constant = rhs[0] / s0;
+    let ridge = LOPSIDED_SLOPE_RIDGE * s0;
+    normal[(1, 1)] += ridge;
+    normal[(2, 2)] += ridge;
+    let inverse = normal.try_inverse()?;
+    let linear = (inverse * rhs)[0];
+    let row = inverse.row(0);
+    let variance_linear = point_variance * (row * spread * row.transpose())[0];
+    let variance_constant = point_variance * spread[(0, 0)] / (s0 * s0);
+    // The step's own variance: what the plane adds (the constant fit is nested in it).
+    let noise = (variance_linear - variance_constant).max(0.0);
+    let step = linear - constant;
+    let shrink = if step == 0.0 {
+        0.0
+    } else {
+        step * step / (step * step + noise)
+    };
+    let level = (constant + shrink * step) as f32;
+    level.is_finite().then_some(level)
 }
 
 /// The grid's cells by (θ, φ), with the steps inverted once.
@@ -378,10 +571,15 @@ impl SurfaceGrid {
         }
         let map = CellMap::new(&shape);
         self.accumulate(&map);
+        self.point_spread = self.point_spread();
         self.smooth(&shape, settings);
         let threshold = self.outlier_threshold(settings);
         self.reject_outliers(threshold, &shape);
         self.smooth(&shape, settings);
+        // Only the final surface: the outlier cut (at least 4σ) is wider than the rims' bias,
+        // and refitting them before it too changed the synthetic plates' estimates by at most
+        // 0.003 mm RMS for twice the cost.
+        self.level_lopsided_cells(&shape);
         self.residuals(&shape);
     }
 
@@ -638,10 +836,69 @@ impl SurfaceGrid {
         }
     }
 
+    /// Refits the cells whose kernel reaches an empty cell (a hole's rim, the edge of the
+    /// view) as the local linear fit of the same Gaussian-weighted cell means.
+    ///
+    /// The normalised convolution is a local *constant* fit: where the data lie on one side
+    /// only it returns their weighted mean, which sits a kernel's reach inside the rim, and the
+    /// smooth surface goes flat towards the rim. Under a load the liner slopes away from the
+    /// reference profile, so next to a hole on the synthetic agri plate:40 the chart's normals
+    /// were 11.5° (median) off the plane of the cloud's own points within 1.5 mm of the rim
+    /// and 5.5° at 3–5 mm, and a 40 mm lug offset along them landed up to 7 mm off; the rim
+    /// normals pass ([`super::rim_normals`]) then fitted its planes to nodes already bent.
+    /// Refitted, 2.7° and 1.7°. A local linear fit has no such first-order bias, and over even
+    /// data it is the normalised convolution itself, so the interior is left as it was.
+    fn level_lopsided_cells(&mut self, shape: &GridShape) {
+        let (rows, cols) = (shape.rows, shape.cols);
+        let radius = self.kernel.len() / 2;
+        if rows == 0 || cols == 0 {
+            return;
+        }
+        mark_near_empty(
+            &self.count,
+            rows,
+            cols,
+            radius,
+            &mut self.near_empty,
+            &mut self.scratch_marks,
+        );
+        let bins = Bins {
+            count: &self.count,
+            sum: &self.sum,
+            rows,
+            cols,
+        };
+        let (kernel, near_empty) = (&self.kernel, &self.near_empty);
+        let point_variance = self.point_spread.map_or(0.0, |s| (s as f64).powi(2));
+        self.offset
+            .par_chunks_mut(cols)
+            .enumerate()
+            .for_each(|(r, row)| {
+                for (c, value) in row.iter_mut().enumerate() {
+                    if !value.is_finite() || !near_empty[r * cols + c] {
+                        continue;
+                    }
+                    if let Some(level) = local_linear_level(&bins, kernel, r, c, point_variance) {
+                        *value = level;
+                    }
+                }
+            });
+    }
+
     /// Residual cut: `outlier_sigmas` robust standard deviations of the point scatter, from
     /// the median of the per-cell standard deviations (outliers inflate a few cells, not the
     /// median).
     fn outlier_threshold(&self, settings: &SurfaceGridSettings) -> f32 {
+        let floor = settings.outlier_floor_mm as f32;
+        self.point_spread.map_or(floor, |spread| {
+            (settings.outlier_sigmas as f32 * spread).max(floor)
+        })
+    }
+
+    /// The scatter of the points about their cell's mean (mm, 1σ): the median of the
+    /// per-cell standard deviations (outliers inflate a few cells, not the median). `None`
+    /// without a cell of three points.
+    fn point_spread(&self) -> Option<f32> {
         let mut spread: Vec<f32> = (0..self.count.len())
             .filter(|&c| self.count[c] >= 3.0)
             .map(|c| {
@@ -652,11 +909,11 @@ impl SurfaceGrid {
             })
             .collect();
         if spread.is_empty() {
-            return settings.outlier_floor_mm as f32;
+            return None;
         }
         let mid = spread.len() / 2;
         let (_, median, _) = spread.select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
-        (settings.outlier_sigmas as f32 * *median).max(settings.outlier_floor_mm as f32)
+        Some(*median)
     }
 
     fn residuals(&mut self, shape: &GridShape) {
@@ -843,4 +1100,128 @@ pub fn catmull_rom_with_holes(mut p: [f64; 4], t: f64) -> f64 {
         + (-p[0] + p[2]) * t
         + (2.0 * p[0] - 5.0 * p[1] + 4.0 * p[2] - p[3]) * t2
         + (-p[0] + 3.0 * p[1] - 3.0 * p[2] + p[3]) * t3)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A rows × cols grid of `points` per cell on the plane `level + slope · (r, c)`, empty
+    /// where `empty(r, c)`: (count, sum) per cell.
+    fn plane_cells(
+        rows: usize,
+        cols: usize,
+        points: f32,
+        level: f32,
+        slope: [f32; 2],
+        empty: impl Fn(usize, usize) -> bool,
+    ) -> (Vec<f32>, Vec<f32>) {
+        let mut count = vec![0.0; rows * cols];
+        let mut sum = vec![0.0; rows * cols];
+        for r in 0..rows {
+            for c in 0..cols {
+                if !empty(r, c) {
+                    count[r * cols + c] = points;
+                    sum[r * cols + c] =
+                        points * (level + slope[0] * r as f32 + slope[1] * c as f32);
+                }
+            }
+        }
+        (count, sum)
+    }
+
+    #[test]
+    fn a_lopsided_cell_on_a_plane_gets_the_plane_s_level() {
+        let mut kernel = Vec::new();
+        gaussian_kernel(1.0, &mut kernel);
+        let (rows, cols) = (12, 12);
+        let slope = [0.3, 0.2];
+        // Everything below row 6 and left of column 5 is a hole: cell (6, 5) sees one quadrant.
+        let (count, sum) = plane_cells(rows, cols, 9.0, 2.0, slope, |r, c| r < 6 || c < 5);
+        let level = local_linear_level(
+            &Bins {
+                count: &count,
+                sum: &sum,
+                rows,
+                cols,
+            },
+            &kernel,
+            6,
+            5,
+            0.0,
+        )
+        .unwrap();
+        let truth = 2.0 + slope[0] * 6.0 + slope[1] * 5.0;
+        // The slope ridge takes a little of the slope (0.3 mm a cell) back.
+        assert!((level - truth).abs() < 0.01, "{level} against {truth}");
+        // The weighted mean (the local-constant fit) is a kernel's reach inside.
+        let (mut weight, mut weighted) = (0.0, 0.0);
+        for r in 3..=9 {
+            for c in 2..=8 {
+                let k = kernel[r + 3 - 6] * kernel[c + 3 - 5] * count[r * cols + c];
+                weight += k;
+                weighted += kernel[r + 3 - 6] * kernel[c + 3 - 5] * sum[r * cols + c];
+            }
+        }
+        let mean = weighted / weight;
+        assert!((mean - truth).abs() > 0.2, "{mean} against {truth}");
+    }
+
+    #[test]
+    fn an_evenly_surrounded_cell_keeps_the_weighted_mean() {
+        let mut kernel = Vec::new();
+        gaussian_kernel(1.0, &mut kernel);
+        let (rows, cols) = (9, 9);
+        // Not a plane: the local linear fit of symmetric data is its weighted mean.
+        let mut count = vec![0.0; rows * cols];
+        let mut sum = vec![0.0; rows * cols];
+        for k in 0..rows * cols {
+            let (r, c) = ((k / cols) as f32, (k % cols) as f32);
+            count[k] = 5.0;
+            sum[k] = 5.0 * ((r - 4.0).powi(2) + 0.5 * (c - 4.0).powi(2));
+        }
+        let level = local_linear_level(
+            &Bins {
+                count: &count,
+                sum: &sum,
+                rows,
+                cols,
+            },
+            &kernel,
+            4,
+            4,
+            0.09,
+        )
+        .unwrap();
+        let (mut weight, mut weighted) = (0.0, 0.0);
+        for r in 1..=7 {
+            for c in 1..=7 {
+                let k = kernel[r + 3 - 4] * kernel[c + 3 - 4];
+                weight += k * count[r * cols + c];
+                weighted += k * sum[r * cols + c];
+            }
+        }
+        assert!((level - weighted / weight).abs() < 1e-5, "{level}");
+    }
+
+    #[test]
+    fn cells_within_the_kernel_of_an_empty_cell_or_the_edge_are_marked() {
+        let (rows, cols, radius) = (20, 24, 3);
+        let mut count = vec![1.0; rows * cols];
+        count[10 * cols + 12] = 0.0;
+        let (mut marks, mut scratch) = (Vec::new(), Vec::new());
+        mark_near_empty(&count, rows, cols, radius, &mut marks, &mut scratch);
+        for r in 0..rows {
+            for c in 0..cols {
+                let near_hole = r.abs_diff(10) <= radius && c.abs_diff(12) <= radius;
+                let near_edge =
+                    r < radius || c < radius || r + radius >= rows || c + radius >= cols;
+                assert_eq!(
+                    marks[r * cols + c],
+                    near_hole || near_edge,
+                    "cell ({r}, {c})"
+                );
+            }
+        }
+    }
 }

@@ -425,3 +425,103 @@ fn each_side_of_the_centreline_turns_by_its_own_section_turn() {
         "the turn moved the nodes by {moved} mm at most"
     );
 }
+
+/// A liner sloping away from the reference profile (a loaded patch's flank, slope 0.24 along
+/// u) with a round hole in the cloud on the slope: the normals of the nodes round the hole's
+/// rim follow the surface, not the flattened edge a local-constant smoothing leaves there.
+#[test]
+fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
+    const DENT_MM: f64 = 20.0;
+    const DENT_WIDTH_MM: f64 = 50.0;
+    const HOLE_RADIUS_MM: f64 = 12.0;
+    const RIM_BAND_MM: f64 = 4.0;
+    let offset = |theta: f64| {
+        let s = theta * CROWN / DENT_WIDTH_MM;
+        -DENT_MM * (-0.5 * s * s).exp()
+    };
+    let surface = |theta: f64, phi: f64| torus_point(theta, phi, offset(theta));
+    // Steepest at s = one width.
+    let (hole_theta, hole_phi) = (DENT_WIDTH_MM / CROWN, 0.3);
+    let from_hole = |theta: f64, phi: f64| {
+        let along = (theta - hole_theta) * (SECTION_CENTRE + SECTION_RADIUS * phi.cos());
+        let across = (phi - hole_phi) * SECTION_RADIUS;
+        along.hypot(across)
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let noise = Normal::new(0.0, 0.3).unwrap();
+    let points: Vec<Point> = (0..300_000)
+        .filter_map(|_| {
+            let theta = rng.random_range(-35f64..35.0).to_radians();
+            let phi = rng.random_range(-80f64..80.0).to_radians();
+            let p = torus_point(theta, phi, offset(theta) + noise.sample(&mut rng));
+            (from_hole(theta, phi) > HOLE_RADIUS_MM).then_some(p)
+        })
+        .collect();
+    let profile = profile();
+    let mut grid = SurfaceGrid::default();
+    grid.fit(
+        &points,
+        &Isometry3::identity(),
+        &profile,
+        &SurfaceGridSettings::default(),
+    );
+    let mut chart = DeformedChart::default();
+    chart
+        .fit(
+            &grid,
+            &profile,
+            &nodes(),
+            &anchors(35.0),
+            &|_| 0.0,
+            NO_OFFSET,
+        )
+        .unwrap();
+    const STEP_RAD: f64 = 1e-5;
+    let (mut rim_angles, mut other_angles) = (Vec::new(), Vec::new());
+    for (k, p) in chart.positions.iter().enumerate() {
+        if !chart.valid[k] {
+            continue;
+        }
+        let theta = p.y.atan2(p.x);
+        let phi = p.z.atan2(p.x.hypot(p.y) - SECTION_CENTRE);
+        if phi.abs() > 1.2 {
+            continue;
+        }
+        let along_u = surface(theta + STEP_RAD, phi) - surface(theta - STEP_RAD, phi);
+        let along_v = surface(theta, phi + STEP_RAD) - surface(theta, phi - STEP_RAD);
+        let normal = along_u.cross(&along_v).normalize();
+        let angle = chart.normals[k].angle(&normal).to_degrees();
+        if from_hole(theta, phi) < HOLE_RADIUS_MM + RIM_BAND_MM {
+            rim_angles.push(angle);
+        } else if theta.abs() < 0.5 {
+            other_angles.push(angle);
+        }
+    }
+    let percentile = |angles: &mut Vec<f64>, q: f64| {
+        angles.sort_by(f64::total_cmp);
+        angles[((angles.len() - 1) as f64 * q) as usize]
+    };
+    let (rim_median, rim_p95) = (
+        percentile(&mut rim_angles, 0.5),
+        percentile(&mut rim_angles, 0.95),
+    );
+    let (other_median, other_p95) = (
+        percentile(&mut other_angles, 0.5),
+        percentile(&mut other_angles, 0.95),
+    );
+    eprintln!(
+        "rim of a hole on a slope: {} nodes, median {rim_median:.2}°, p95 {rim_p95:.2}°; \
+         elsewhere median {other_median:.2}°, p95 {other_p95:.2}°",
+        rim_angles.len()
+    );
+    assert!(
+        rim_angles.len() > 200,
+        "{} nodes at the rim",
+        rim_angles.len()
+    );
+    // The local-constant smoothing alone: median 2.6°, p95 7.0°.
+    assert!(
+        rim_median < 1.6 && rim_p95 < 4.5,
+        "normals at the rim: median {rim_median:.2}°, p95 {rim_p95:.2}°"
+    );
+}
