@@ -578,7 +578,7 @@ impl SurfaceGrid {
         self.smooth(&shape, settings);
         // Only the final surface: the outlier cut (at least 4σ) is wider than the rims' bias,
         // and refitting them before it too changed the synthetic plates' estimates by at most
-        // 0.003 mm RMS for twice the cost.
+        // 0.004 mm RMS for twice the cost.
         self.level_lopsided_cells(&shape);
         self.residuals(&shape);
     }
