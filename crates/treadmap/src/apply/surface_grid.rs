@@ -1130,47 +1130,52 @@ mod tests {
         (count, sum)
     }
 
-    #[test]
-    fn a_lopsided_cell_on_a_plane_gets_the_plane_s_level() {
+    /// The cell (r, c)'s level: the plane fit, and the weighted mean (the local-constant fit).
+    fn levels(
+        count: &[f32],
+        sum: &[f32],
+        rows: usize,
+        cols: usize,
+        (r, c): (usize, usize),
+        point_variance: f64,
+    ) -> (f32, f32) {
         let mut kernel = Vec::new();
         gaussian_kernel(1.0, &mut kernel);
+        let bins = Bins {
+            count,
+            sum,
+            rows,
+            cols,
+        };
+        let plane = local_linear_level(&bins, &kernel, r, c, point_variance).unwrap();
+        let radius = kernel.len() / 2;
+        let (mut weight, mut weighted) = (0.0, 0.0);
+        for i in r.saturating_sub(radius)..(r + radius + 1).min(rows) {
+            for j in c.saturating_sub(radius)..(c + radius + 1).min(cols) {
+                let k = kernel[i + radius - r] * kernel[j + radius - c];
+                weight += k * count[i * cols + j];
+                weighted += k * sum[i * cols + j];
+            }
+        }
+        (plane, weighted / weight)
+    }
+
+    #[test]
+    fn a_lopsided_cell_on_a_plane_gets_the_plane_s_level() {
         let (rows, cols) = (12, 12);
         let slope = [0.3, 0.2];
         // Everything below row 6 and left of column 5 is a hole: cell (6, 5) sees one quadrant.
         let (count, sum) = plane_cells(rows, cols, 9.0, 2.0, slope, |r, c| r < 6 || c < 5);
-        let level = local_linear_level(
-            &Bins {
-                count: &count,
-                sum: &sum,
-                rows,
-                cols,
-            },
-            &kernel,
-            6,
-            5,
-            0.0,
-        )
-        .unwrap();
+        let (level, mean) = levels(&count, &sum, rows, cols, (6, 5), 0.0);
         let truth = 2.0 + slope[0] * 6.0 + slope[1] * 5.0;
         // The slope ridge takes a little of the slope (0.3 mm a cell) back.
         assert!((level - truth).abs() < 0.01, "{level} against {truth}");
         // The weighted mean (the local-constant fit) is a kernel's reach inside.
-        let (mut weight, mut weighted) = (0.0, 0.0);
-        for r in 3..=9 {
-            for c in 2..=8 {
-                let k = kernel[r + 3 - 6] * kernel[c + 3 - 5] * count[r * cols + c];
-                weight += k;
-                weighted += kernel[r + 3 - 6] * kernel[c + 3 - 5] * sum[r * cols + c];
-            }
-        }
-        let mean = weighted / weight;
         assert!((mean - truth).abs() > 0.2, "{mean} against {truth}");
     }
 
     #[test]
     fn an_evenly_surrounded_cell_keeps_the_weighted_mean() {
-        let mut kernel = Vec::new();
-        gaussian_kernel(1.0, &mut kernel);
         let (rows, cols) = (9, 9);
         // Not a plane: the local linear fit of symmetric data is its weighted mean.
         let mut count = vec![0.0; rows * cols];
@@ -1180,28 +1185,8 @@ mod tests {
             count[k] = 5.0;
             sum[k] = 5.0 * ((r - 4.0).powi(2) + 0.5 * (c - 4.0).powi(2));
         }
-        let level = local_linear_level(
-            &Bins {
-                count: &count,
-                sum: &sum,
-                rows,
-                cols,
-            },
-            &kernel,
-            4,
-            4,
-            0.09,
-        )
-        .unwrap();
-        let (mut weight, mut weighted) = (0.0, 0.0);
-        for r in 1..=7 {
-            for c in 1..=7 {
-                let k = kernel[r + 3 - 4] * kernel[c + 3 - 4];
-                weight += k * count[r * cols + c];
-                weighted += k * sum[r * cols + c];
-            }
-        }
-        assert!((level - weighted / weight).abs() < 1e-5, "{level}");
+        let (level, mean) = levels(&count, &sum, rows, cols, (4, 4), 0.09);
+        assert!((level - mean).abs() < 1e-5, "{level} against {mean}");
     }
 
     #[test]

@@ -77,6 +77,18 @@ fn anchors(range_deg: f64) -> Vec<TagAnchor> {
         .collect()
 }
 
+/// The cloud's smoothed surface, default settings, in the frame it is given in.
+fn smoothed_surface(points: &[Point], profile: &PolarProfile) -> SurfaceGrid {
+    let mut grid = SurfaceGrid::default();
+    grid.fit(
+        points,
+        &Isometry3::identity(),
+        profile,
+        &SurfaceGridSettings::default(),
+    );
+    grid
+}
+
 /// The nodes themselves, on the liner.
 const NO_OFFSET: NodeOffset = NodeOffset {
     by_station: &[],
@@ -376,13 +388,7 @@ fn each_side_of_the_centreline_turns_by_its_own_section_turn() {
     use super::SectionTurn;
     let profile = profile();
     let points = dented_torus_cloud(200_000, 3);
-    let mut grid = SurfaceGrid::default();
-    grid.fit(
-        &points,
-        &Isometry3::identity(),
-        &profile,
-        &SurfaceGridSettings::default(),
-    );
+    let grid = smoothed_surface(&points, &profile);
     let nodes = nodes();
     let chart_at = |turn: SectionTurn| {
         let mut chart = DeformedChart::default();
@@ -458,13 +464,7 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
         })
         .collect();
     let profile = profile();
-    let mut grid = SurfaceGrid::default();
-    grid.fit(
-        &points,
-        &Isometry3::identity(),
-        &profile,
-        &SurfaceGridSettings::default(),
-    );
+    let grid = smoothed_surface(&points, &profile);
     let mut chart = DeformedChart::default();
     chart
         .fit(
