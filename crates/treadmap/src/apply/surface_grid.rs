@@ -181,12 +181,13 @@ fn convolve(field: &mut [f32], rows: usize, cols: usize, kernel: &[f32], scratch
 }
 
 /// Ridge on the slopes of a lopsided cell's linear fit, as a share of its weight (cells²):
-/// keeps a fit over a sliver of data (a corner of the view) from extrapolating its noise,
-/// against a second moment of about one (σ = one cell) over even data.
+/// keeps the fit defined over a sliver of data one cell wide, against a second moment of
+/// about one (σ = one cell) over even data.
 const LOPSIDED_SLOPE_RIDGE: f64 = 0.01;
 
 /// `near_empty[k]`: an empty cell, or the outside of the grid, lies within `radius` cells of
-/// cell k along both θ and φ (the kernel's square). Two passes of running counts.
+/// cell k along both θ and φ (the kernel's square). Two passes: along φ from the nearest
+/// empty cell on either side, then along θ over the rows within reach.
 fn mark_near_empty(
     count: &[f32],
     rows: usize,
@@ -254,10 +255,10 @@ struct Bins<'a> {
 /// step from the weighted mean (the local-constant level) shrunk by its own signal to noise;
 /// `None` when the weights do not pin a plane down.
 ///
-/// The step is what the slope says about the rim, and where the data are a sliver (the tip
-/// of the round view) it is mostly the noise of extrapolating a slope: shrunk by δ²/(δ² + v)
-/// (v the variance the plane adds to the level for points of variance `point_variance`), it
-/// stays whole where the slope is clear and fades where it is not. (At the far end of the
+/// The step is what the slope says about the rim, and where the data are a sliver (a corner
+/// or the far end of the view) it is mostly the noise of extrapolating a slope: shrunk by
+/// δ²/(δ² + v) (v the variance the plane adds to the level for points of variance
+/// `point_variance`), it stays whole where the slope is clear and fades where it is not. (At the far end of the
 /// synthetic agri plate:10's view, where the data are thinnest, the worst node of the map
 /// estimate was 1.7 mm off the truth with the local-constant fit, 3.1 mm with the plane
 /// unshrunk and 2.7 mm shrunk; everywhere else the shrunk plane is as good as the unshrunk.)
