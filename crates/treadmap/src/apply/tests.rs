@@ -441,13 +441,18 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
     const DENT_WIDTH_MM: f64 = 50.0;
     const HOLE_RADIUS_MM: f64 = 12.0;
     const RIM_BAND_MM: f64 = 4.0;
+    /// The hole's φ (rad): off the centreline, inside the cloud's ±80°.
+    const HOLE_PHI: f64 = 0.3;
+    /// Nodes compared: clear of the view's edges (the cloud spans ±35° in θ, ±80° in φ).
+    const MAX_PHI: f64 = 1.2;
+    const MAX_THETA: f64 = 0.5;
     let offset = |theta: f64| {
         let s = theta * CROWN / DENT_WIDTH_MM;
         -DENT_MM * (-0.5 * s * s).exp()
     };
     let surface = |theta: f64, phi: f64| torus_point(theta, phi, offset(theta));
     // Steepest at s = one width.
-    let (hole_theta, hole_phi) = (DENT_WIDTH_MM / CROWN, 0.3);
+    let (hole_theta, hole_phi) = (DENT_WIDTH_MM / CROWN, HOLE_PHI);
     let from_hole = |theta: f64, phi: f64| {
         let along = (theta - hole_theta) * (SECTION_CENTRE + SECTION_RADIUS * phi.cos());
         let across = (phi - hole_phi) * SECTION_RADIUS;
@@ -484,7 +489,7 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
         }
         let theta = p.y.atan2(p.x);
         let phi = p.z.atan2(p.x.hypot(p.y) - SECTION_CENTRE);
-        if phi.abs() > 1.2 {
+        if phi.abs() > MAX_PHI || theta.abs() > MAX_THETA {
             continue;
         }
         let along_u = surface(theta + STEP_RAD, phi) - surface(theta - STEP_RAD, phi);
@@ -493,7 +498,7 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
         let angle = chart.normals[k].angle(&normal).to_degrees();
         if from_hole(theta, phi) < HOLE_RADIUS_MM + RIM_BAND_MM {
             rim_angles.push(angle);
-        } else if theta.abs() < 0.5 {
+        } else {
             other_angles.push(angle);
         }
     }
