@@ -129,7 +129,7 @@ pub struct SurfaceGrid {
     near_empty: Vec<bool>,
     /// [`SurfaceGrid::point_spread`] of the frame's points as binned.
     point_spread: Option<f32>,
-    scratch_marks: Vec<u16>,
+    scratch_marks: Vec<bool>,
 }
 
 /// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
@@ -194,11 +194,11 @@ fn mark_near_empty(
     cols: usize,
     radius: usize,
     near_empty: &mut Vec<bool>,
-    along_phi: &mut Vec<u16>,
+    along_phi: &mut Vec<bool>,
 ) {
     // Along φ: whether the row holds an empty cell (or its end) within reach of each cell.
     along_phi.clear();
-    along_phi.resize(rows * cols, 0);
+    along_phi.resize(rows * cols, false);
     along_phi
         .par_chunks_mut(cols)
         .zip(count.par_chunks(cols))
@@ -209,7 +209,7 @@ fn mark_near_empty(
                     last_empty = Some(c);
                 }
                 let behind = last_empty.is_some_and(|e| c - e <= radius) || c < radius;
-                *o = behind as u16;
+                *o = behind;
             }
             let mut next_empty: Option<usize> = None;
             for c in (0..cols).rev() {
@@ -217,13 +217,13 @@ fn mark_near_empty(
                     next_empty = Some(c);
                 }
                 let ahead = next_empty.is_some_and(|e| e - c <= radius) || c + radius >= cols;
-                out[c] |= ahead as u16;
+                out[c] |= ahead;
             }
         });
     // Along θ: any row within reach marked.
     near_empty.clear();
     near_empty.resize(rows * cols, false);
-    let marks: &[u16] = along_phi;
+    let marks: &[bool] = along_phi;
     near_empty
         .par_chunks_mut(cols)
         .enumerate()
@@ -234,7 +234,7 @@ fn mark_near_empty(
             }
             for i in r - radius..=r + radius {
                 for (o, &m) in out.iter_mut().zip(&marks[i * cols..(i + 1) * cols]) {
-                    *o |= m != 0;
+                    *o |= m;
                 }
             }
         });
