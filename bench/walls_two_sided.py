@@ -2,7 +2,7 @@
 
     treadmap compare --estimate EST.ply --measured CASE/outer_truth.ply --align none --json a.json --out to_truth.ply
     treadmap compare --estimate CASE/outer_truth.ply --measured EST.ply --align none --json b.json --out to_estimate.ply
-    python3 bench/walls_two_sided.py to_truth.ply to_estimate.ply [--covered MM]
+    python3 bench/walls_two_sided.py to_truth.ply to_estimate.ply [--covered MM | --inside]
 
 Estimate -> truth distances at the estimate's vertices whose nearest truth vertex is a wall
 (`surface_class` 2), and truth -> estimate distances at the truth's wall vertices, pooled.
@@ -10,7 +10,14 @@ Estimate -> truth distances at the estimate's vertices whose nearest truth verte
 With `--covered MM`, truth -> estimate only at the truth's wall vertices whose chart position
 (u, v) lies within MM of an estimate vertex's: a truth wall over a hole in the camera's cloud
 has no estimate to be near (holes stay holes), and its distance to the nearest surface beyond
-the hole's rim says nothing about the estimate. Needs numpy, scipy and plyfile (pip).
+the hole's rim says nothing about the estimate.
+
+With `--inside`, truth -> estimate only at the truth's wall vertices whose (u, v) lies inside a
+face of the estimate's mesh laid out in the chart plane: where the estimate claims surface.
+`--covered MM` still counts the truth's walls up to MM beyond a hole's rim, and where a hole's
+rim runs along a lug those walls are measured against the surface beyond the rim. Both need the
+two meshes' u on the same turn of the tyre (true of `synth` cases, whose u starts at the first
+tag). Needs numpy, scipy and plyfile (pip).
 """
 import sys
 
@@ -19,6 +26,11 @@ from plyfile import PlyData
 from scipy.spatial import cKDTree
 
 WALL = 2
+# Faces whose centroids are nearest in (u, v) tried for each truth vertex: the estimate's faces
+# are 0.5-1.5 mm across, so the face holding a vertex is among the nearest few.
+CANDIDATE_FACES = 16
+# Slack of the point-in-triangle test (barycentric units), for vertices on a shared edge.
+INSIDE_SLACK = 1e-3
 
 
 def xyz(vertices):
@@ -29,14 +41,33 @@ def uv(vertices):
     return np.c_[vertices["u"], vertices["v"]]
 
 
-def main(to_truth_path, to_estimate_path, covered_mm=None):
-    to_truth = PlyData.read(to_truth_path)["vertex"]
+def inside_faces(points, corners, faces):
+    """Whether each 2D point lies inside one of the triangles `corners[faces]`."""
+    a, b, c = (corners[faces[:, k]] for k in range(3))
+    _, candidates = cKDTree((a + b + c) / 3).query(points, k=CANDIDATE_FACES)
+    inside = np.zeros(len(points), bool)
+    for f in candidates.T:
+        e1, e2, p = b[f] - a[f], c[f] - a[f], points - a[f]
+        det = e1[:, 0] * e2[:, 1] - e2[:, 0] * e1[:, 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s = (p[:, 0] * e2[:, 1] - e2[:, 0] * p[:, 1]) / det
+            t = (e1[:, 0] * p[:, 1] - p[:, 0] * e1[:, 1]) / det
+        inside |= (det != 0) & (s >= -INSIDE_SLACK) & (t >= -INSIDE_SLACK) & (s + t <= 1 + INSIDE_SLACK)
+    return inside
+
+
+def main(to_truth_path, to_estimate_path, covered_mm=None, inside=False):
+    to_truth_ply = PlyData.read(to_truth_path)
+    to_truth = to_truth_ply["vertex"]
     to_estimate = PlyData.read(to_estimate_path)["vertex"]
     wall = np.asarray(to_estimate["surface_class"]) == WALL
     measured_wall = wall.copy()
     if covered_mm is not None:
         gap, _ = cKDTree(uv(to_truth)).query(uv(to_estimate))
         measured_wall &= gap <= covered_mm
+    if inside:
+        faces = np.vstack(to_truth_ply["face"]["vertex_indices"])
+        measured_wall[wall] = inside_faces(uv(to_estimate)[wall], uv(to_truth), faces)
     _, nearest = cKDTree(xyz(to_estimate)).query(xyz(to_truth))
     forward = np.asarray(to_truth["signed_distance_mm"], float)[wall[nearest]]
     backward = np.asarray(to_estimate["signed_distance_mm"], float)[measured_wall]
@@ -52,9 +83,13 @@ def main(to_truth_path, to_estimate_path, covered_mm=None):
 if __name__ == "__main__":
     args = sys.argv[1:]
     covered = None
+    inside = False
     if len(args) == 4 and args[2] == "--covered":
         covered = float(args[3])
         args = args[:2]
+    elif len(args) == 3 and args[2] == "--inside":
+        inside = True
+        args = args[:2]
     if len(args) != 2:
         sys.exit(__doc__)
-    main(args[0], args[1], covered)
+    main(args[0], args[1], covered, inside)
