@@ -9,8 +9,9 @@
 //! centreline stretched ([`row_strain`]), mend the normals at the rims of holes
 //! ([`rim_normals`]) and offset them, or carry the reference outer mesh
 //! through the deformation ([`shell`]); a given rigid obstacle stops the rubber
-//! ([`obstacle`]).
+//! ([`obstacle`]) and, for the shell, the lug walls beside it bulge ([`bulge`]).
 
+pub mod bulge;
 pub mod centreline_shift;
 pub mod deformed_chart;
 mod estimator;

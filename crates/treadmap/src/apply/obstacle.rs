@@ -4,8 +4,9 @@
 //! the estimate runs through the obstacle by as much as the rubber is compressed there (up to
 //! 3 mm on the synthetic agri plates, 5 mm under a cleat). A test rig knows its obstacle; given
 //! it, each node's rubber ends where its normal from the inner surface first meets the obstacle
-//! (`compression` = thickness − that distance). The rubber the obstacle displaces bulges beside
-//! it; that is not modelled.
+//! (`compression` = thickness − that distance). The rubber the obstacle displaces bulges out
+//! of the lug walls beside it: the shell method moves its walls out by that volume
+//! ([`super::bulge`]); the map method's nodes have no walls to move.
 
 use crate::geometry::{Plane, Point, TriangleMesh, Vector};
 use crate::spatial::{MeshTopology, Ray, TriangleBvh};

@@ -6,8 +6,9 @@
 //! heights are denoised the way the bake denoised the map (see `bake::denoise`): the mesh
 //! carries the reference scan's noise on every vertex.
 
+use super::bulge::{LugColumns, PressedVertex};
 use super::estimator::FrameEstimate;
-use super::obstacle::{COMPRESSION_FIELD, Obstacle, PressSummary, PressTally};
+use super::obstacle::{COMPRESSION_FIELD, Obstacle, Oriented, PressSummary, PressTally};
 use crate::bake::{DenoiseSummary, ThicknessMap, denoise_scattered};
 use crate::chart::ChartGrid;
 use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
@@ -48,6 +49,8 @@ pub struct ShellCoordinates {
     faces: Vec<[u32; 3]>,
     /// What was done about the reference scan's noise in the heights.
     denoise: Option<DenoiseSummary>,
+    /// Each vertex's lug column and wall, for the bulge of pressed lugs.
+    lugs: LugColumns,
 }
 
 /// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
@@ -182,6 +185,47 @@ impl Reference<'_> {
     }
 }
 
+/// A vertex of the reference outer mesh placed in a frame (see [`ShellCoordinates::deform`]).
+struct Placed {
+    position: Point,
+    u: f64,
+    v: f64,
+    /// How far the obstacle stopped the vertex's own rubber (mm).
+    compression: f64,
+    /// How far the obstacle presses in the top of the vertex's lug column (mm).
+    column_pressed: f64,
+    /// Unit direction the vertex's wall bulges along (zero off the walls and where the
+    /// column is free).
+    wall: Vector,
+}
+
+/// Halvings of a bulge that would enter the obstacle before it is left out.
+const BULGE_HALVINGS: usize = 4;
+
+/// `p` bulged by `bulge` mm along its wall, halved until the rubber stays out of the
+/// obstacle (a wall beside a cleat's edge bulges towards the cleat's side).
+fn clear_of(obstacle: &Oriented, p: &Placed, bulge: f64) -> Point {
+    let mut amount = bulge;
+    for _ in 0..=BULGE_HALVINGS {
+        let step = p.wall * amount;
+        let pressed = obstacle.press(&p.position, &p.wall, amount);
+        if pressed.compression <= 0.0 && !pressed.inner_beyond {
+            return p.position + step;
+        }
+        amount *= 0.5;
+    }
+    p.position
+}
+
+/// The derivatives of [`bilinear`] along s (at t) and along t (at s).
+fn bilinear_ds(c: [Vector; 4], t: f64) -> Vector {
+    (c[1] - c[0]) * (1.0 - t) + (c[3] - c[2]) * t
+}
+
+fn bilinear_dt(c: [Vector; 4], s: f64) -> Vector {
+    (c[2] - c[0]) * (1.0 - s) + (c[3] - c[1]) * s
+}
+
 /// Where a point sits over the reference inner surface: its bilinear cell, the (s, t) in it
 /// and the height along the interpolated normal.
 struct ShellFoot {
@@ -266,7 +310,7 @@ impl ShellCoordinates {
                 total: solved.len(),
             });
         }
-        let faces = outer
+        let faces: Vec<[u32; 3]> = outer
             .faces
             .iter()
             .filter_map(|f| {
@@ -295,12 +339,26 @@ impl ShellCoordinates {
             }
             Some(summary)
         });
+        let uvh: Vec<[f64; 3]> = cell
+            .iter()
+            .zip(&st)
+            .zip(&h)
+            .map(|(([i, j], [s, t]), &h)| {
+                [
+                    grid.u(*i as usize) + *s as f64 * grid.du,
+                    grid.v(*j as usize) + *t as f64 * grid.dv,
+                    h as f64,
+                ]
+            })
+            .collect();
+        let lugs = LugColumns::new(&uvh, &faces, grid.circumference);
         Ok(ShellCoordinates {
             cell,
             st,
             h,
             faces,
             denoise,
+            lugs,
         })
     }
 
@@ -322,7 +380,8 @@ impl ShellCoordinates {
     /// per-vertex `u`, `v`, `h` and normals; only vertices over measured surface.
     ///
     /// With an `obstacle`, each vertex's rubber stops where its normal from the inner surface
-    /// meets it (a `compression` field, and the tally of pressed vertices).
+    /// meets it (a `compression` field, and the tally of pressed vertices), and the lug walls
+    /// beside pressed tops bulge out by the volume the obstacle took ([`super::bulge`]).
     pub fn deform(
         &self,
         frame: &FrameEstimate,
@@ -344,7 +403,9 @@ impl ShellCoordinates {
         for (r, &i) in frame.stations.iter().enumerate() {
             row_of_column[i] = r as u32;
         }
-        let placed: Vec<Option<(Point, f64, f64, f64)>> = (0..self.len())
+        // Per vertex: where it is, and with an obstacle how far its column's top is pressed
+        // and the direction its wall would bulge along on the deformed surface.
+        let placed: Vec<Option<Placed>> = (0..self.len())
             .into_par_iter()
             .map(|k| {
                 let [i, j] = self.cell[k];
@@ -360,38 +421,86 @@ impl ShellCoordinates {
                     return None;
                 }
                 let [s, t] = self.st[k].map(|x| x as f64);
-                let p = bilinear(corners.map(|c| frame.inner[c].coords), s, t);
+                let inner = corners.map(|c| frame.inner[c].coords);
+                let p = bilinear(inner, s, t);
                 let n = bilinear(corners.map(|c| frame.normals[c]), s, t);
                 let u = grid.u(i) + s * grid.du;
                 let v = grid.v(j) + t * grid.dv;
                 let h = self.h[k] as f64;
                 let length = n.norm();
-                let (x, compression) = match &oriented {
-                    Some(obstacle) if length > 0.0 => {
-                        // The interpolated normal is not unit: its length scales h.
-                        let direction = n / length;
-                        let pressed = obstacle.press(&Point::from(p), &direction, h * length);
-                        (p + direction * pressed.height, pressed.compression)
-                    }
-                    _ => (p + n * h, 0.0),
+                let free = Placed {
+                    position: Point::from(p + n * h),
+                    u,
+                    v,
+                    compression: 0.0,
+                    column_pressed: 0.0,
+                    wall: Vector::zeros(),
                 };
-                Some((Point::from(x), u, v, compression))
+                let Some(obstacle) = oriented.as_ref().filter(|_| length > 0.0) else {
+                    return Some(free);
+                };
+                // The interpolated normal is not unit: its length scales h.
+                let direction = n / length;
+                let base = Point::from(p);
+                let top = self.lugs.top(k).max(h);
+                let column = obstacle.press(&base, &direction, top * length);
+                let own = obstacle.press(&base, &direction, h * length);
+                let height = own.height;
+                // The wall's direction across the chart, on the deformed surface: the cell's
+                // tangents along u and v, with the normal taken out.
+                let wall = match self.lugs.wall_direction(k) {
+                    Some([a, b]) if column.compression > 0.0 => {
+                        let along_u = bilinear_ds(inner, t) / grid.du;
+                        let along_v = bilinear_dt(inner, s) / grid.dv;
+                        let w = along_u * a + along_v * b;
+                        (w - direction * w.dot(&direction))
+                            .try_normalize(0.0)
+                            .unwrap_or_else(Vector::zeros)
+                    }
+                    _ => Vector::zeros(),
+                };
+                Some(Placed {
+                    position: Point::from(p + direction * height),
+                    compression: own.compression,
+                    column_pressed: column.compression,
+                    wall,
+                    ..free
+                })
             })
             .collect();
+        let bulges = oriented.is_some().then(|| {
+            let pressed: Vec<Option<PressedVertex>> = placed
+                .iter()
+                .map(|p| {
+                    p.as_ref().map(|p| PressedVertex {
+                        u: p.u,
+                        v: p.v,
+                        column_pressed: p.column_pressed,
+                        own_compression: p.compression,
+                    })
+                })
+                .collect();
+            self.lugs.bulges(&self.h, &pressed)
+        });
         let mut index = vec![u32::MAX; self.len()];
         let mut positions = Vec::new();
         let (mut us, mut vs, mut hs, mut compression) =
             (Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let mut tally = PressTally::default();
         for (k, p) in placed.iter().enumerate() {
-            if let Some((x, u, v, c)) = p {
+            if let Some(p) = p {
                 index[k] = positions.len() as u32;
-                positions.push(*x);
-                us.push(*u);
-                vs.push(*v);
+                let bulge = bulges.as_ref().map_or(0.0, |b| b[k]);
+                let bulged = match &oriented {
+                    Some(obstacle) if bulge > 0.0 => clear_of(obstacle, p, bulge),
+                    _ => p.position,
+                };
+                positions.push(bulged);
+                us.push(p.u);
+                vs.push(p.v);
                 hs.push(self.h[k] as f64);
-                compression.push(*c);
-                tally = tally.merge(PressTally::of_compression(*c));
+                compression.push(p.compression);
+                tally = tally.merge(PressTally::of_compression(p.compression));
             }
         }
         let faces: Vec<[u32; 3]> = self

@@ -1,0 +1,421 @@
+//! The rubber an obstacle presses out of a lug comes out of its walls.
+//!
+//! Tread rubber is nearly incompressible (Poisson's ratio ≈ 0.5): a lug pressed in by `δ` at
+//! its top keeps its volume, and a block bonded at its base and held by friction at its top
+//! bulges out of its free walls with a parabolic profile over its height (zero at both ends).
+//! Without it a pressed shell estimate keeps its walls where the unloaded tread had them: on
+//! the synthetic suites that was nearly all of the lug walls' error above 3 mm under the
+//! cleats and the indenter (up to 5 mm, next to tread pressed in by 2–3.5 mm).
+//!
+//! The model, on the reference outer mesh in shell coordinates (u, v, h):
+//! - each vertex belongs to the column under the top of its lug, found once by walking
+//!   uphill in h over the mesh (`top`); the column is pressed in by `δ` where that top meets
+//!   the obstacle;
+//! - a wall vertex (its normal mostly across the chart) at `η = h / top` moves out along its
+//!   wall's normal in the tangent plane by `scale · δ · 4η(1 − η)`, never into the obstacle;
+//! - `scale` keeps the volume: what the obstacle took from the tops is shared among the
+//!   pressed walls within [`BULGE_REACH_MM`] in proportion to the room a unit bulge of each
+//!   would take (about a lug's half-width: the lost volume of a top comes out of the walls
+//!   round it, not out of a lug further on), up to [`MAX_SCALE`].
+//!
+//! The column's own shortening below its top (a vertex at η moving down by η δ) was tried and
+//! left out: it moved the walls' upper parts by up to 1 mm along themselves, changed the
+//! lug walls' error by at most 0.01 mm RMS, and the pressed estimates' top edges no longer
+//! matched their `compression` field, which `contact --uncompressed` takes back (their
+//! contact areas went from within 10 % to 22–71 % over on the plates).
+
+use rayon::prelude::*;
+
+/// How far the volume a top loses is spread over the walls round it (mm, half-width of
+/// the box filter over the chart, applied twice).
+pub const BULGE_REACH_MM: f64 = 8.0;
+/// Largest `scale`. A long lug `W` wide with its column `H` tall, pressed evenly, bulges out of
+/// its two walls with `scale ≈ 0.75 W / H`; 1.5 is a lug twice as wide as it is tall. Where
+/// much lost volume has few pressed walls within reach (the edge of a cleat), the shared
+/// volume per unit of room would grow without bound: there the bulge is this lug's.
+const MAX_SCALE: f64 = 1.5;
+/// Cells of the chart grid the volumes are summed on (mm).
+const CELL_MM: f64 = 1.0;
+/// A vertex whose normal (in shell coordinates) is at least this far across the chart
+/// (sine of its angle from the h axis) is on a wall and bulges; below, it is a top, a floor
+/// or a rounded edge's upper part.
+const WALL_MIN_SLOPE: f32 = 0.7;
+/// Steps of the uphill walk to a vertex's lug top (a 40 mm lug wall at 1.5 mm edges is
+/// ~30 steps, then across its top).
+const MAX_UPHILL_STEPS: usize = 400;
+
+/// Per vertex of the reference outer mesh (the shell's kept vertices): its column and wall.
+#[derive(Clone, Debug, Default)]
+pub struct LugColumns {
+    /// Height of the top of the vertex's lug over the inner surface (mm).
+    top: Vec<f32>,
+    /// Unit direction across the chart (u, v) the wall faces, and the sine of the wall's
+    /// angle from the h axis (0 on a flat top).
+    across: Vec<[f32; 2]>,
+    slope: Vec<f32>,
+    /// The normal's h component (the share of the vertex's area seen from above).
+    up: Vec<f32>,
+    /// A third of the area of the faces round the vertex, in shell coordinates (mm²).
+    area: Vec<f32>,
+}
+
+/// One vertex of a frame for [`LugColumns::bulges`]: where it is on the chart, how far its
+/// column's top is pressed in and how far its own rubber was stopped (mm).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PressedVertex {
+    pub u: f64,
+    pub v: f64,
+    pub column_pressed: f64,
+    pub own_compression: f64,
+}
+
+impl LugColumns {
+    /// The columns of a mesh given in shell coordinates: per vertex `[u, v, h]` (mm; u
+    /// unwrapped or not, only neighbours' differences are used) and its faces.
+    pub fn new(uvh: &[[f64; 3]], faces: &[[u32; 3]], circumference: f64) -> LugColumns {
+        let n = uvh.len();
+        let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
+        let mut normal = vec![[0.0f64; 3]; n];
+        let mut area = vec![0.0f32; n];
+        // Differences in u across the seam of the chart wrap.
+        let du = |a: f64, b: f64| {
+            let d = b - a;
+            d - (d / circumference).round() * circumference
+        };
+        for f in faces {
+            let [a, b, c] = f.map(|k| uvh[k as usize]);
+            let e1 = [du(a[0], b[0]), b[1] - a[1], b[2] - a[2]];
+            let e2 = [du(a[0], c[0]), c[1] - a[1], c[2] - a[2]];
+            let cross = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            let face_area = 0.5 * (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2)).sqrt();
+            for (i, &k) in f.iter().enumerate() {
+                let k = k as usize;
+                for m in 0..3 {
+                    normal[k][m] += cross[m];
+                }
+                area[k] += (face_area / 3.0) as f32;
+                for (j, &other) in f.iter().enumerate() {
+                    if i != j && !neighbours[k].contains(&other) {
+                        neighbours[k].push(other);
+                    }
+                }
+            }
+        }
+        let (mut across, mut slope, mut up) =
+            (vec![[0.0f32; 2]; n], vec![0.0f32; n], vec![1.0f32; n]);
+        for k in 0..n {
+            let [x, y, z] = normal[k];
+            let len = (x * x + y * y + z * z).sqrt();
+            if len > 0.0 {
+                let horizontal = x.hypot(y);
+                slope[k] = (horizontal / len) as f32;
+                up[k] = (z / len).max(0.0) as f32;
+                if horizontal > 0.0 {
+                    across[k] = [(x / horizontal) as f32, (y / horizontal) as f32];
+                }
+            }
+        }
+        let top: Vec<f32> = (0..n)
+            .into_par_iter()
+            .map(|k| {
+                let mut here = k;
+                for _ in 0..MAX_UPHILL_STEPS {
+                    let next = neighbours[here]
+                        .iter()
+                        .map(|&m| m as usize)
+                        .max_by(|&a, &b| uvh[a][2].total_cmp(&uvh[b][2]));
+                    match next {
+                        Some(m) if uvh[m][2] > uvh[here][2] => here = m,
+                        _ => break,
+                    }
+                }
+                uvh[here][2] as f32
+            })
+            .collect();
+        LugColumns {
+            top,
+            across,
+            slope,
+            up,
+            area,
+        }
+    }
+
+    /// Height of the top of vertex `k`'s lug (mm).
+    pub fn top(&self, k: usize) -> f64 {
+        self.top[k] as f64
+    }
+
+    /// Unit direction across the chart (u, v) that vertex `k` bulges along, if it is on a
+    /// wall.
+    pub fn wall_direction(&self, k: usize) -> Option<[f64; 2]> {
+        (self.slope[k] >= WALL_MIN_SLOPE).then(|| self.across[k].map(|x| x as f64))
+    }
+
+    /// How far each vertex bulges out of its wall (mm; 0 off the walls and where its column
+    /// is not pressed). `heights[k]` is vertex k's unloaded height over the inner surface;
+    /// `vertices[k]` is `None` where the vertex is not in this frame.
+    pub fn bulges(&self, heights: &[f32], vertices: &[Option<PressedVertex>]) -> Vec<f64> {
+        let placed = || {
+            vertices
+                .iter()
+                .enumerate()
+                .filter_map(|(k, p)| p.map(|p| (k, p)))
+        };
+        let Some((u_lo, u_hi, v_lo, v_hi)) = placed().fold(None, |span, (_, p)| {
+            let (a, b, c, d) = span.unwrap_or((p.u, p.u, p.v, p.v));
+            Some((a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v)))
+        }) else {
+            return vec![0.0; vertices.len()];
+        };
+        // A frame's view is far less than a turn; one across the chart's seam (u = 0) gets a
+        // grid round the whole tyre, and its two sides of the seam are summed apart.
+        let margin = 2.0 * BULGE_REACH_MM;
+        let (u0, v0) = (u_lo - margin, v_lo - margin);
+        let cols = ((u_hi - u_lo + 2.0 * margin) / CELL_MM).ceil() as usize + 1;
+        let rows = ((v_hi - v_lo + 2.0 * margin) / CELL_MM).ceil() as usize + 1;
+        let cell = |p: &PressedVertex| {
+            let c = (((p.u - u0) / CELL_MM) as usize).min(cols - 1);
+            let r = (((p.v - v0) / CELL_MM) as usize).min(rows - 1);
+            r * cols + c
+        };
+        let (mut lost, mut room) = (vec![0.0f64; rows * cols], vec![0.0f64; rows * cols]);
+        for (k, p) in placed() {
+            if p.column_pressed <= 0.0 {
+                continue;
+            }
+            let c = cell(&p);
+            lost[c] += p.own_compression * (self.area[k] * self.up[k]) as f64;
+            if self.wall_direction(k).is_some() {
+                let eta = eta(heights[k] as f64, self.top(k));
+                room[c] += p.column_pressed * shape(eta) * (self.area[k] * self.slope[k]) as f64;
+            }
+        }
+        // Each cell's lost volume is shared among the walls within reach in proportion to
+        // their room (a symmetric filter K): scale = K * (lost / (K * room)). Summed over
+        // the walls, scale × room gives back every cell's lost volume that has walls in
+        // reach.
+        let reach = (BULGE_REACH_MM / CELL_MM).round() as usize;
+        let mut spread = room.clone();
+        filter(&mut spread, rows, cols, reach);
+        let mut scale: Vec<f64> = lost
+            .iter()
+            .zip(&spread)
+            .map(|(&l, &w)| if w > 0.0 { l / w } else { 0.0 })
+            .collect();
+        filter(&mut scale, rows, cols, reach);
+        vertices
+            .iter()
+            .enumerate()
+            .map(|(k, p)| match p {
+                Some(p) if p.column_pressed > 0.0 && self.wall_direction(k).is_some() => {
+                    scale[cell(p)].min(MAX_SCALE)
+                        * p.column_pressed
+                        * shape(eta(heights[k] as f64, self.top(k)))
+                }
+                _ => 0.0,
+            })
+            .collect()
+    }
+}
+
+/// The symmetric filter the volumes are shared by: a box of half-width `reach` cells, twice.
+fn filter(grid: &mut [f64], rows: usize, cols: usize, reach: usize) {
+    box_blur(grid, rows, cols, reach);
+    box_blur(grid, rows, cols, reach);
+}
+
+/// Where a vertex at height `h` is in its column up to `top` (0 at the inner surface, 1 at
+/// the top).
+pub fn eta(h: f64, top: f64) -> f64 {
+    if top > 0.0 {
+        (h / top).clamp(0.0, 1.0)
+    } else {
+        0.0
+    }
+}
+
+/// `4η(1 − η)`: the parabolic bulge of a block bonded at both ends, 1 at mid-height.
+fn shape(eta: f64) -> f64 {
+    4.0 * eta * (1.0 - eta)
+}
+
+/// Box filter of half-width `reach` cells along both axes of a row-major grid (sums, not
+/// means: the ratio of two filtered grids is what is used).
+fn box_blur(grid: &mut [f64], rows: usize, cols: usize, reach: usize) {
+    let mut prefix = Vec::new();
+    // One line of `len` values `stride` apart from `start`.
+    let mut run = |grid: &mut [f64], start: usize, stride: usize, len: usize| {
+        prefix.clear();
+        prefix.push(0.0);
+        for i in 0..len {
+            let sum = prefix[i] + grid[start + i * stride];
+            prefix.push(sum);
+        }
+        for i in 0..len {
+            let (a, b) = (i.saturating_sub(reach), (i + reach + 1).min(len));
+            grid[start + i * stride] = prefix[b] - prefix[a];
+        }
+    };
+    for r in 0..rows {
+        run(grid, r * cols, 1, cols);
+    }
+    for c in 0..cols {
+        run(grid, c, cols, rows);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A square block `side` wide and `height` tall on a flat carcass `base` thick, as a
+    /// mesh in shell coordinates sampled every `step` mm (walls vertical, a ring of vertices
+    /// at each level).
+    fn block(side: f64, base: f64, height: f64, step: f64) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        // A height field over a fine grid with the walls as near-vertical steps: the grid
+        // is dense across the wall (a column of vertices at the wall's foot and at its top
+        // 0.01 mm apart), so the walls' faces are steep.
+        let half = side / 2.0;
+        let extent = side;
+        let n = (2.0 * extent / step).round() as usize + 1;
+        let mut xs: Vec<f64> = (0..n).map(|i| -extent + i as f64 * step).collect();
+        for edge in [-half, half] {
+            xs.push(edge - 0.005);
+            xs.push(edge + 0.005);
+        }
+        xs.sort_by(f64::total_cmp);
+        xs.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        let m = xs.len();
+        let h = |x: f64, y: f64| {
+            if x.abs() < half && y.abs() < half {
+                base + height
+            } else {
+                base
+            }
+        };
+        let uvh: Vec<[f64; 3]> = (0..m * m)
+            .map(|k| {
+                let (x, y) = (xs[k % m], xs[k / m]);
+                [x, y, h(x, y)]
+            })
+            .collect();
+        let mut faces = Vec::new();
+        for j in 0..m - 1 {
+            for i in 0..m - 1 {
+                let k = (j * m + i) as u32;
+                let m = m as u32;
+                faces.push([k, k + 1, k + m + 1]);
+                faces.push([k, k + m + 1, k + m]);
+            }
+        }
+        (uvh, faces)
+    }
+
+    #[test]
+    fn a_vertex_on_a_wall_belongs_to_the_column_of_its_lug_top() {
+        let (uvh, faces) = block(20.0, 10.0, 30.0, 1.0);
+        let lugs = LugColumns::new(&uvh, &faces, 1e6);
+        for (k, p) in uvh.iter().enumerate() {
+            if p[0].abs() < 12.0 && p[1].abs() < 12.0 {
+                // Round the block (its walls and the floor next to them) the walk ends on
+                // its top; far out on the floor it stays.
+                assert!(lugs.top(k) == 40.0 || lugs.top(k) == 10.0, "{p:?}");
+            }
+            if p[0].abs() < 9.5 && p[1].abs() < 9.5 {
+                assert_eq!(lugs.top(k), 40.0);
+            }
+        }
+    }
+
+    #[test]
+    fn the_walls_face_out_of_their_lug() {
+        let (uvh, faces) = block(20.0, 10.0, 30.0, 1.0);
+        let lugs = LugColumns::new(&uvh, &faces, 1e6);
+        let mut walls = 0;
+        for (k, p) in uvh.iter().enumerate() {
+            if let Some(d) = lugs.wall_direction(k) {
+                walls += 1;
+                // Outward: along the position from the block's centre, on the side's axis.
+                let outward = if p[0].abs() > p[1].abs() {
+                    [p[0].signum(), 0.0]
+                } else {
+                    [0.0, p[1].signum()]
+                };
+                assert!(d[0] * outward[0] + d[1] * outward[1] > 0.5, "{p:?} {d:?}");
+            }
+        }
+        assert!(walls > 0);
+    }
+
+    #[test]
+    fn the_walls_bulge_by_the_volume_the_top_lost() {
+        // A block 20 × 20 mm pressed in by 2 mm at its top: 800 mm³ lost. Its walls are
+        // 30 mm of the 40 mm column over the inner surface: their bulge, integrated over
+        // their area, gives that volume back.
+        let (side, base, height, delta) = (20.0, 10.0, 30.0, 2.0);
+        let (uvh, faces) = block(side, base, height, 0.5);
+        let lugs = LugColumns::new(&uvh, &faces, 1e6);
+        let heights: Vec<f32> = uvh.iter().map(|p| p[2] as f32).collect();
+        let vertices: Vec<Option<PressedVertex>> = uvh
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let on_top = lugs.top(k) == base + height;
+                Some(PressedVertex {
+                    u: p[0],
+                    v: p[1],
+                    column_pressed: if on_top { delta } else { 0.0 },
+                    own_compression: if on_top && p[2] == base + height {
+                        delta
+                    } else {
+                        0.0
+                    },
+                })
+            })
+            .collect();
+        let bulge = lugs.bulges(&heights, &vertices);
+        let lost: f64 = (0..uvh.len())
+            .map(|k| vertices[k].unwrap().own_compression * (lugs.area[k] * lugs.up[k]) as f64)
+            .sum();
+        let bulged: f64 = (0..uvh.len())
+            .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
+            .sum();
+        assert!(
+            (lost - side * side * delta).abs() < 0.05 * lost,
+            "lost {lost}"
+        );
+        assert!(
+            (bulged - lost).abs() < 0.02 * lost,
+            "bulged {bulged} of {lost}"
+        );
+        // Mid-wall bulges most: 4 walls × 20 mm × (2/3 of the 30 mm wall) × w = 800 mm³
+        // gives w ≈ 0.5 mm at mid-wall, less towards the ends of the wall's height.
+        let peak = bulge.iter().copied().fold(0.0, f64::max);
+        assert!(peak > 0.3 && peak < 1.0, "peak {peak}");
+        // Nothing off the walls, nothing where the column is free.
+        for (k, b) in bulge.iter().enumerate() {
+            if lugs.wall_direction(k).is_none() || vertices[k].unwrap().column_pressed == 0.0 {
+                assert_eq!(*b, 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn box_blur_sums_the_window() {
+        let (rows, cols) = (3, 5);
+        let mut grid = vec![0.0; rows * cols];
+        grid[cols + 2] = 1.0;
+        box_blur(&mut grid, rows, cols, 1);
+        let expected = [
+            0.0, 1.0, 1.0, 1.0, 0.0, //
+            0.0, 1.0, 1.0, 1.0, 0.0, //
+            0.0, 1.0, 1.0, 1.0, 0.0,
+        ];
+        assert_eq!(grid, expected);
+    }
+}
