@@ -105,6 +105,14 @@ impl LugColumns {
                 }
             }
         }
+        // Outward is where the tops' normals point (h up): a mesh wound the other way round
+        // is turned, so that its walls face out of their lugs.
+        let outward = normal.iter().map(|n| n[2]).sum::<f64>();
+        if outward < 0.0 {
+            for n in &mut normal {
+                *n = n.map(|x| -x);
+            }
+        }
         let (mut across, mut slope, mut up) =
             (vec![[0.0f32; 2]; n], vec![0.0f32; n], vec![1.0f32; n]);
         for k in 0..n {
@@ -402,6 +410,19 @@ mod tests {
             if lugs.wall_direction(k).is_none() || vertices[k].unwrap().column_pressed == 0.0 {
                 assert_eq!(*b, 0.0);
             }
+        }
+    }
+
+    #[test]
+    fn a_mesh_wound_inwards_has_its_walls_facing_out_all_the_same() {
+        let (uvh, faces) = block(20.0, 10.0, 30.0, 1.0);
+        let reversed: Vec<[u32; 3]> = faces.iter().map(|&[a, b, c]| [a, c, b]).collect();
+        let (lugs, turned) = (
+            LugColumns::new(&uvh, &faces, 1e6),
+            LugColumns::new(&uvh, &reversed, 1e6),
+        );
+        for k in 0..uvh.len() {
+            assert_eq!(lugs.wall_direction(k), turned.wall_direction(k));
         }
     }
 

@@ -442,13 +442,21 @@ impl ShellCoordinates {
                 // The interpolated normal is not unit: its length scales h.
                 let direction = n / length;
                 let base = Point::from(p);
-                let top = self.lugs.top(k).max(h);
-                let column = obstacle.press(&base, &direction, top * length);
                 let own = obstacle.press(&base, &direction, h * length);
                 let height = own.height;
+                let across = self.lugs.wall_direction(k);
+                // Only a wall vertex needs its column's top pressed; the rest are their own
+                // column's top, or bulge nowhere.
+                let column = match across {
+                    Some(_) => {
+                        let top = self.lugs.top(k).max(h);
+                        obstacle.press(&base, &direction, top * length)
+                    }
+                    None => own,
+                };
                 // The wall's direction across the chart, on the deformed surface: the cell's
                 // tangents along u and v, with the normal taken out.
-                let wall = match self.lugs.wall_direction(k) {
+                let wall = match across {
                     Some([a, b]) if column.compression > 0.0 => {
                         let along_u = bilinear_ds(inner, t) / grid.du;
                         let along_v = bilinear_dt(inner, s) / grid.dv;
