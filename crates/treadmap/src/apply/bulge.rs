@@ -19,10 +19,10 @@
 //!   round it, not out of a lug further on), up to [`MAX_SCALE`].
 //!
 //! The column's own shortening below its top (a vertex at η moving down by η δ) was tried and
-//! left out: it moved the walls' upper parts by up to 1 mm along themselves, changed the
-//! lug walls' error by at most 0.01 mm RMS, and the pressed estimates' top edges no longer
-//! matched their `compression` field, which `contact --uncompressed` takes back (their
-//! contact areas went from within 10 % to 22–71 % over on the plates).
+//! left out: on the synthetic suites the shell's RMS was 0.01–0.02 mm worse with it under the
+//! cleats, and the pressed estimates' walls no longer matched their `compression` field,
+//! which `contact --uncompressed` takes back on the tops (the plates' contact areas went
+//! from within 10 % to 22–71 % over).
 
 use rayon::prelude::*;
 
