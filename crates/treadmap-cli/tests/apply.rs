@@ -475,6 +475,74 @@ fn the_tread_is_pressed_onto_a_given_obstacle() {
     assert!(pressed["real_contact"]["compression_taken_back_vertices"].as_u64() > Some(100));
 }
 
+/// The shell's lug walls beside pressed tops bulge out (by default) and stay put with
+/// `--no-bulge`; the tops on the plate and everything else are the same either way.
+#[test]
+fn the_walls_of_pressed_lugs_bulge_unless_told_not_to() {
+    let dir = suite();
+    let shell = [
+        "--method",
+        "shell",
+        "--reference-outer",
+        "s/reference/outer.ply",
+        "--obstacle",
+        "s/plate_30/obstacle.ply",
+    ];
+    let run = apply_plate_30(dir, "bulged_shell.ply", &shell);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let mut plain = shell.to_vec();
+    plain.push("--no-bulge");
+    let run = apply_plate_30(dir, "unbulged_shell.ply", &plain);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let read = |name: &str| treadmap_io::read_scan(&dir.join(name)).unwrap().mesh;
+    let (bulged, unbulged) = (read("bulged_shell.ply"), read("unbulged_shell.ply"));
+    assert_eq!(bulged.vertices.len(), unbulged.vertices.len());
+    assert_eq!(bulged.faces, unbulged.faces);
+    let compression = compression_of(dir, "unbulged_shell.ply");
+    assert_eq!(compression, compression_of(dir, "bulged_shell.ply"));
+    let most = compression.iter().cloned().fold(0.0, f64::max);
+    let plate: Vec<f64> = plate_plane(dir, 1.0)
+        .split(',')
+        .map(|c| c.parse().unwrap())
+        .collect();
+    let length = Vector3::new(plate[0], plate[1], plate[2]).norm();
+    let signed = |p: &treadmap::Point| {
+        (plate[0] * p.x + plate[1] * p.y + plate[2] * p.z + plate[3]) / length
+    };
+    // The tyre's side of the plate is positive.
+    let side = bulged.positions().iter().map(signed).sum::<f64>().signum();
+    // Per bulged vertex: how far, its distance from the plate on the tyre's side, and its
+    // compression.
+    let moved: Vec<(f64, f64, f64)> = bulged
+        .positions()
+        .iter()
+        .zip(unbulged.positions())
+        .zip(&compression)
+        .map(|((a, b), &c)| ((a - b).norm(), side * signed(a), c))
+        .filter(|&(d, _, _)| d > 1e-6)
+        .collect();
+    let farthest = moved.iter().map(|m| m.0).fold(0.0, f64::max);
+    eprintln!(
+        "plate:30 shell: {} wall vertices bulged, up to {farthest:.2} mm (compression up to {most:.2} mm)",
+        moved.len()
+    );
+    assert!(moved.len() > 50, "{} bulged", moved.len());
+    // Rubber on the plate stays put; no wall bulges into the plate (the file's single
+    // precision aside), nor by more than the capped scale (1.5) times the deepest
+    // compression.
+    for &(d, clearance, c) in &moved {
+        assert_eq!(c, 0.0, "a vertex on the plate bulged by {d} mm");
+        assert!(
+            clearance > -1e-3,
+            "bulged {d} mm to {clearance} mm into the plate"
+        );
+    }
+    assert!(
+        farthest > 0.05 && farthest <= 1.5 * most + 1e-6,
+        "{farthest} against {most}"
+    );
+}
+
 #[test]
 fn an_obstacle_that_cannot_be_right_is_refused() {
     let root = suite();

@@ -88,6 +88,11 @@ pub struct ApplyArgs {
     /// draws its shoulders towards the middle of the contact, which the sections alone miss.
     #[arg(long)]
     nodes_on_sections: bool,
+    /// With --method shell and --obstacle: leave the lug walls where the unloaded tread has
+    /// them. By default the walls of pressed lugs bulge out by the volume the obstacle
+    /// pressed out of their tops (rubber keeps its volume).
+    #[arg(long)]
+    no_bulge: bool,
     /// Where each row of nodes is laid out from: `contact` (default) keeps the node at the
     /// middle of the contact (where the centreline came in most) where its section put it
     /// and runs the row out from there; `ends` keeps the row's first and last node, far out
@@ -273,6 +278,7 @@ fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
     }
     settings.section_turn = args.section_turn;
     settings.row_strain = !args.nodes_on_sections;
+    settings.bulge = !args.no_bulge;
     settings.row_anchor = match args.row_anchor {
         RowAnchorArg::Contact => RowAnchor::Contact,
         RowAnchorArg::Ends => RowAnchor::Ends,

@@ -12,7 +12,8 @@
 //!   uphill in h over the mesh (`top`); the column is pressed in by `δ` where that top meets
 //!   the obstacle;
 //! - a wall vertex (its normal mostly across the chart) at `η = h / top` moves out along its
-//!   wall's normal in the tangent plane by `scale · δ · 4η(1 − η)`, never into the obstacle;
+//!   wall's normal in the tangent plane by `scale · δ · 4η(1 − η)`, never into the obstacle
+//!   (and not at all where its own rubber is on the obstacle, held there by friction);
 //! - `scale` keeps the volume: what the obstacle took from the tops is shared among the
 //!   pressed walls within [`BULGE_REACH_MM`] in proportion to the room a unit bulge of each
 //!   would take (about a lug's half-width: the lost volume of a top comes out of the walls
@@ -220,7 +221,12 @@ impl LugColumns {
             .iter()
             .enumerate()
             .map(|(k, p)| match p {
-                Some(p) if p.column_pressed > 0.0 && self.wall_direction(k).is_some() => {
+                // Rubber on the obstacle is held there (friction): it does not bulge.
+                Some(p)
+                    if p.column_pressed > 0.0
+                        && p.own_compression == 0.0
+                        && self.wall_direction(k).is_some() =>
+                {
                     scale[cell(p)].min(MAX_SCALE)
                         * p.column_pressed
                         * shape(eta(heights[k] as f64, self.top(k)))

@@ -79,6 +79,10 @@ pub struct ApplySettings {
     /// Whether the nodes at the rim of a hole take the normal of the plane through their
     /// neighbours (see [`super::rim_normals`]; the default).
     pub rim_normals: bool,
+    /// With the shell method and an obstacle: whether the walls of pressed lugs bulge out by
+    /// the volume the obstacle took (see [`super::bulge`]; the default). `false` leaves them
+    /// where the unloaded tread has them.
+    pub bulge: bool,
 }
 
 impl Default for ApplySettings {
@@ -93,6 +97,7 @@ impl Default for ApplySettings {
             row_strain: true,
             row_anchor: RowAnchor::default(),
             rim_normals: true,
+            bulge: true,
         }
     }
 }
@@ -655,8 +660,12 @@ impl Estimator {
         let mut summary = frame.summary.clone();
         let mesh = match &self.shell {
             Some(shell) => {
-                let (mesh, pressed) =
-                    shell.deform(frame, &self.map.info.grid, self.obstacle.as_ref());
+                let (mesh, pressed) = shell.deform(
+                    frame,
+                    &self.map.info.grid,
+                    self.obstacle.as_ref(),
+                    self.settings.bulge,
+                );
                 // The shell's own vertices were pressed: their tally replaces the nodes'.
                 if pressed.is_some() {
                     summary.obstacle = pressed;

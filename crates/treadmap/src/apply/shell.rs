@@ -381,12 +381,14 @@ impl ShellCoordinates {
     ///
     /// With an `obstacle`, each vertex's rubber stops where its normal from the inner surface
     /// meets it (a `compression` field, and the tally of pressed vertices), and the lug walls
-    /// beside pressed tops bulge out by the volume the obstacle took ([`super::bulge`]).
+    /// beside pressed tops bulge out by the volume the obstacle took ([`super::bulge`]) unless
+    /// `bulge` is `false`.
     pub fn deform(
         &self,
         frame: &FrameEstimate,
         grid: &ChartGrid,
         obstacle: Option<&Obstacle>,
+        bulge: bool,
     ) -> (TriangleMesh, Option<PressSummary>) {
         let columns = frame.columns;
         let oriented = obstacle.map(|o| {
@@ -476,7 +478,7 @@ impl ShellCoordinates {
                 })
             })
             .collect();
-        let bulges = oriented.is_some().then(|| {
+        let bulges = (bulge && oriented.is_some()).then(|| {
             let pressed: Vec<Option<PressedVertex>> = placed
                 .iter()
                 .map(|p| {
