@@ -466,3 +466,81 @@ fn out_that_is_a_file_or_under_a_missing_folder_fails_cleanly() {
     let o = treadmap(&["demo", "--scenarios", "plate:-5"], dir.path());
     assert_eq!(o.code, 2, "usage error: {}", o.stderr);
 }
+
+/// The pressed nodes of `folder`'s `method` estimate (`compression` > 0) and how far the
+/// farthest lies from their own least-squares plane (mm); `None` without a `compression`
+/// field.
+fn pressed_nodes(out: &Path, folder: &str, method: &str) -> Option<(usize, f64)> {
+    let mesh = treadmap_io::read_scan(&out.join(folder).join(format!("estimate_{method}.ply")))
+        .expect("estimate PLY")
+        .mesh;
+    let compression = mesh.vertices.field("compression")?;
+    let pressed: Vec<nalgebra::Vector3<f64>> = mesh
+        .positions()
+        .iter()
+        .zip(&compression.values)
+        .filter(|(_, c)| **c > 0.0)
+        .map(|(p, _)| p.coords)
+        .collect();
+    if pressed.len() < 3 {
+        return Some((pressed.len(), 0.0));
+    }
+    let centroid = pressed.iter().sum::<nalgebra::Vector3<f64>>() / pressed.len() as f64;
+    let scatter = pressed
+        .iter()
+        .map(|p| (p - centroid) * (p - centroid).transpose())
+        .sum::<nalgebra::Matrix3<f64>>();
+    let eigen = scatter.symmetric_eigen();
+    let normal = eigen
+        .eigenvectors
+        .column(eigen.eigenvalues.imin())
+        .into_owned();
+    let farthest = pressed
+        .iter()
+        .map(|p| (p - centroid).dot(&normal).abs())
+        .fold(0.0, f64::max);
+    Some((pressed.len(), farthest))
+}
+
+#[test]
+fn loaded_cases_stand_on_their_obstacle_unless_told_not_to() {
+    let run = run();
+    assert_eq!(results(run)["obstacle_given"], true);
+    // The tread stops at the plate: every pressed node of both methods lies in one plane
+    // (the file's single precision aside).
+    for method in ["map", "shell"] {
+        let (pressed, farthest) =
+            pressed_nodes(&run.out, "plate_40", method).expect("a compression field");
+        assert!(pressed > 100, "plate:40 {method}: {pressed} nodes pressed");
+        assert!(
+            farthest < 1e-3,
+            "plate:40 {method}: a pressed node {farthest} mm off the plate's plane"
+        );
+    }
+    // A cleat is a mesh obstacle.
+    let (pressed, _) = pressed_nodes(&run.out, "lat-cleat_30", "map").expect("compression");
+    assert!(pressed > 10, "lat-cleat:30: {pressed} nodes pressed");
+
+    let dir = tempfile::tempdir().unwrap();
+    let o = treadmap(
+        &[
+            "demo",
+            "--quick",
+            "--quiet",
+            "--scenarios",
+            "plate:40",
+            "--no-obstacle",
+            "--out",
+            "free",
+        ],
+        dir.path(),
+    );
+    assert_eq!(o.code, 0, "{}", o.stderr);
+    let out = dir.path().join("free");
+    let text = std::fs::read_to_string(out.join("results.json")).unwrap();
+    let free: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!(free["obstacle_given"], false);
+    assert!(pressed_nodes(&out, "plate_40", "map").is_none());
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(page.contains("--no-obstacle"), "the report names the flag");
+}

@@ -130,6 +130,20 @@ pub struct Case {
     pub truth: Truth,
 }
 
+impl Case {
+    /// The obstacle as a triangle mesh in the camera frame, like everything the rig measures:
+    /// what `apply --obstacle` takes (`obstacle.ply`). `None` unloaded.
+    pub fn obstacle_mesh_in_camera(&self) -> Option<TriangleMesh> {
+        let camera_from_wheel = self.wheel_from_camera.inverse();
+        self.obstacle.as_ref().map(|obstacle| {
+            crate::obstacle_mesh::obstacle_mesh(
+                &obstacle.transformed(&camera_from_wheel),
+                &(camera_from_wheel * Point::origin()),
+            )
+        })
+    }
+}
+
 /// The scanner frame of the run with `seed`.
 pub fn scanner_frame(seed: u64, options: &ReferenceOptions) -> Isometry3<f64> {
     rigid_frame(

@@ -108,14 +108,7 @@ pub fn write_case(dir: &Path, case: &Case) -> Result<(), SynthError> {
     let mut exact = scan_options(format!("{comment}; exact loaded outer surface"));
     exact.position_type = ScalarType::F64;
     write_scan(&dir.join("outer_truth.ply"), &case.outer_truth, &exact)?;
-    if let Some(obstacle) = &case.obstacle {
-        // In the camera frame, like everything the rig measures: what `apply --obstacle`
-        // takes.
-        let camera_from_wheel = case.wheel_from_camera.inverse();
-        let mesh = crate::obstacle_mesh::obstacle_mesh(
-            &obstacle.transformed(&camera_from_wheel),
-            &(camera_from_wheel * treadmap::Point::origin()),
-        );
+    if let Some(mesh) = case.obstacle_mesh_in_camera() {
         write_scan(
             &dir.join(OBSTACLE_FILE),
             &mesh,

@@ -28,6 +28,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 use timing::{Stage, StageTimes};
 use treadmap::TriangleMesh;
+use treadmap::apply::Obstacle;
 use treadmap::bake::{BakeInput, BakeParams, bake};
 use treadmap::{ScalarField, ScalarType};
 use treadmap_io::image::encode_png;
@@ -55,6 +56,10 @@ pub struct DemoArgs {
     /// No progress bar and no table: only the line naming the report.
     #[arg(long)]
     quiet: bool,
+    /// Estimate without the loaded cases' obstacles: by default each case's estimates stand
+    /// on its plate or cleat, as a rig that knows it gives it to `apply --obstacle`.
+    #[arg(long)]
+    no_obstacle: bool,
 }
 
 /// The estimate's frame is the camera's: the distance PLYs keep it.
@@ -81,6 +86,9 @@ fn command_line(args: &DemoArgs) -> String {
     if args.quick {
         line += " --quick";
     }
+    if args.no_obstacle {
+        line += " --no-obstacle";
+    }
     line
 }
 
@@ -90,7 +98,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         Some(list) => list.0.clone(),
         None => Scenario::parse_list(PAPER_SCENARIOS).context("the paper's scenarios")?,
     };
-    let settings = DemoSettings::new(scenarios, args.seed, args.quick);
+    let settings = DemoSettings::new(scenarios, args.seed, args.quick, !args.no_obstacle);
     settings.synth.validate()?;
     let staging = Staging::new(&args.out)?;
     let methods = DemoMethod::ALL;
@@ -153,7 +161,10 @@ pub fn run(args: DemoArgs) -> Result<()> {
                 case.scenario
             ));
             times
-                .time(Stage::Apply, || estimator.fit_section_turn(case, &settings))
+                .time(Stage::Apply, || -> Result<_> {
+                    let obstacle = case_obstacle(case, &settings)?;
+                    estimator.fit_section_turn(case, obstacle.as_ref(), &settings)
+                })
                 .map(|fit| SectionTurnResult {
                     scenario: case.scenario.to_string(),
                     fit,
@@ -188,6 +199,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
         format: "treadmap demo results 1",
         tool_version: env!("CARGO_PKG_VERSION"),
         settings: facts,
+        obstacle_given: settings.obstacle,
         section_turn: section_turn.ok(),
         map: map_summary,
         scenarios: scenario_results,
@@ -285,6 +297,15 @@ fn map_summary(
     }
 }
 
+/// The obstacle `case`'s estimates stand on, unless the demo was told to give none.
+fn case_obstacle(case: &Case, settings: &DemoSettings) -> Result<Option<Obstacle>> {
+    if settings.obstacle {
+        estimate::case_obstacle(case)
+    } else {
+        Ok(None)
+    }
+}
+
 /// One loaded case: every method's estimate, measured and written.
 fn run_case(
     case: &Case,
@@ -311,13 +332,14 @@ fn run_case(
         })?;
     }
     bar.inc(1);
+    let obstacle = case_obstacle(case, settings)?;
     let mut methods = Vec::new();
     let mut failures = Vec::new();
     for method in estimators.methods() {
         bar.set_message(format!("{name}: {} estimate", method.name()));
         let started = Instant::now();
         let estimate = times.time(Stage::Apply, || {
-            estimators.estimate(method, &case.inner_cloud, &case.tags)
+            estimators.estimate(method, &case.inner_cloud, &case.tags, obstacle.as_ref())
         });
         let seconds = started.elapsed().as_secs_f64();
         let (mesh, notes) = match estimate {

@@ -1,14 +1,18 @@
 //! The estimates: `treadmap apply`'s library, one [`Estimator`] per method built once for the
 //! map and reused for every case (as a frame loop would), with the section turn fitted once
-//! to one loaded case's measured outside (as `apply --fit-section-turn` does).
+//! to one loaded case's measured outside (as `apply --fit-section-turn` does). Each loaded
+//! case's estimates stand on its obstacle, as a rig that knows its plate or cleat gives it
+//! to `apply --obstacle`, unless the demo is told not to.
 
+use super::evaluate::plate_plane;
 use super::results::DemoMethod;
 use super::settings::{DemoSettings, targets};
 use crate::commands::apply::summary_lines;
 use anyhow::{Result, anyhow};
-use treadmap::apply::{ApplySettings, Estimate, Estimator, Method};
+use treadmap::apply::{ApplySettings, Estimate, Estimator, Method, Obstacle};
 use treadmap::bake::ThicknessMap;
 use treadmap::compare::{IcpParams, TurnFit, TurnFitSettings, fit_section_turn};
+use treadmap::contact::Plane;
 use treadmap::spatial::{MeshSurface, Orientation};
 use treadmap::{PointCloud, TagSet, TriangleMesh};
 use treadmap_synth::Case;
@@ -23,6 +27,20 @@ pub fn turn_fit_case(cases: &[Case]) -> Option<&Case> {
         .iter()
         .find(|c| c.scenario.to_string() == TURN_FIT_SCENARIO)
         .or_else(|| cases.iter().find(|c| c.obstacle.is_some()))
+}
+
+/// The obstacle `case` stands on, in the camera frame, as the rig would give it: a plate as
+/// its plane (`apply --obstacle A,B,C,D`, the fast way in a frame loop), anything else as
+/// the mesh `treadmap synth` writes as `obstacle.ply`. `None` unloaded.
+pub fn case_obstacle(case: &Case) -> Result<Option<Obstacle>> {
+    if let Some(coefficients) = plate_plane(case) {
+        let plane = Plane::from_coefficients(coefficients)
+            .ok_or_else(|| anyhow!("{}: the plate's plane is degenerate", case.scenario))?;
+        return Ok(Some(Obstacle::Plane(plane)));
+    }
+    Ok(case
+        .obstacle_mesh_in_camera()
+        .map(|mesh| Obstacle::from_mesh(&mesh)))
 }
 
 pub struct Estimators {
@@ -64,8 +82,14 @@ impl Estimators {
     }
 
     /// Fits the section turn with the map method to `case`'s measured outside (ICP as the
-    /// demo's comparison with it), and sets it on every method's estimator.
-    pub fn fit_section_turn(&mut self, case: &Case, settings: &DemoSettings) -> Result<TurnFit> {
+    /// demo's comparison with it), standing on `obstacle` as apply's estimates then do, and
+    /// sets it on every method's estimator.
+    pub fn fit_section_turn(
+        &mut self,
+        case: &Case,
+        obstacle: Option<&Obstacle>,
+        settings: &DemoSettings,
+    ) -> Result<TurnFit> {
         let surface = MeshSurface::new(&case.outer_measured, Orientation::AsWound)
             .map_err(|e| anyhow!("{} outer_measured: {e}", case.scenario))?;
         let fit_settings = TurnFitSettings {
@@ -84,6 +108,7 @@ impl Estimators {
             .find(|(m, _)| *m == DemoMethod::Map)
             .map(|(_, e)| e)
             .ok_or_else(|| anyhow!("no map estimator"))?;
+        map.set_obstacle(obstacle.cloned());
         let fit = fit_section_turn(
             map,
             &case.inner_cloud.positions,
@@ -102,12 +127,14 @@ impl Estimators {
         self.estimators.iter().map(|(m, _)| *m).collect()
     }
 
-    /// The estimate (camera frame, with `u`, `v` fields) and apply's notes.
+    /// The estimate (camera frame, with `u`, `v` fields) standing on `obstacle`, and apply's
+    /// notes.
     pub fn estimate(
         &mut self,
         method: DemoMethod,
         cloud: &PointCloud,
         tags: &TagSet,
+        obstacle: Option<&Obstacle>,
     ) -> Result<(TriangleMesh, Vec<String>)> {
         let estimator = self
             .estimators
@@ -115,6 +142,7 @@ impl Estimators {
             .find(|(m, _)| *m == method)
             .map(|(_, e)| e)
             .ok_or_else(|| anyhow!("no {} estimator", method.name()))?;
+        estimator.set_obstacle(obstacle.cloned());
         let Estimate { mesh, summary, .. } = estimator
             .estimate(&cloud.positions, tags)
             .map_err(|e| anyhow!("{} estimate: {e}", method.name()))?;

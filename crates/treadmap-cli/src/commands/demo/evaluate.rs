@@ -121,7 +121,7 @@ pub struct ContactFigures {
 
 impl ContactFigures {
     /// Relative error of the real contact against `truth.json`'s net area: what `contact`
-    /// reports as the rubber touching (for apply's estimates, which carry no compression, the
+    /// reports as the rubber touching (for apply's estimates, measured as uncompressed, the
     /// top faces at or beyond the plate), held against the contact the target names.
     /// The holes in the estimate inside its outline (where the camera's cloud had no points)
     /// are filled from their rims, as `contact` reports beside the measured net area.
@@ -455,13 +455,15 @@ fn figures(patch: &ContactPatch, truth_area: f64, iou: Option<f64>) -> Result<Co
     })
 }
 
-/// The estimate's contact patch (plane found in the estimate, as a user would), its print IoU.
+/// The estimate's contact patch (on the plane of its nodes pressed onto the plate, or without
+/// an obstacle the plane found in it, as a user would), its print IoU.
 fn estimate_contact(
     estimate: &TriangleMesh,
     truth: &TruthContact,
     settings: &DemoSettings,
 ) -> Result<ContactFigures> {
-    // apply's estimates carry no compression: what touched lies at or beyond the plate.
+    // apply's estimates model no compression of the rubber (what an obstacle pressed is taken
+    // back): what touched lies at or beyond the plate.
     let patch = contact::measure_contact(
         estimate,
         &ContactOptions {

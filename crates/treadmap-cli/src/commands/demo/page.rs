@@ -135,7 +135,7 @@ fn summary_charts(results: &DemoResults) -> Vec<Figure> {
         };
         figures.push(Figure::svg(
             area.to_svg(),
-            "Real contact of each estimate (its top faces at or beyond the plate found in it; holes in the estimate inside its outline filled from their rims) against truth.json's net contact area (target ±5 % for 20–40 mm); the measured contact alone and the 2 mm band against the true surface's are in the table's cell titles.",
+            format!("Real contact of each estimate (its top faces at or beyond {}; holes in the estimate inside its outline filled from their rims) against truth.json's net contact area (target ±5 % for 20–40 mm); the measured contact alone and the 2 mm band against the true surface's are in the table's cell titles.", results.contact_plane()),
         ));
     }
     figures
@@ -163,7 +163,8 @@ fn verdict_table(results: &DemoResults) -> Table {
     }
 }
 
-fn scenario_section(s: &ScenarioResult) -> Section {
+/// `contact_plane`: [`DemoResults::contact_plane`].
+fn scenario_section(s: &ScenarioResult, contact_plane: &str) -> Section {
     let t = &s.truth;
     let mut facts = vec![
         (
@@ -310,8 +311,9 @@ fn scenario_section(s: &ScenarioResult) -> Section {
                     Figure::png(
                         png.clone(),
                         format!(
-                            "{}: plane found in the estimate; real contact {:.0} mm², {:.0} mm² with the holes inside its outline ({:.0} mm²) filled from their rims ({:+.1} % vs truth.json's {:.0} mm²; measured alone {:+.1} %); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
+                            "{}: {}; real contact {:.0} mm², {:.0} mm² with the holes inside its outline ({:.0} mm²) filled from their rims ({:+.1} % vs truth.json's {:.0} mm²; measured alone {:+.1} %); {} mm band {:.0} mm² ({:+.1} % vs the true surface's {:.0} mm²){}",
                             m.method.name(),
+                            contact_plane,
                             c.real_area_mm2,
                             c.real_area_with_holes_mm2,
                             c.unmeasured_area_mm2,
@@ -495,8 +497,13 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Summary".into(),
             blocks: vec![
                 Block::Paragraph(format!(
-                    "A synthetic agricultural tyre (280/70R16, chevron lugs) was scanned unloaded, its tread thickness map baked, and then loaded in {} ways. For each load, the camera's view of the inner surface and the visible tags gave three estimates of the deformed outer tread: the baked map along the deformed normals (the paper's method), the reference outer mesh carried in shell coordinates, and one constant thickness (the baseline). Each estimate is compared with the exact loaded surface (the truth, no alignment) and with a photogrammetry-like measurement of the outside (after ICP, as the paper did); on the plates the contact patch is measured and held against the truth and an ink print.",
-                    results.scenarios.len()
+                    "A synthetic agricultural tyre (280/70R16, chevron lugs) was scanned unloaded, its tread thickness map baked, and then loaded in {} ways. For each load, the camera's view of the inner surface and the visible tags gave three estimates of the deformed outer tread: the baked map along the deformed normals (the paper's method), the reference outer mesh carried in shell coordinates, and one constant thickness (the baseline). {} Each estimate is compared with the exact loaded surface (the truth, no alignment) and with a photogrammetry-like measurement of the outside (after ICP, as the paper did); on the plates the contact patch is measured and held against the truth and an ink print.",
+                    results.scenarios.len(),
+                    if results.obstacle_given {
+                        "Each estimate stood on its case's obstacle, as a rig that knows its plate or cleat gives it (`apply --obstacle`): the tread stops at it, and the shell's pressed lug walls bulge by the rubber it displaced."
+                    } else {
+                        "No obstacle was given (`--no-obstacle`): the estimates pass through what the tyre stands on, as the map has the unloaded tread."
+                    }
                 )),
                 Block::Paragraph(match &results.section_turn {
                     Some(turn) => format!(
@@ -514,7 +521,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
             title: "Results table".into(),
             blocks: vec![
                 Block::Table(report_table(results)),
-                Block::Note("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (apply's estimates carry no compression, so its top faces at or beyond the plate found in it), with the holes in the estimate inside its outline filled from their rims, against truth.json's net contact area; the measured contact alone and the 2 mm band (the paper's), estimate against the true surface in the same band, are in each cell's title.".into()),
+                Block::Note(format!("truth: estimate vertices against the exact loaded outer surface; walls: every true lug-wall vertex to the estimate (what a one-sided distance cannot see: a wall the estimate smooths over); measured: against the measured outside after ICP; contact area: the estimate's real contact (its top faces at or beyond {}, with the compression the obstacle gave them taken back), with the holes in the estimate inside its outline filled from their rims, against truth.json's net contact area; the measured contact alone and the 2 mm band (the paper's), estimate against the true surface in the same band, are in each cell's title.", results.contact_plane())),
             ],
         },
     ];
@@ -569,7 +576,7 @@ pub fn build(results: &DemoResults, command: &str) -> Page {
         ],
     });
     for s in &results.scenarios {
-        sections.push(scenario_section(s));
+        sections.push(scenario_section(s, results.contact_plane()));
     }
     sections.push(section_2d(results));
     sections.push(timing_section(results));

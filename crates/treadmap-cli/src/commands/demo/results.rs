@@ -380,6 +380,8 @@ pub struct DemoResults {
     pub format: &'static str,
     pub tool_version: &'static str,
     pub settings: Vec<(String, String)>,
+    /// Whether each loaded case's estimates stood on its obstacle (`apply --obstacle`).
+    pub obstacle_given: bool,
     /// `None` when no case is loaded (the meridian sections are used).
     pub section_turn: Option<SectionTurnResult>,
     pub map: MapSummary,
@@ -388,4 +390,17 @@ pub struct DemoResults {
     pub timings: Vec<StageTime>,
     pub total_seconds: f64,
     pub threads: usize,
+}
+
+impl DemoResults {
+    /// The plane the estimates' contact is measured against, in the report's words: the
+    /// plate's own when the estimates stood on it (their pressed nodes lie in it), else the
+    /// one `contact` finds in the estimate, as a user without the plate would.
+    pub fn contact_plane(&self) -> &'static str {
+        if self.obstacle_given {
+            "the plane of the nodes pressed onto the plate"
+        } else {
+            "the plane found in the estimate"
+        }
+    }
 }

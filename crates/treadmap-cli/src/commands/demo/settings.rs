@@ -33,6 +33,8 @@ pub struct DemoSettings {
     pub synth: SynthOptions,
     /// Coarse settings for tests (the report says so).
     pub quick: bool,
+    /// Each loaded case's estimates stand on its obstacle (`apply --obstacle`).
+    pub obstacle: bool,
     /// `compare --max-dist` against the measured outside (mm), as the command's default.
     pub measured_max_distance_mm: f64,
     /// Against the truth nothing is excluded for being far: the tags placed the estimate, and
@@ -72,7 +74,7 @@ const DEMO_ICP_POINTS: usize = 8_000;
 const QUICK_ICP_POINTS: usize = 5_000;
 
 impl DemoSettings {
-    pub fn new(scenarios: Vec<Scenario>, seed: u64, quick: bool) -> DemoSettings {
+    pub fn new(scenarios: Vec<Scenario>, seed: u64, quick: bool, obstacle: bool) -> DemoSettings {
         let synth = if quick {
             SynthOptions::coarse()
         } else {
@@ -86,6 +88,7 @@ impl DemoSettings {
             scenarios,
             synth,
             quick,
+            obstacle,
             measured_max_distance_mm: 10.0,
             truth_max_distance_mm: 50.0,
             coverage_max_distance_mm: 10.0,
@@ -155,6 +158,14 @@ impl DemoSettings {
                 format!("{} mm edges", m.truth_edge_mm),
             ),
             (
+                "obstacle".into(),
+                if self.obstacle {
+                    "each loaded case's estimates stand on its obstacle, as a rig gives it to `apply --obstacle` (a plate as its plane, a cleat or indenter as `obstacle.ply`): the tread stops at it and the shell's pressed lug walls bulge".into()
+                } else {
+                    "none given (`--no-obstacle`): the estimates pass through what the tyre stands on, as the map has the tread".into()
+                },
+            ),
+            (
                 "against the measured outside".into(),
                 format!(
                     "point-to-plane ICP (Tukey, trimmed 0.95) on {} points, then signed distances of every vertex; max distance {} mm",
@@ -171,8 +182,14 @@ impl DemoSettings {
             (
                 "contact".into(),
                 format!(
-                    "plane found in the estimate; {} mm band and the real-contact band (2σ); print rendered from the true contact at {} dpi",
-                    self.contact_tolerance_mm, self.print_dpi
+                    "{}; {} mm band and the real-contact band (2σ); print rendered from the true contact at {} dpi",
+                    if self.obstacle {
+                        "the plate's plane (the estimate's pressed nodes lie in it), their compression taken back"
+                    } else {
+                        "plane found in the estimate"
+                    },
+                    self.contact_tolerance_mm,
+                    self.print_dpi
                 ),
             ),
             (

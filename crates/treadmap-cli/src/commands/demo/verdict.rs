@@ -112,7 +112,8 @@ pub fn verdicts(results: &DemoResults) -> Vec<Verdict> {
         over_estimates(
             results,
             format!(
-                "net contact area (real contact, plane found in the estimate, holes in the estimate filled from their rims, against truth.json) within {:.0} %, plates of {}–40 mm (map, shell)",
+                "net contact area (real contact against {}, holes in the estimate filled from their rims, against truth.json) within {:.0} %, plates of {}–40 mm (map, shell)",
+                results.contact_plane(),
                 100.0 * targets::CONTACT_AREA,
                 targets::CONTACT_MIN_DEFLECTION_MM
             ),
