@@ -58,6 +58,8 @@ pub struct LugColumns {
     up: Vec<f32>,
     /// A third of the area of the faces round the vertex, in shell coordinates (mm²).
     area: Vec<f32>,
+    /// The chart's length round the tyre (mm): where u wraps.
+    circumference: f64,
 }
 
 /// One vertex of a frame for [`LugColumns::bulges`]: where it is on the chart, how far its
@@ -79,10 +81,7 @@ impl LugColumns {
         let mut normal = vec![[0.0f64; 3]; n];
         let mut area = vec![0.0f32; n];
         // Differences in u across the seam of the chart wrap.
-        let du = |a: f64, b: f64| {
-            let d = b - a;
-            d - (d / circumference).round() * circumference
-        };
+        let du = |a: f64, b: f64| wrap(b - a, circumference);
         for f in faces {
             let [a, b, c] = f.map(|k| uvh[k as usize]);
             let e1 = [du(a[0], b[0]), b[1] - a[1], b[2] - a[2]];
@@ -151,6 +150,7 @@ impl LugColumns {
             slope,
             up,
             area,
+            circumference,
         }
     }
 
@@ -169,20 +169,31 @@ impl LugColumns {
     /// is not pressed). `heights[k]` is vertex k's unloaded height over the inner surface;
     /// `vertices[k]` is `None` where the vertex is not in this frame.
     pub fn bulges(&self, heights: &[f32], vertices: &[Option<PressedVertex>]) -> Vec<f64> {
+        let Some(u_reference) = vertices.iter().flatten().next().map(|p| p.u) else {
+            return vec![0.0; vertices.len()];
+        };
+        // A frame's view is far less than a turn: its u is unwrapped round any one of its
+        // vertices, so that a view across the chart's seam (u = 0) is one compact grid whose
+        // two sides of the seam share their volumes.
+        let unwrapped = |p: &PressedVertex| PressedVertex {
+            u: p.u - turns(p.u - u_reference, self.circumference) * self.circumference,
+            ..*p
+        };
         let placed = || {
             vertices
                 .iter()
                 .enumerate()
-                .filter_map(|(k, p)| p.map(|p| (k, p)))
+                .filter_map(|(k, p)| p.as_ref().map(|p| (k, unwrapped(p))))
         };
-        let Some((u_lo, u_hi, v_lo, v_hi)) = placed().fold(None, |span, (_, p)| {
-            let (a, b, c, d) = span.unwrap_or((p.u, p.u, p.v, p.v));
-            Some((a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v)))
-        }) else {
-            return vec![0.0; vertices.len()];
-        };
-        // A frame's view is far less than a turn; one across the chart's seam (u = 0) gets a
-        // grid round the whole tyre, and its two sides of the seam are summed apart.
+        let (u_lo, u_hi, v_lo, v_hi) = placed().fold(
+            (
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ),
+            |(a, b, c, d), (_, p)| (a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v)),
+        );
         let margin = 2.0 * BULGE_REACH_MM;
         let (u0, v0) = (u_lo - margin, v_lo - margin);
         let cols = ((u_hi - u_lo + 2.0 * margin) / CELL_MM).ceil() as usize + 1;
@@ -227,7 +238,7 @@ impl LugColumns {
                         && p.own_compression == 0.0
                         && self.wall_direction(k).is_some() =>
                 {
-                    scale[cell(p)].min(MAX_SCALE)
+                    scale[cell(&unwrapped(p))].min(MAX_SCALE)
                         * p.column_pressed
                         * shape(eta(heights[k] as f64, self.top(k)))
                 }
@@ -235,6 +246,20 @@ impl LugColumns {
             })
             .collect()
     }
+}
+
+/// The whole turns round the tyre in the u difference `d` (0 without a circumference).
+fn turns(d: f64, circumference: f64) -> f64 {
+    if circumference > 0.0 {
+        (d / circumference).round()
+    } else {
+        0.0
+    }
+}
+
+/// `d` taken round the tyre to the nearest of its turns, within half a turn.
+fn wrap(d: f64, circumference: f64) -> f64 {
+    d - turns(d, circumference) * circumference
 }
 
 /// The symmetric filter the volumes are shared by: a box of half-width `reach` cells, twice.
@@ -366,6 +391,53 @@ mod tests {
         assert!(walls > 0);
     }
 
+    /// Every vertex of `uvh` placed, the columns of the lug whose top is at `top` pressed in
+    /// by `delta`, and that top's own rubber stopped by as much.
+    fn pressed_top(
+        lugs: &LugColumns,
+        uvh: &[[f64; 3]],
+        top: f64,
+        delta: f64,
+    ) -> Vec<Option<PressedVertex>> {
+        uvh.iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let on_top = lugs.top(k) == top;
+                Some(PressedVertex {
+                    u: p[0],
+                    v: p[1],
+                    column_pressed: if on_top { delta } else { 0.0 },
+                    own_compression: if on_top && p[2] == top { delta } else { 0.0 },
+                })
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_lug_across_the_charts_seam_bulges_as_anywhere_else() {
+        // The block centred on u = 0: half of it at u just below the circumference.
+        let (base, height, delta, circumference) = (10.0, 30.0, 2.0, 1000.0);
+        let (uvh, faces) = block(20.0, base, height, 0.5);
+        let across: Vec<[f64; 3]> = uvh
+            .iter()
+            .map(|&[u, v, h]| [u.rem_euclid(circumference), v, h])
+            .collect();
+        let heights: Vec<f32> = uvh.iter().map(|p| p[2] as f32).collect();
+        let bulges = |uvh: &[[f64; 3]]| {
+            let lugs = LugColumns::new(uvh, &faces, circumference);
+            lugs.bulges(&heights, &pressed_top(&lugs, uvh, base + height, delta))
+        };
+        let (here, there) = (bulges(&uvh), bulges(&across));
+        assert!(here.iter().any(|&b| b > 0.1));
+        for (k, (a, b)) in here.iter().zip(&there).enumerate() {
+            assert!(
+                (a - b).abs() < 1e-9,
+                "{:?}: {a} here, {b} across the seam",
+                uvh[k]
+            );
+        }
+    }
+
     #[test]
     fn the_walls_bulge_by_the_volume_the_top_lost() {
         // A block 20 × 20 mm pressed in by 2 mm at its top: 800 mm³ lost. Its walls are
@@ -375,23 +447,7 @@ mod tests {
         let (uvh, faces) = block(side, base, height, 0.5);
         let lugs = LugColumns::new(&uvh, &faces, 1e6);
         let heights: Vec<f32> = uvh.iter().map(|p| p[2] as f32).collect();
-        let vertices: Vec<Option<PressedVertex>> = uvh
-            .iter()
-            .enumerate()
-            .map(|(k, p)| {
-                let on_top = lugs.top(k) == base + height;
-                Some(PressedVertex {
-                    u: p[0],
-                    v: p[1],
-                    column_pressed: if on_top { delta } else { 0.0 },
-                    own_compression: if on_top && p[2] == base + height {
-                        delta
-                    } else {
-                        0.0
-                    },
-                })
-            })
-            .collect();
+        let vertices = pressed_top(&lugs, &uvh, base + height, delta);
         let bulge = lugs.bulges(&heights, &vertices);
         let lost: f64 = (0..uvh.len())
             .map(|k| vertices[k].unwrap().own_compression * (lugs.area[k] * lugs.up[k]) as f64)
