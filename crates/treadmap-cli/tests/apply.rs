@@ -1063,3 +1063,127 @@ fn each_frame_of_a_list_stands_on_its_own_obstacle() {
     );
     assert!(!dir.join("bad_estimates").exists());
 }
+
+/// `tags.csv` of `from` written to `to` with every id turned back by `by` round `count` (ids
+/// still increasing round the circle, from another tag).
+fn turn_tag_ids(dir: &Path, from: &str, to: &str, by: usize, count: usize) {
+    let text = std::fs::read_to_string(dir.join(from)).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap();
+    let mut rows: Vec<(usize, String)> = lines
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| {
+            let (id, rest) = l.split_once(',').unwrap();
+            let id: usize = id.parse().unwrap();
+            ((id + count - by) % count, rest.to_string())
+        })
+        .collect();
+    rows.sort_unstable_by_key(|r| r.0);
+    let body: String = rows
+        .iter()
+        .map(|(id, rest)| format!("{id},{rest}\n"))
+        .collect();
+    std::fs::write(dir.join(to), format!("{header}\n{body}")).unwrap();
+}
+
+fn tag_ids(dir: &Path, file: &str) -> Vec<usize> {
+    let text = std::fs::read_to_string(dir.join(file)).unwrap();
+    text.lines()
+        .skip(1)
+        .filter(|l| !l.trim().is_empty())
+        .map(|l| l.split(',').next().unwrap().parse().unwrap())
+        .collect()
+}
+
+#[test]
+fn a_view_across_the_charts_seam_is_estimated_as_any_other() {
+    // The wheel's x axis, and with it u = 0, points at the lowest tag id: turning the ids so
+    // that a tag in the middle of the camera's view is the lowest puts the chart's seam
+    // through the view.
+    let dir = suite();
+    let count = tag_ids(dir, "s/reference/tags.csv").iter().max().unwrap() + 1;
+    let mut seen = tag_ids(dir, "s/plate_30/tags.csv");
+    seen.sort_unstable();
+    let middle = seen[seen.len() / 2];
+    turn_tag_ids(
+        dir,
+        "s/reference/tags.csv",
+        "seam_reference_tags.csv",
+        middle,
+        count,
+    );
+    turn_tag_ids(dir, "s/plate_30/tags.csv", "seam_tags.csv", middle, count);
+    let run = treadmap(
+        &[
+            "bake",
+            "--inner",
+            "s/reference/inner.ply",
+            "--outer",
+            "s/reference/outer.ply",
+            "--tags",
+            "seam_reference_tags.csv",
+            "--out",
+            "seam_map.tif",
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    for method in ["map", "shell"] {
+        let mut rms = Vec::new();
+        for (map, tags, out) in [
+            (
+                "map.tif",
+                "s/plate_30/tags.csv",
+                format!("unseamed_{method}.ply"),
+            ),
+            (
+                "seam_map.tif",
+                "seam_tags.csv",
+                format!("seamed_{method}.ply"),
+            ),
+        ] {
+            let mut args = vec![
+                "apply",
+                "--map",
+                map,
+                "--inner",
+                "s/plate_30/inner.ply",
+                "--tags",
+                tags,
+                "--out",
+                &out,
+                "--method",
+                method,
+                "--obstacle",
+                "s/plate_30/obstacle.ply",
+            ];
+            if method == "shell" {
+                args.extend(["--reference-outer", "s/reference/outer.ply"]);
+            }
+            let run = treadmap(&args, dir);
+            assert_eq!(run.code, 0, "{method} on {map}: {}", run.stderr);
+            rms.push(against_truth(dir, &out)["rms_mm"].as_f64().unwrap());
+        }
+        let u = field_of(dir, &format!("seamed_{method}.ply"), "u");
+        let (lo, hi) = u
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        eprintln!(
+            "plate:30 {method}: RMS {:.3} mm, across the seam {:.3} mm (u {lo:.0}..{hi:.0})",
+            rms[0], rms[1]
+        );
+        // The view (a few hundred mm) lies at both ends of the chart.
+        assert!(
+            hi - lo > 1000.0,
+            "{method}: u {lo}..{hi} is not across the seam"
+        );
+        assert!(
+            (rms[1] - rms[0]).abs() < 0.05 * rms[0],
+            "{method}: RMS {} mm across the seam, {} mm away from it",
+            rms[1],
+            rms[0]
+        );
+    }
+}
