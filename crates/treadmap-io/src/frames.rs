@@ -10,6 +10,9 @@ use std::collections::HashMap;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
 
+/// What `apply --frames` writes each estimate as.
+const ESTIMATE_EXTENSION: &str = ".ply";
+
 /// One frame of the list.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FrameEntry {
@@ -83,7 +86,19 @@ pub fn read_frame_list<R: BufRead>(
         let inner_path = folder.join(cell(inner, "inner cloud")?);
         let tags_path = folder.join(cell(tags, "tags file")?);
         let stem = match name {
-            Some(column) => cell(column, "name")?.to_string(),
+            // A name given with the estimate's extension is the file's whole name.
+            Some(column) => {
+                let given = cell(column, "name")?;
+                match given.len().checked_sub(ESTIMATE_EXTENSION.len()) {
+                    Some(cut)
+                        if given.is_char_boundary(cut)
+                            && given[cut..].eq_ignore_ascii_case(ESTIMATE_EXTENSION) =>
+                    {
+                        given[..cut].to_string()
+                    }
+                    _ => given.to_string(),
+                }
+            }
             None => inner_path
                 .file_stem()
                 .map(|s| s.to_string_lossy().into_owned())
@@ -129,6 +144,17 @@ mod tests {
 
     fn read(text: &str) -> Result<Vec<FrameEntry>, ReadErrorKind> {
         read_frame_list(text.as_bytes(), Path::new("rig"))
+    }
+
+    #[test]
+    fn a_name_with_the_estimates_extension_is_not_given_it_twice() {
+        let frames = read("inner,tags,name\na.ply,a.csv,first.ply\nb.ply,b.csv,second.PLY\nc.ply,c.csv,third.v2\n")
+            .unwrap();
+        let names: Vec<&str> = frames.iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["first", "second", "third.v2"]);
+        // `x.ply` and `x` are the same estimate file.
+        let twice = read("inner,tags,name\na.ply,a.csv,x.ply\nb.ply,b.csv,x\n").unwrap_err();
+        assert!(twice.to_string().contains("`x`"), "{twice}");
     }
 
     #[test]
