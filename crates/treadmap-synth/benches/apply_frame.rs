@@ -4,6 +4,11 @@
 //! default 1 mm × 1 mm either way). `map_300k_nodes_on_sections` is the chart without its
 //! row pass (`apply --nodes-on-sections`), for the pass's cost.
 //!
+//! `shell_frame` is the shell method's frame at full size: the `synth` default reference
+//! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
+//! same 300 000-point plate:30 frame, meshed as `apply --method shell` writes it, without an
+//! obstacle and on the plate (as a plane, with the pressed lugs' walls bulging).
+//!
 //! ```sh
 //! cargo bench -p treadmap-synth --bench apply_frame
 //! ```
@@ -11,7 +16,7 @@
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
-use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Obstacle};
+use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Method, Obstacle};
 use treadmap::bake::{BakeInput, BakeParams, bake};
 use treadmap_synth::generate::{generate_case, generate_reference};
 use treadmap_synth::scenario::Scenario;
@@ -58,22 +63,8 @@ fn apply_frame(c: &mut Criterion) {
     }
     // The same frame pressed onto the plate it stands on: as a plane, and as the mesh
     // `synth` writes (`obstacle.ply`, two triangles).
-    let camera_from_wheel = case.wheel_from_camera.inverse();
-    let plate = case
-        .obstacle
-        .as_ref()
-        .expect("a loaded case")
-        .transformed(&camera_from_wheel);
-    let plate_mesh = treadmap_synth::obstacle_mesh::obstacle_mesh(
-        &plate,
-        &(camera_from_wheel * treadmap::Point::origin()),
-    );
-    let plane = match &plate {
-        treadmap_synth::obstacle::Obstacle::Plate { plane } => {
-            treadmap::geometry::Plane::from_coefficients(plane.coefficients()).expect("plane")
-        }
-        other => panic!("plate:30 stands on a plate, not {other:?}"),
-    };
+    let plate_mesh = case.obstacle_mesh_in_camera().expect("a loaded case");
+    let plane = plate_plane(&case);
     for (name, obstacle) in [
         ("map_300k_plate_plane", Obstacle::Plane(plane)),
         ("map_300k_plate_mesh", Obstacle::from_mesh(&plate_mesh)),
@@ -105,10 +96,71 @@ fn bench_frames(
     });
 }
 
+fn shell_frame(c: &mut Criterion) {
+    let model = TyreModel::new(&TyreSpec::agri()).expect("agri model");
+    let mut options = SynthOptions::default();
+    options.case.measurement.inner_points = FRAME_POINTS;
+    let reference = generate_reference(&model, &options.reference, 1).expect("reference");
+    let map = bake(
+        BakeInput {
+            inner: &reference.inner,
+            outer: &reference.outer,
+            tags: &reference.tags,
+        },
+        &BakeParams::default(),
+    )
+    .expect("bake")
+    .map;
+    let scenario = Scenario::parse("plate:30").expect("scenario");
+    let case = generate_case(&model, &scenario, &options, 1).expect("case");
+    let cloud = case.inner_cloud.positions.clone();
+    let plate = plate_plane(&case);
+    let settings = ApplySettings {
+        method: Method::Shell,
+        ..ApplySettings::default()
+    };
+    let mut group = c.benchmark_group("shell_frame");
+    group.sample_size(10);
+    for (name, obstacle) in [
+        ("shell_300k", None),
+        ("shell_300k_plate_plane", Some(Obstacle::Plane(plate))),
+    ] {
+        let mut estimator =
+            Estimator::new(&map, Some(&reference.outer), settings.clone()).expect("estimator");
+        estimator.set_obstacle(obstacle);
+        let mut frame = FrameEstimate::default();
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                estimator
+                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
+                    .expect("estimate");
+                black_box(estimator.mesh_of(&frame).mesh.vertices.len())
+            })
+        });
+    }
+    group.finish();
+}
+
+/// The plate a loaded case stands on, in its camera frame.
+fn plate_plane(case: &treadmap_synth::Case) -> treadmap::geometry::Plane {
+    let camera_from_wheel = case.wheel_from_camera.inverse();
+    let plate = case
+        .obstacle
+        .as_ref()
+        .expect("a loaded case")
+        .transformed(&camera_from_wheel);
+    match &plate {
+        treadmap_synth::obstacle::Obstacle::Plate { plane } => {
+            treadmap::geometry::Plane::from_coefficients(plane.coefficients()).expect("plane")
+        }
+        other => panic!("{} stands on {other:?}, not a plate", case.scenario),
+    }
+}
+
 criterion_group! {
     name = benches;
     // criterion's plotters backend panicked here on this machine; the numbers are what count.
     config = Criterion::default().without_plots();
-    targets = apply_frame
+    targets = apply_frame, shell_frame
 }
 criterion_main!(benches);

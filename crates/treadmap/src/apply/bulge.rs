@@ -165,12 +165,12 @@ impl LugColumns {
         (self.slope[k] >= WALL_MIN_SLOPE).then(|| self.across[k].map(|x| x as f64))
     }
 
-    /// How far each vertex bulges out of its wall (mm; 0 off the walls and where its column
-    /// is not pressed). `heights[k]` is vertex k's unloaded height over the inner surface;
-    /// `vertices[k]` is `None` where the vertex is not in this frame.
-    pub fn bulges(&self, heights: &[f32], vertices: &[Option<PressedVertex>]) -> Vec<f64> {
-        let Some(u_reference) = vertices.iter().flatten().next().map(|p| p.u) else {
-            return vec![0.0; vertices.len()];
+    /// How far each of this frame's `vertices` (their ids, and where they are) bulges out of
+    /// its wall (mm; 0 off the walls and where its column is not pressed), in their order.
+    /// `heights[k]` is vertex k's unloaded height over the inner surface.
+    pub fn bulges(&self, heights: &[f32], vertices: &[(u32, PressedVertex)]) -> Vec<f64> {
+        let Some(u_reference) = vertices.first().map(|(_, p)| p.u) else {
+            return Vec::new();
         };
         // A frame's view is far less than a turn: its u is unwrapped round any one of its
         // vertices, so that a view across the chart's seam (u = 0) is one compact grid whose
@@ -179,12 +179,7 @@ impl LugColumns {
             u: p.u - turns(p.u - u_reference, self.circumference) * self.circumference,
             ..*p
         };
-        let placed = || {
-            vertices
-                .iter()
-                .enumerate()
-                .filter_map(|(k, p)| p.as_ref().map(|p| (k, unwrapped(p))))
-        };
+        let placed = || vertices.iter().map(|(k, p)| (*k as usize, unwrapped(p)));
         let (u_lo, u_hi, v_lo, v_hi) = placed().fold(
             (
                 f64::INFINITY,
@@ -228,21 +223,19 @@ impl LugColumns {
             .map(|(&l, &w)| if w > 0.0 { l / w } else { 0.0 })
             .collect();
         filter(&mut scale, rows, cols, reach);
-        vertices
-            .iter()
-            .enumerate()
-            .map(|(k, p)| match p {
+        placed()
+            .map(|(k, p)| {
                 // Rubber on the obstacle is held there (friction): it does not bulge.
-                Some(p)
-                    if p.column_pressed > 0.0
-                        && p.own_compression == 0.0
-                        && self.wall_direction(k).is_some() =>
+                if p.column_pressed > 0.0
+                    && p.own_compression == 0.0
+                    && self.wall_direction(k).is_some()
                 {
-                    scale[cell(&unwrapped(p))].min(MAX_SCALE)
+                    scale[cell(&p)].min(MAX_SCALE)
                         * p.column_pressed
                         * shape(eta(heights[k] as f64, self.top(k)))
+                } else {
+                    0.0
                 }
-                _ => 0.0,
             })
             .collect()
     }
@@ -398,17 +391,18 @@ mod tests {
         uvh: &[[f64; 3]],
         top: f64,
         delta: f64,
-    ) -> Vec<Option<PressedVertex>> {
+    ) -> Vec<(u32, PressedVertex)> {
         uvh.iter()
             .enumerate()
             .map(|(k, p)| {
                 let on_top = lugs.top(k) == top;
-                Some(PressedVertex {
+                let vertex = PressedVertex {
                     u: p[0],
                     v: p[1],
                     column_pressed: if on_top { delta } else { 0.0 },
                     own_compression: if on_top && p[2] == top { delta } else { 0.0 },
-                })
+                };
+                (k as u32, vertex)
             })
             .collect()
     }
@@ -450,7 +444,7 @@ mod tests {
         let vertices = pressed_top(&lugs, &uvh, base + height, delta);
         let bulge = lugs.bulges(&heights, &vertices);
         let lost: f64 = (0..uvh.len())
-            .map(|k| vertices[k].unwrap().own_compression * (lugs.area[k] * lugs.up[k]) as f64)
+            .map(|k| vertices[k].1.own_compression * (lugs.area[k] * lugs.up[k]) as f64)
             .sum();
         let bulged: f64 = (0..uvh.len())
             .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
@@ -469,7 +463,7 @@ mod tests {
         assert!(peak > 0.3 && peak < 1.0, "peak {peak}");
         // Nothing off the walls, nothing where the column is free.
         for (k, b) in bulge.iter().enumerate() {
-            if lugs.wall_direction(k).is_none() || vertices[k].unwrap().column_pressed == 0.0 {
+            if lugs.wall_direction(k).is_none() || vertices[k].1.column_pressed == 0.0 {
                 assert_eq!(*b, 0.0);
             }
         }

@@ -51,6 +51,65 @@ pub struct ShellCoordinates {
     denoise: Option<DenoiseSummary>,
     /// Each vertex's lug column and wall, for the bulge of pressed lugs.
     lugs: LugColumns,
+    /// The kept vertices, and the faces by their first vertex, grouped by their cell's map
+    /// column.
+    vertices_by_column: ByColumn,
+    faces_by_column: ByColumn,
+}
+
+/// Ids grouped by the map column (u cell) they lie in, so that a frame visits only what its
+/// view covers: a camera's view is a few hundred mm of a tyre's 2–3 m, and walking the
+/// whole reference mesh every frame cost more than the rest of the shell's frame.
+#[derive(Clone, Debug, Default)]
+struct ByColumn {
+    /// Ids grouped by column, ascending within each.
+    ids: Vec<u32>,
+    /// `ids[start[i]..start[i + 1]]` are column i's.
+    start: Vec<u32>,
+}
+
+impl ByColumn {
+    /// `column_of[id]` is id's column, below `columns`.
+    fn new(column_of: &[u32], columns: usize) -> ByColumn {
+        let mut start = vec![0u32; columns + 1];
+        for &c in column_of {
+            start[c as usize + 1] += 1;
+        }
+        for i in 0..columns {
+            start[i + 1] += start[i];
+        }
+        let mut next = start.clone();
+        let mut ids = vec![0u32; column_of.len()];
+        for (id, &c) in column_of.iter().enumerate() {
+            ids[next[c as usize] as usize] = id as u32;
+            next[c as usize] += 1;
+        }
+        ByColumn { ids, start }
+    }
+
+    /// The ids in `columns`, ascending: marked in a bit set and read back in order, which
+    /// costs a few hundredths of what sorting them did.
+    fn gather(&self, columns: &[usize]) -> Vec<u32> {
+        const BITS: usize = u64::BITS as usize;
+        let mut marked = vec![0u64; self.ids.len().div_ceil(BITS)];
+        let mut count = 0;
+        for &i in columns {
+            let column = &self.ids[self.start[i] as usize..self.start[i + 1] as usize];
+            count += column.len();
+            for &id in column {
+                marked[id as usize / BITS] |= 1 << (id as usize % BITS);
+            }
+        }
+        let mut ids = Vec::with_capacity(count);
+        for (w, &word) in marked.iter().enumerate() {
+            let mut bits = word;
+            while bits != 0 {
+                ids.push((w * BITS) as u32 + bits.trailing_zeros());
+                bits &= bits - 1;
+            }
+        }
+        ids
+    }
 }
 
 /// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
@@ -352,6 +411,10 @@ impl ShellCoordinates {
             })
             .collect();
         let lugs = LugColumns::new(&uvh, &faces, grid.circumference);
+        let column_of: Vec<u32> = cell.iter().map(|c| c[0]).collect();
+        let vertices_by_column = ByColumn::new(&column_of, grid.n_u);
+        let first_column: Vec<u32> = faces.iter().map(|f| column_of[f[0] as usize]).collect();
+        let faces_by_column = ByColumn::new(&first_column, grid.n_u);
         Ok(ShellCoordinates {
             cell,
             st,
@@ -359,6 +422,8 @@ impl ShellCoordinates {
             faces,
             denoise,
             lugs,
+            vertices_by_column,
+            faces_by_column,
         })
     }
 
@@ -407,9 +472,13 @@ impl ShellCoordinates {
         }
         // Per vertex: where it is, and with an obstacle how far its column's top is pressed
         // and the direction its wall would bulge along on the deformed surface.
-        let placed: Vec<Option<Placed>> = (0..self.len())
-            .into_par_iter()
-            .map(|k| {
+        // Only the vertices in the view's columns can be in it (in the order of the
+        // reference mesh, as the faces are).
+        let candidates = self.vertices_by_column.gather(&frame.stations);
+        let placed: Vec<(u32, Placed)> = candidates
+            .par_iter()
+            .filter_map(|&id| {
+                let k = id as usize;
                 let [i, j] = self.cell[k];
                 let (i, j) = (i as usize, j as usize);
                 let i1 = (i + 1) % grid.n_u;
@@ -439,7 +508,7 @@ impl ShellCoordinates {
                     wall: Vector::zeros(),
                 };
                 let Some(obstacle) = oriented.as_ref().filter(|_| length > 0.0) else {
-                    return Some(free);
+                    return Some((id, free));
                 };
                 // The interpolated normal is not unit: its length scales h.
                 let direction = n / length;
@@ -469,55 +538,67 @@ impl ShellCoordinates {
                     }
                     _ => Vector::zeros(),
                 };
-                Some(Placed {
-                    position: Point::from(p + direction * height),
-                    compression: own.compression,
-                    column_pressed: column.compression,
-                    wall,
-                    ..free
-                })
+                Some((
+                    id,
+                    Placed {
+                        position: Point::from(p + direction * height),
+                        compression: own.compression,
+                        column_pressed: column.compression,
+                        wall,
+                        ..free
+                    },
+                ))
             })
             .collect();
         let bulges = (bulge && oriented.is_some()).then(|| {
-            let pressed: Vec<Option<PressedVertex>> = placed
+            let pressed: Vec<(u32, PressedVertex)> = placed
                 .iter()
-                .map(|p| {
-                    p.as_ref().map(|p| PressedVertex {
-                        u: p.u,
-                        v: p.v,
-                        column_pressed: p.column_pressed,
-                        own_compression: p.compression,
-                    })
+                .map(|(id, p)| {
+                    (
+                        *id,
+                        PressedVertex {
+                            u: p.u,
+                            v: p.v,
+                            column_pressed: p.column_pressed,
+                            own_compression: p.compression,
+                        },
+                    )
                 })
                 .collect();
             self.lugs.bulges(&self.h, &pressed)
         });
         let mut index = vec![u32::MAX; self.len()];
-        let mut positions = Vec::new();
-        let (mut us, mut vs, mut hs, mut compression) =
-            (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let n = placed.len();
+        let mut positions = Vec::with_capacity(n);
+        let (mut us, mut vs, mut hs, mut compression) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
         let mut tally = PressTally::default();
-        for (k, p) in placed.iter().enumerate() {
-            if let Some(p) = p {
-                index[k] = positions.len() as u32;
-                let bulge = bulges.as_ref().map_or(0.0, |b| b[k]);
-                let bulged = match &oriented {
-                    Some(obstacle) if bulge > 0.0 => clear_of(obstacle, p, bulge),
-                    _ => p.position,
-                };
-                positions.push(bulged);
-                us.push(p.u);
-                vs.push(p.v);
-                hs.push(self.h[k] as f64);
-                compression.push(p.compression);
-                tally = tally.merge(PressTally::of_compression(p.compression));
-            }
+        for (m, (id, p)) in placed.iter().enumerate() {
+            let k = *id as usize;
+            index[k] = m as u32;
+            let bulge = bulges.as_ref().map_or(0.0, |b| b[m]);
+            let bulged = match &oriented {
+                Some(obstacle) if bulge > 0.0 => clear_of(obstacle, p, bulge),
+                _ => p.position,
+            };
+            positions.push(bulged);
+            us.push(p.u);
+            vs.push(p.v);
+            hs.push(self.h[k] as f64);
+            compression.push(p.compression);
+            tally = tally.merge(PressTally::of_compression(p.compression));
         }
+        // A face is in the view when its vertices are, its first among them.
         let faces: Vec<[u32; 3]> = self
-            .faces
+            .faces_by_column
+            .gather(&frame.stations)
             .iter()
-            .filter_map(|f| {
-                let g = f.map(|v| index[v as usize]);
+            .filter_map(|&f| {
+                let g = self.faces[f as usize].map(|v| index[v as usize]);
                 g.iter().all(|&x| x != u32::MAX).then_some(g)
             })
             .collect();
@@ -535,5 +616,28 @@ impl ShellCoordinates {
         let mut mesh = TriangleMesh::new(cloud, faces);
         mesh.vertices.normals = Some(mesh.vertex_normals_from_faces());
         (mesh, oriented.map(|_| tally.summary()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn the_ids_of_some_columns_are_gathered_in_order() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let columns = 50;
+        for n in [0usize, 1, 63, 64, 65, 1000] {
+            let column_of: Vec<u32> = (0..n).map(|_| rng.random_range(0..columns)).collect();
+            let by_column = ByColumn::new(&column_of, columns as usize);
+            // Some columns, out of order and one twice (a view across the seam).
+            let wanted = [31usize, 2, 3, 4, 48, 2];
+            let expected: Vec<u32> = (0..n as u32)
+                .filter(|&id| wanted.contains(&(column_of[id as usize] as usize)))
+                .collect();
+            assert_eq!(by_column.gather(&wanted), expected, "{n} ids");
+        }
     }
 }
