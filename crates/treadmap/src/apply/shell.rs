@@ -87,8 +87,8 @@ impl ByColumn {
         ByColumn { ids, start }
     }
 
-    /// The ids in `columns`, ascending: marked in a bit set and read back in order, which
-    /// costs a few hundredths of what sorting them did.
+    /// The ids in `columns`, ascending: marked in a bit set and read back in order (sorting
+    /// them made a frame without an obstacle slower than walking the whole mesh had).
     fn gather(&self, columns: &[usize]) -> Vec<u32> {
         const BITS: usize = u64::BITS as usize;
         let mut marked = vec![0u64; self.ids.len().div_ceil(BITS)];
@@ -470,10 +470,9 @@ impl ShellCoordinates {
         for (r, &i) in frame.stations.iter().enumerate() {
             row_of_column[i] = r as u32;
         }
-        // Per vertex: where it is, and with an obstacle how far its column's top is pressed
-        // and the direction its wall would bulge along on the deformed surface.
-        // Only the vertices in the view's columns can be in it (in the order of the
-        // reference mesh, as the faces are).
+        // Per vertex in the view's columns (the rest cannot be in it), in the reference mesh's
+        // order: where it is, and with an obstacle how far its column's top is pressed and the
+        // direction its wall would bulge along on the deformed surface.
         let candidates = self.vertices_by_column.gather(&frame.stations);
         let placed: Vec<(u32, Placed)> = candidates
             .par_iter()
@@ -632,7 +631,7 @@ mod tests {
         for n in [0usize, 1, 63, 64, 65, 1000] {
             let column_of: Vec<u32> = (0..n).map(|_| rng.random_range(0..columns)).collect();
             let by_column = ByColumn::new(&column_of, columns as usize);
-            // Some columns, out of order and one twice (a view across the seam).
+            // Some columns, out of order, one of them twice.
             let wanted = [31usize, 2, 3, 4, 48, 2];
             let expected: Vec<u32> = (0..n as u32)
                 .filter(|&id| wanted.contains(&(column_of[id as usize] as usize)))
