@@ -162,7 +162,7 @@ pub fn run(args: DemoArgs) -> Result<()> {
             ));
             times
                 .time(Stage::Apply, || -> Result<_> {
-                    let obstacle = case_obstacle(case, &settings)?;
+                    let obstacle = given_obstacle(case, &settings)?;
                     estimator.fit_section_turn(case, obstacle.as_ref(), &settings)
                 })
                 .map(|fit| SectionTurnResult {
@@ -298,7 +298,7 @@ fn map_summary(
 }
 
 /// The obstacle `case`'s estimates stand on, unless the demo was told to give none.
-fn case_obstacle(case: &Case, settings: &DemoSettings) -> Result<Option<Obstacle>> {
+fn given_obstacle(case: &Case, settings: &DemoSettings) -> Result<Option<Obstacle>> {
     if settings.obstacle {
         estimate::case_obstacle(case)
     } else {
@@ -332,7 +332,7 @@ fn run_case(
         })?;
     }
     bar.inc(1);
-    let obstacle = case_obstacle(case, settings)?;
+    let obstacle = given_obstacle(case, settings)?;
     let mut methods = Vec::new();
     let mut failures = Vec::new();
     for method in estimators.methods() {
