@@ -279,26 +279,38 @@ fn shape(eta: f64) -> f64 {
 /// Box filter of half-width `reach` cells along both axes of a row-major grid (sums, not
 /// means: the ratio of two filtered grids is what is used).
 fn box_blur(grid: &mut [f64], rows: usize, cols: usize, reach: usize) {
-    let mut prefix = Vec::new();
-    // One line of `len` values `stride` apart from `start`.
-    let mut run = |grid: &mut [f64], start: usize, stride: usize, len: usize| {
-        prefix.clear();
+    // Along each row, in parallel.
+    grid.par_chunks_mut(cols).for_each(|row| {
+        let mut prefix = Vec::with_capacity(cols + 1);
         prefix.push(0.0);
-        for i in 0..len {
-            let sum = prefix[i] + grid[start + i * stride];
-            prefix.push(sum);
+        for i in 0..cols {
+            prefix.push(prefix[i] + row[i]);
         }
-        for i in 0..len {
-            let (a, b) = (i.saturating_sub(reach), (i + reach + 1).min(len));
-            grid[start + i * stride] = prefix[b] - prefix[a];
+        for (i, x) in row.iter_mut().enumerate() {
+            *x = prefix[(i + reach + 1).min(cols)] - prefix[i.saturating_sub(reach)];
         }
-    };
+    });
+    // Across the rows: the same prefix sums down each column, taken a whole row at a time.
+    // Walking each column `cols` apart missed the cache at every step: it was the bulge's
+    // largest cost per frame.
+    let mut prefix = vec![0.0; (rows + 1) * cols];
     for r in 0..rows {
-        run(grid, r * cols, 1, cols);
+        let (done, next) = prefix.split_at_mut((r + 1) * cols);
+        let above = &done[r * cols..];
+        for ((p, &a), &x) in next[..cols].iter_mut().zip(above).zip(&grid[r * cols..]) {
+            *p = a + x;
+        }
     }
-    for c in 0..cols {
-        run(grid, c, cols, rows);
-    }
+    grid.par_chunks_mut(cols).enumerate().for_each(|(r, row)| {
+        let (a, b) = (r.saturating_sub(reach), (r + reach + 1).min(rows));
+        let (low, high) = (
+            &prefix[a * cols..(a + 1) * cols],
+            &prefix[b * cols..(b + 1) * cols],
+        );
+        for ((x, &h), &l) in row.iter_mut().zip(high).zip(low) {
+            *x = h - l;
+        }
+    });
 }
 
 #[cfg(test)]
