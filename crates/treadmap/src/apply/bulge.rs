@@ -25,6 +25,8 @@
 //! which `contact --uncompressed` takes back on the tops (the plates' contact areas went
 //! from within 10 % to 22–71 % over).
 
+use super::{unwrap_near, wrap_half_turn};
+use crate::geometry::Vector;
 use rayon::prelude::*;
 
 /// How far the volume a top loses is spread over the walls round it (mm, half-width of
@@ -78,25 +80,19 @@ impl LugColumns {
     pub fn new(uvh: &[[f64; 3]], faces: &[[u32; 3]], circumference: f64) -> LugColumns {
         let n = uvh.len();
         let mut neighbours: Vec<Vec<u32>> = vec![Vec::new(); n];
-        let mut normal = vec![[0.0f64; 3]; n];
+        let mut normal = vec![Vector::zeros(); n];
         let mut area = vec![0.0f32; n];
         // Differences in u across the seam of the chart wrap.
-        let du = |a: f64, b: f64| wrap(b - a, circumference);
+        let du = |a: f64, b: f64| wrap_half_turn(b - a, circumference);
         for f in faces {
             let [a, b, c] = f.map(|k| uvh[k as usize]);
-            let e1 = [du(a[0], b[0]), b[1] - a[1], b[2] - a[2]];
-            let e2 = [du(a[0], c[0]), c[1] - a[1], c[2] - a[2]];
-            let cross = [
-                e1[1] * e2[2] - e1[2] * e2[1],
-                e1[2] * e2[0] - e1[0] * e2[2],
-                e1[0] * e2[1] - e1[1] * e2[0],
-            ];
-            let face_area = 0.5 * (cross[0].powi(2) + cross[1].powi(2) + cross[2].powi(2)).sqrt();
+            let e1 = Vector::new(du(a[0], b[0]), b[1] - a[1], b[2] - a[2]);
+            let e2 = Vector::new(du(a[0], c[0]), c[1] - a[1], c[2] - a[2]);
+            let cross = e1.cross(&e2);
+            let face_area = 0.5 * cross.norm();
             for (i, &k) in f.iter().enumerate() {
                 let k = k as usize;
-                for m in 0..3 {
-                    normal[k][m] += cross[m];
-                }
+                normal[k] += cross;
                 area[k] += (face_area / 3.0) as f32;
                 for (j, &other) in f.iter().enumerate() {
                     if i != j && !neighbours[k].contains(&other) {
@@ -107,17 +103,17 @@ impl LugColumns {
         }
         // Outward is where the tops' normals point (h up): a mesh wound the other way round
         // is turned, so that its walls face out of their lugs.
-        let outward = normal.iter().map(|n| n[2]).sum::<f64>();
+        let outward = normal.iter().map(|n| n.z).sum::<f64>();
         if outward < 0.0 {
             for n in &mut normal {
-                *n = n.map(|x| -x);
+                *n = -*n;
             }
         }
         let (mut across, mut slope, mut up) =
             (vec![[0.0f32; 2]; n], vec![0.0f32; n], vec![1.0f32; n]);
         for k in 0..n {
-            let [x, y, z] = normal[k];
-            let len = (x * x + y * y + z * z).sqrt();
+            let (x, y, z) = (normal[k].x, normal[k].y, normal[k].z);
+            let len = normal[k].norm();
             if len > 0.0 {
                 let horizontal = x.hypot(y);
                 slope[k] = (horizontal / len) as f32;
@@ -176,7 +172,7 @@ impl LugColumns {
         // vertices, so that a view across the chart's seam (u = 0) is one compact grid whose
         // two sides of the seam share their volumes.
         let unwrapped = |p: &PressedVertex| PressedVertex {
-            u: p.u - turns(p.u - u_reference, self.circumference) * self.circumference,
+            u: unwrap_near(p.u, u_reference, self.circumference),
             ..*p
         };
         let placed = || vertices.iter().map(|(k, p)| (*k as usize, unwrapped(p)));
@@ -239,20 +235,6 @@ impl LugColumns {
             })
             .collect()
     }
-}
-
-/// The whole turns round the tyre in the u difference `d` (0 without a circumference).
-fn turns(d: f64, circumference: f64) -> f64 {
-    if circumference > 0.0 {
-        (d / circumference).round()
-    } else {
-        0.0
-    }
-}
-
-/// `d` taken round the tyre to the nearest of its turns, within half a turn.
-fn wrap(d: f64, circumference: f64) -> f64 {
-    d - turns(d, circumference) * circumference
 }
 
 /// The symmetric filter the volumes are shared by: a box of half-width `reach` cells, twice.

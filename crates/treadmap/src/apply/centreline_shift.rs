@@ -11,6 +11,7 @@
 //! RMS on agri long-cleat:30:60 from 0.676 to 0.603 mm and on the suv's long-cleat:30 from
 //! 0.466 to 0.420 mm; unloaded cases move by up to 0.008 mm (the tags' noise).
 
+use super::unwrap_near;
 use crate::chart::Interp1;
 
 /// A tag whose shift differs from the median of its neighbours' (two each side along u, not
@@ -48,7 +49,7 @@ impl CentrelineShift {
     /// period in u.
     pub fn of_tags(tags: &[TagShift], circumference: f64) -> CentrelineShift {
         let origin_u = tags.first().map_or(0.0, |t| t.u);
-        let unwrap = |u: f64| origin_u + wrap_half(u - origin_u, circumference);
+        let unwrap = |u: f64| unwrap_near(u, origin_u, circumference);
         let mut samples: Vec<(f64, f64)> = tags.iter().map(|t| (unwrap(t.u), t.shift_mm)).collect();
         samples.sort_by(|a, b| a.0.total_cmp(&b.0));
         let measured: Vec<f64> = samples.iter().map(|s| s.1).collect();
@@ -83,16 +84,7 @@ impl CentrelineShift {
     /// The shift (mm) at chart coordinate `u` (any period).
     pub fn at(&self, u: f64) -> f64 {
         self.along_u
-            .eval(self.origin_u + wrap_half(u - self.origin_u, self.circumference))
-    }
-}
-
-/// `d` moved by whole periods into [−period/2, period/2).
-fn wrap_half(d: f64, period: f64) -> f64 {
-    if period > 0.0 {
-        (d + 0.5 * period).rem_euclid(period) - 0.5 * period
-    } else {
-        d
+            .eval(unwrap_near(u, self.origin_u, self.circumference))
     }
 }
 
@@ -127,6 +119,7 @@ fn median(values: &mut [f64]) -> Option<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::apply::wrap_half_turn;
 
     fn tags(us: &[f64], shift: impl Fn(f64) -> f64) -> Vec<TagShift> {
         us.iter()
@@ -203,7 +196,7 @@ mod tests {
             .iter()
             .map(|&u| TagShift {
                 u,
-                shift_mm: linear(wrap_half(u - 2500.0, circumference)),
+                shift_mm: linear(wrap_half_turn(u - 2500.0, circumference)),
             })
             .collect();
         let shift = CentrelineShift::of_tags(&given, circumference);

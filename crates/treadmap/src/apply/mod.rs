@@ -32,5 +32,27 @@ pub use estimator::{
 pub use obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary};
 pub use row_strain::RowAnchor;
 
+/// The whole turns round the tyre in the u difference `d` (0 without a circumference).
+fn whole_turns(d: f64, circumference: f64) -> f64 {
+    if circumference > 0.0 {
+        (d / circumference).round()
+    } else {
+        0.0
+    }
+}
+
+/// The u difference `d` taken round the tyre to within half a turn of 0; to the last bit as
+/// it was when it is already there.
+pub(crate) fn wrap_half_turn(d: f64, circumference: f64) -> f64 {
+    d - whole_turns(d, circumference) * circumference
+}
+
+/// `u` moved by whole turns to within half a turn of `reference` (a view is far less than a
+/// turn: its u unwrapped round one of its own); to the last bit as it was when it is already
+/// there.
+pub(crate) fn unwrap_near(u: f64, reference: f64, circumference: f64) -> f64 {
+    u - whole_turns(u - reference, circumference) * circumference
+}
+
 #[cfg(test)]
 mod tests;
