@@ -17,17 +17,24 @@ use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Method, Obstacle};
-use treadmap::bake::{BakeInput, BakeParams, bake};
+use treadmap::bake::{BakeInput, BakeParams, ThicknessMap, bake};
 use treadmap_synth::generate::{generate_case, generate_reference};
 use treadmap_synth::scenario::Scenario;
-use treadmap_synth::{SynthOptions, TyreModel, TyreSpec};
+use treadmap_synth::{Case, Reference, SynthOptions, TyreModel, TyreSpec};
 
 /// Points in the camera's cloud of one frame (SPEC §7).
 const FRAME_POINTS: usize = 300_000;
 
-fn apply_frame(c: &mut Criterion) {
+/// The synthetic agri plate:30 frame of [`FRAME_POINTS`] points made with `options`, the
+/// reference scan it was loaded from and the map baked from that.
+struct PlateFrame {
+    reference: Reference,
+    map: ThicknessMap,
+    case: Case,
+}
+
+fn plate_30_frame(mut options: SynthOptions) -> PlateFrame {
     let model = TyreModel::new(&TyreSpec::agri()).expect("agri model");
-    let mut options = SynthOptions::coarse();
     options.case.measurement.inner_points = FRAME_POINTS;
     let reference = generate_reference(&model, &options.reference, 1).expect("reference");
     let map = bake(
@@ -42,6 +49,15 @@ fn apply_frame(c: &mut Criterion) {
     .map;
     let scenario = Scenario::parse("plate:30").expect("scenario");
     let case = generate_case(&model, &scenario, &options, 1).expect("case");
+    PlateFrame {
+        reference,
+        map,
+        case,
+    }
+}
+
+fn apply_frame(c: &mut Criterion) {
+    let PlateFrame { map, case, .. } = plate_30_frame(SynthOptions::coarse());
     let cloud = case.inner_cloud.positions.clone();
 
     let mut group = c.benchmark_group("apply_frame");
@@ -59,7 +75,7 @@ fn apply_frame(c: &mut Criterion) {
             settings.refine = None;
         }
         let estimator = Estimator::new(&map, None, settings).expect("estimator");
-        bench_frames(&mut group, name, estimator, &cloud, &case.tags);
+        bench_frames(&mut group, name, estimator, &cloud, &case.tags, false);
     }
     // The same frame pressed onto the plate it stands on: as a plane, and as the mesh
     // `synth` writes (`obstacle.ply`, two triangles).
@@ -72,18 +88,20 @@ fn apply_frame(c: &mut Criterion) {
         let mut estimator =
             Estimator::new(&map, None, ApplySettings::default()).expect("estimator");
         estimator.set_obstacle(Some(obstacle));
-        bench_frames(&mut group, name, estimator, &cloud, &case.tags);
+        bench_frames(&mut group, name, estimator, &cloud, &case.tags, false);
     }
     group.finish();
 }
 
-/// The frame loop: `estimator` estimating the same frame into the same buffers.
+/// The frame loop: `estimator` estimating the same frame into the same buffers, and with
+/// `meshed` making each frame's mesh too (what the shell method's frame is for).
 fn bench_frames(
     group: &mut BenchmarkGroup<'_, WallTime>,
     name: &str,
     mut estimator: Estimator,
     cloud: &[treadmap::Point],
     tags: &treadmap::TagSet,
+    meshed: bool,
 ) {
     let mut frame = FrameEstimate::default();
     group.bench_function(name, |b| {
@@ -91,28 +109,21 @@ fn bench_frames(
             estimator
                 .estimate_into(black_box(cloud), tags, &mut frame)
                 .expect("estimate");
-            black_box(frame.outer.len())
+            if meshed {
+                black_box(estimator.mesh_of(&frame).mesh.vertices.len())
+            } else {
+                black_box(frame.outer.len())
+            }
         })
     });
 }
 
 fn shell_frame(c: &mut Criterion) {
-    let model = TyreModel::new(&TyreSpec::agri()).expect("agri model");
-    let mut options = SynthOptions::default();
-    options.case.measurement.inner_points = FRAME_POINTS;
-    let reference = generate_reference(&model, &options.reference, 1).expect("reference");
-    let map = bake(
-        BakeInput {
-            inner: &reference.inner,
-            outer: &reference.outer,
-            tags: &reference.tags,
-        },
-        &BakeParams::default(),
-    )
-    .expect("bake")
-    .map;
-    let scenario = Scenario::parse("plate:30").expect("scenario");
-    let case = generate_case(&model, &scenario, &options, 1).expect("case");
+    let PlateFrame {
+        reference,
+        map,
+        case,
+    } = plate_30_frame(SynthOptions::default());
     let cloud = case.inner_cloud.positions.clone();
     let plate = plate_plane(&case);
     let settings = ApplySettings {
@@ -128,15 +139,7 @@ fn shell_frame(c: &mut Criterion) {
         let mut estimator =
             Estimator::new(&map, Some(&reference.outer), settings.clone()).expect("estimator");
         estimator.set_obstacle(obstacle);
-        let mut frame = FrameEstimate::default();
-        group.bench_function(name, |b| {
-            b.iter(|| {
-                estimator
-                    .estimate_into(black_box(&cloud), &case.tags, &mut frame)
-                    .expect("estimate");
-                black_box(estimator.mesh_of(&frame).mesh.vertices.len())
-            })
-        });
+        bench_frames(&mut group, name, estimator, &cloud, &case.tags, true);
     }
     group.finish();
 }
