@@ -48,24 +48,29 @@ fn suite() -> &'static Path {
             dir.path(),
         );
         assert_eq!(out.code, 0, "{}", out.stderr);
-        let out = treadmap(
-            &[
-                "bake",
-                "--inner",
-                "s/reference/inner.ply",
-                "--outer",
-                "s/reference/outer.ply",
-                "--tags",
-                "s/reference/tags.csv",
-                "--out",
-                "map.tif",
-            ],
-            dir.path(),
-        );
-        assert_eq!(out.code, 0, "{}", out.stderr);
+        bake_suite(dir.path(), "s/reference/tags.csv", "map.tif");
         dir
     })
     .path()
+}
+
+/// `treadmap bake` of the suite's reference scan with the tags in `tags` into `out`.
+fn bake_suite(dir: &Path, tags: &str, out: &str) {
+    let run = treadmap(
+        &[
+            "bake",
+            "--inner",
+            "s/reference/inner.ply",
+            "--outer",
+            "s/reference/outer.ply",
+            "--tags",
+            tags,
+            "--out",
+            out,
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
 }
 
 /// `treadmap apply` on the plate:30 case of [`suite`] into `out`, with `extra` options.
@@ -1113,21 +1118,7 @@ fn a_view_across_the_charts_seam_is_estimated_as_any_other() {
         count,
     );
     turn_tag_ids(dir, "s/plate_30/tags.csv", "seam_tags.csv", middle, count);
-    let run = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "s/reference/inner.ply",
-            "--outer",
-            "s/reference/outer.ply",
-            "--tags",
-            "seam_reference_tags.csv",
-            "--out",
-            "seam_map.tif",
-        ],
-        dir,
-    );
-    assert_eq!(run.code, 0, "{}", run.stderr);
+    bake_suite(dir, "seam_reference_tags.csv", "seam_map.tif");
     for method in ["map", "shell"] {
         let mut rms = Vec::new();
         for (map, tags, out) in [

@@ -47,8 +47,8 @@ pub struct ApplyArgs {
     tags: Option<PathBuf>,
     /// Many frames with one map: a CSV list with the columns `inner` and `tags` (paths
     /// relative to the list; an optional `name` column gives each estimate's file name,
-    /// `.ply` added unless it is there, default the cloud's). --out is then a folder: one PLY estimate per frame and
-    /// `frames.csv`, each frame's summary.
+    /// `.ply` added unless it is there, default the cloud's). --out is then a folder: one
+    /// PLY estimate per frame and `frames.csv`, each frame's summary.
     #[arg(long, conflicts_with = "json")]
     frames: Option<PathBuf>,
     /// Output estimate (.ply keeps every field; .obj/.stl/.xyz keep what they can); with
