@@ -277,6 +277,12 @@ pub fn run(args: BakeArgs) -> Result<()> {
     if let Some(denoise) = &map.info.denoise {
         println!("  {denoise}");
     }
+    if let Some(offsets) = &result.scan_surface {
+        println!(
+            "  thickness measured from the scan's surface, which the smoothed chart's nodes miss by up to {:.2} mm (RMS {:.3} mm)",
+            offsets.max_abs_mm, offsets.rms_mm
+        );
+    }
     if let Some(preview) = &config.preview {
         println!("  preview {}", preview.display());
     }

@@ -7,6 +7,7 @@ use super::map::{
     CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, ThicknessMap,
 };
 use super::raycast::{RayHit, RayMesh};
+use super::scan_surface::{ScanSurfaceOffsets, scan_surface_offsets};
 use crate::chart::{Chart, ChartError, ChartFitter, ChartParams, ChartSurface, SectionPole};
 use crate::frame::{FrameError, FrameParams, WheelFrame, fit_wheel_frame};
 use crate::geometry::{Point, TagSet, TriangleMesh, Vector};
@@ -119,6 +120,10 @@ pub struct BakeParams {
     /// Refit the sections with a smoothing length that follows the scan's noise, as
     /// measured by the first fit's residuals (see [`adaptive_smoothing_mm`]).
     pub noise_adaptive_smoothing: bool,
+    /// With that refit, measure the thickness from the first fit's surface (the scan's own)
+    /// along the refit's normals, not from the refit's rounder surface (see
+    /// [`super::scan_surface`]).
+    pub thickness_from_scan_surface: bool,
     /// Take the scan's noise out of the measured thickness (see [`denoise_map`]), with local
     /// fits of this radius (mm); `None` keeps every hit as measured.
     pub denoise_radius_mm: Option<f64>,
@@ -147,6 +152,7 @@ impl Default for BakeParams {
             frame: FrameParams::default(),
             max_thickness_mm: None,
             noise_adaptive_smoothing: true,
+            thickness_from_scan_surface: true,
             denoise_radius_mm: Some(DENOISE_RADIUS_MM),
         }
     }
@@ -167,6 +173,9 @@ pub struct BakeResult {
     pub map: ThicknessMap,
     pub frame: WheelFrame,
     pub chart: Chart,
+    /// How far the chart's nodes lay off the scan's surface, which the thickness was
+    /// measured from instead (`None` without a refit or with it turned off).
+    pub scan_surface: Option<ScanSurfaceOffsets>,
 }
 
 fn transformed(mesh: &TriangleMesh, frame: &WheelFrame) -> TriangleMesh {
@@ -294,6 +303,8 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         || RayMesh::new(&outer),
     );
     let mut chart = chart?;
+    // Where the smoothed chart's nodes lie off the scan's own surface (a refit only).
+    let mut scan_offsets: Option<ScanSurfaceOffsets> = None;
     if params.noise_adaptive_smoothing {
         let mut residuals: Vec<f32> = chart
             .nodes
@@ -311,7 +322,13 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             const REFIT_RATIO: f64 = 1.5;
             if wanted > REFIT_RATIO * base {
                 chart_params.section.smoothing_mm = wanted;
-                chart = ChartFitter::new(chart_params).fit_reference(surface, &frame)?;
+                let scan_fit = std::mem::replace(
+                    &mut chart,
+                    ChartFitter::new(chart_params).fit_reference(surface, &frame)?,
+                );
+                if params.thickness_from_scan_surface {
+                    scan_offsets = Some(scan_surface_offsets(&chart, &scan_fit));
+                }
             }
         }
     }
@@ -388,7 +405,14 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
     let mut measured = vec![false; grid.len()];
     for (&k, hit) in with_surface.iter().zip(&hits) {
         if let Some(RayHit { distance, .. }) = hit {
-            values[k] = *distance;
+            // From the scan's surface, along the same ray: the outer point stays where it is.
+            let from_scan = scan_offsets.as_ref().map_or(0.0, |o| o.offset_mm[k]);
+            values[k] = distance
+                - if from_scan.is_finite() {
+                    from_scan
+                } else {
+                    0.0
+                };
             measured[k] = true;
         }
     }
@@ -481,6 +505,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         },
         frame,
         chart,
+        scan_surface: scan_offsets,
     })
 }
 

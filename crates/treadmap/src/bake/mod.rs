@@ -6,6 +6,7 @@ mod denoise;
 mod holes;
 mod map;
 pub mod raycast;
+mod scan_surface;
 #[cfg(test)]
 mod tests;
 
@@ -19,3 +20,6 @@ pub use map::{
     CellStatus, MAP_FORMAT_NAME, MAP_FORMAT_VERSION, MapInfo, MapStats, SourceFile, ThicknessMap,
 };
 pub use raycast::{RayHit, RayMesh, RayMeshError};
+pub use scan_surface::{
+    OFFSET_SMOOTHING_U_MM, OFFSET_SMOOTHING_V_MM, ScanSurfaceOffsets, scan_surface_offsets,
+};

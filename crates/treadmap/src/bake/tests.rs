@@ -321,3 +321,77 @@ fn an_inner_cloud_bakes_like_a_mesh() {
     eprintln!("inner cloud: worst error {worst} mm");
     assert!(worst < 0.03, "{worst}");
 }
+
+#[test]
+fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, Normal};
+    // A flat crown with 15 mm shoulders under a constant 12 mm ring, the liner scanned with
+    // 0.12 mm noise along its normal (the synthetic suv's): the bake refits its sections
+    // with a ≈ 6 mm smoothing, which rounds the shoulders.
+    const SHOULDER: f64 = 15.0;
+    const NOISE_MM: f64 = 0.12;
+    const N: usize = 720;
+    let profile = flat_crown_profile(CROWN_RHO, 60.0, SHOULDER, 40.0, 0.5);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+    let normal = Normal::new(0.0, NOISE_MM).unwrap();
+    let noise: Vec<f64> = (0..N * profile.len())
+        .map(|_| normal.sample(&mut rng))
+        .collect();
+    let rows = profile.len();
+    let inner = revolve(&profile, N, 0.0, false, |i, j| noise[i * rows + j]);
+    let outer = revolve(&profile, N, 0.0, true, |_, _| BASE);
+    let reference = Reference {
+        inner,
+        outer,
+        tags: ring_tags(CROWN_RHO, 60, 0.0, &[]),
+    }
+    .moved(&scanner_pose());
+    // Median thickness error over the shoulder (30 mm of v round each bend), per 2 mm of v.
+    let shoulder_error = |params: &BakeParams| {
+        let result = bake(
+            BakeInput {
+                inner: &reference.inner,
+                outer: &reference.outer,
+                tags: &reference.tags,
+            },
+            params,
+        )
+        .unwrap();
+        assert!(
+            result.map.info.smoothing_mm > 4.0,
+            "{}",
+            result.map.info.smoothing_mm
+        );
+        let g = result.map.info.grid;
+        let bend = 60.0 + 0.25 * std::f64::consts::PI * SHOULDER;
+        let mut worst = 0.0f64;
+        for band in -15..15 {
+            let lo = bend + 2.0 * band as f64;
+            let mut errors: Vec<f64> = (0..g.n_v)
+                .filter(|&j| (lo..lo + 2.0).contains(&g.v(j).abs()))
+                .flat_map(|j| (0..g.n_u).map(move |i| g.index(i, j)))
+                .map(|k| result.map.thickness[k] as f64 - BASE)
+                .filter(|e| e.is_finite())
+                .collect();
+            let mid = errors.len() / 2;
+            let (_, median, _) = errors.select_nth_unstable_by(mid, f64::total_cmp);
+            worst = worst.max(median.abs());
+        }
+        (worst, result.scan_surface.is_some())
+    };
+    let (from_scan, corrected) = shoulder_error(&BakeParams::default());
+    let (from_chart, uncorrected) = shoulder_error(&BakeParams {
+        thickness_from_scan_surface: false,
+        ..BakeParams::default()
+    });
+    eprintln!(
+        "shoulder: worst median error {from_scan:.3} mm from the scan, {from_chart:.3} mm from the chart"
+    );
+    assert!(corrected && !uncorrected);
+    // From the chart: +1.37 mm mid-bend, −0.57 mm beyond it. From the scan: +0.14 mm at
+    // the bend's ends, where the profile's curvature jumps (0 to 1/15 mm), which the first
+    // fit's own 1 mm smoothing rounds; a real liner's bends are smoother.
+    assert!(from_chart > 1.0, "{from_chart}");
+    assert!(from_scan < 0.2, "{from_scan}");
+}
