@@ -9,7 +9,7 @@
 
 use crate::apply::polar_profile::PolarProfile;
 use crate::apply::surface_grid::{
-    SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights,
+    GridColumn, SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights,
 };
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
@@ -226,17 +226,21 @@ impl PhiSamples {
 /// Buffers one worker reuses for every section of every frame.
 #[derive(Clone, Debug, Default)]
 struct SectionScratch {
-    column: Vec<f64>,
-    column_d_theta: Vec<f64>,
+    column: GridColumn,
     /// Per sample: meridian-plane point, distance from the section centre, its θ derivative.
     curve: Vec<[f64; 2]>,
     distance: Vec<f64>,
     distance_d_theta: Vec<f64>,
-    /// Per sample: the distance before the section's turn (what a hole is bridged in).
+    /// Per sample: the distance of the smoothed offset the slopes come from (the positions'
+    /// `distance` has the smoothing's bias taken out: [`SurfaceGrid::position`]).
+    slope_distance: Vec<f64>,
+    /// Per sample: the distances before the section's turn (what a hole is bridged in).
     untilted: Vec<f64>,
+    untilted_slope: Vec<f64>,
     /// Per sample: inside a hole the run was carried over (no node is placed there).
     hole: Vec<bool>,
     padded_distance: Vec<f64>,
+    padded_slope_distance: Vec<f64>,
     padded_distance_d_theta: Vec<f64>,
     length: Vec<f64>,
 }
@@ -382,7 +386,7 @@ impl DeformedChart {
         let samples = shape.rows * SAMPLES_PER_CELL;
         let theta_at = |k: usize| shape.theta_start + (k as f64 + 0.5) * step;
         let offsets: Vec<Option<f64>> = (0..samples)
-            .map(|k| grid.offset_at(theta_at(k), 0.0))
+            .map(|k| grid.position_at(theta_at(k), 0.0))
             .collect();
         let start = offsets
             .iter()
@@ -856,16 +860,22 @@ impl Section<'_> {
         let samples = self.phi_samples;
         let first = samples.first;
         let offset = |s: &SectionScratch, i: usize| s.untilted[i] - samples.radius[first + i];
+        let slope_offset =
+            |s: &SectionScratch, i: usize| s.untilted_slope[i] - samples.radius[first + i];
         let (wa, wb) = (offset(scratch, a), offset(scratch, b));
+        let (sa, sb) = (slope_offset(scratch, a), slope_offset(scratch, b));
         let (qa, qb) = (scratch.distance_d_theta[a], scratch.distance_d_theta[b]);
         for i in a + 1..b {
             let t = (i - a) as f64 / (b - a) as f64;
             let k = first + i;
             let d0 = samples.radius[k] + wa + (wb - wa) * t;
+            let d0_slope = samples.radius[k] + sa + (sb - sa) * t;
             let d_theta = qa + (qb - qa) * t;
             let (d, point) = self.sample_point(k, d0, d_theta);
             scratch.distance[i] = d;
             scratch.untilted[i] = d0;
+            scratch.slope_distance[i] = self.sample_point(k, d0_slope, d_theta).0;
+            scratch.untilted_slope[i] = d0_slope;
             scratch.distance_d_theta[i] = d_theta;
             scratch.curve[i] = point;
             scratch.hole[i] = true;
@@ -886,10 +896,7 @@ impl Section<'_> {
     ) -> NodeCounts {
         out.valid.fill(false);
         out.thickness.fill(f32::NAN);
-        if !self
-            .grid
-            .column_at(self.theta, &mut scratch.column, &mut scratch.column_d_theta)
-        {
+        if !self.grid.column_at(self.theta, &mut scratch.column) {
             return NodeCounts::default();
         }
         let samples = self.phi_samples;
@@ -902,26 +909,36 @@ impl Section<'_> {
         // derivative) and the meridian-plane point; NaN in holes.
         let count = samples.end - samples.first;
         scratch.curve.resize(count, [0.0; 2]);
-        scratch.distance.resize(count, 0.0);
-        scratch.untilted.resize(count, 0.0);
+        for v in [
+            &mut scratch.distance,
+            &mut scratch.untilted,
+            &mut scratch.slope_distance,
+            &mut scratch.untilted_slope,
+        ] {
+            v.resize(count, 0.0);
+        }
         scratch.distance_d_theta.resize(count, 0.0);
         // Consecutive samples share a cell (SAMPLES_PER_CELL of them): its stencils once.
-        let (mut cell, mut p, mut q) = (usize::MAX, [0.0; 4], [0.0; 4]);
+        let (mut cell, mut p, mut o, mut q) = (usize::MAX, [0.0; 4], [0.0; 4], [0.0; 4]);
         for (i, k) in (samples.first..samples.end).enumerate() {
             let c = samples.column[k];
             if c != cell {
-                (cell, p, q) = (
+                (cell, p, o, q) = (
                     c,
-                    stencil(&scratch.column, c),
-                    stencil(&scratch.column_d_theta, c),
+                    stencil(&scratch.column.position, c),
+                    stencil(&scratch.column.offset, c),
+                    stencil(&scratch.column.d_theta, c),
                 );
             }
             let w = samples.weights[k];
-            let d0 = samples.radius[k] + w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3];
-            let d_theta = w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3];
+            let blend = |s: [f64; 4]| w[0] * s[0] + w[1] * s[1] + w[2] * s[2] + w[3] * s[3];
+            let (d0, d0_slope) = (samples.radius[k] + blend(p), samples.radius[k] + blend(o));
+            let d_theta = blend(q);
             let (d, point) = self.sample_point(k, d0, d_theta);
             scratch.distance[i] = d;
             scratch.untilted[i] = d0;
+            scratch.slope_distance[i] = self.sample_point(k, d0_slope, d_theta).0;
+            scratch.untilted_slope[i] = d0_slope;
             scratch.distance_d_theta[i] = d_theta;
             scratch.curve[i] = point;
         }
@@ -960,10 +977,15 @@ impl Section<'_> {
             &mut scratch.padded_distance,
         );
         pad(
+            &scratch.slope_distance[lo - base..=hi - base],
+            &mut scratch.padded_slope_distance,
+        );
+        pad(
             &scratch.distance_d_theta[lo - base..=hi - base],
             &mut scratch.padded_distance_d_theta,
         );
         let distance = &scratch.padded_distance;
+        let slope_distance = &scratch.padded_slope_distance;
         let distance_d_theta = &scratch.padded_distance_d_theta;
         let length = &scratch.length;
         let last = length.len() - 1;
@@ -992,12 +1014,13 @@ impl Section<'_> {
             // Samples seg−2 … seg+1 of the run are padded indices seg−1 … seg+2.
             let w = catmull_rom_weights(t);
             let dw = catmull_rom_derivative_weights(t);
-            let (dd, dq) = (
+            let (dd, ds, dq) = (
                 &distance[seg - 1..seg + 3],
+                &slope_distance[seg - 1..seg + 3],
                 &distance_d_theta[seg - 1..seg + 3],
             );
             let d = w[0] * dd[0] + w[1] * dd[1] + w[2] * dd[2] + w[3] * dd[3];
-            let d_phi = (dw[0] * dd[0] + dw[1] * dd[1] + dw[2] * dd[2] + dw[3] * dd[3]) * inv_step;
+            let d_phi = (dw[0] * ds[0] + dw[1] * ds[1] + dw[2] * ds[2] + dw[3] * ds[3]) * inv_step;
             let d_theta = w[0] * dq[0] + w[1] * dq[1] + w[2] * dq[2] + w[3] * dq[3];
             let ks = lo + seg - 1;
             let delta = t * samples.step;

@@ -305,8 +305,15 @@ impl Estimator {
     pub fn new(
         map: &ThicknessMap,
         reference_outer: Option<&TriangleMesh>,
-        settings: ApplySettings,
+        mut settings: ApplySettings,
     ) -> Result<Estimator, ApplyError> {
+        // The shell's heights are measured from the map's nodes, which the bake's smoothing
+        // rounds at the liner's bends as the unsharpened frame surface rounds them: the two
+        // roundings cancel in the shell's frame, and sharpening the frame alone made the
+        // full-size synthetic suites' shell RMS 0.001–0.011 mm worse.
+        if settings.method == Method::Shell {
+            settings.surface.sharpen = false;
+        }
         let grid = map.info.grid;
         if map.inner.len() != grid.len() || map.inner.iter().all(|p| !p[0].is_finite()) {
             return Err(ApplyError::MapWithoutSurface);

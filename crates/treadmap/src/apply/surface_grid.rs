@@ -37,6 +37,8 @@ pub struct SurfaceGridSettings {
     pub outlier_sigmas: f64,
     /// Residuals below this are never outliers (mm): protects a very clean cloud.
     pub outlier_floor_mm: f64,
+    /// Take the smoothing's curvature bias out of the positions ([`SurfaceGrid::position`]).
+    pub sharpen: bool,
 }
 
 impl Default for SurfaceGridSettings {
@@ -48,6 +50,7 @@ impl Default for SurfaceGridSettings {
             max_offset_mm: 80.0,
             outlier_sigmas: 4.0,
             outlier_floor_mm: 0.6,
+            sharpen: true,
         }
     }
 }
@@ -97,8 +100,12 @@ pub struct SurfaceGrid {
     pub shape: Option<GridShape>,
     /// Points per cell.
     pub count: Vec<f32>,
-    /// Smoothed offset from the reference profile (mm); NaN where the cell is a hole.
+    /// Smoothed offset from the reference profile (mm); NaN where the cell is a hole. What
+    /// the surface's slopes (the chart's normals) are taken from.
     pub offset: Vec<f32>,
+    /// The smoothed offset with the smoothing's own curvature bias taken out (mm), what the
+    /// surface's positions are taken from; see [`SurfaceGrid::sharpen`]. NaN in holes.
+    pub position: Vec<f32>,
     /// Gaussian-weighted point count around each cell.
     pub support: Vec<f32>,
     /// RMS of point residuals in each cell after smoothing (mm); NaN where empty.
@@ -130,6 +137,9 @@ pub struct SurfaceGrid {
     /// [`SurfaceGrid::point_spread`] of the frame's points as binned.
     point_spread: Option<f32>,
     scratch_marks: Vec<bool>,
+    /// The second smoothing's weights and weighted values ([`SurfaceGrid::sharpen`]).
+    sharpen_weight: Vec<f32>,
+    sharpen_value: Vec<f32>,
 }
 
 /// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
@@ -581,6 +591,7 @@ impl SurfaceGrid {
         // and refitting them before it too changed the synthetic plates' estimates by at most
         // 0.004 mm RMS for twice the cost.
         self.level_lopsided_cells(&shape);
+        self.sharpen(&shape, settings.sharpen);
         self.residuals(&shape);
     }
 
@@ -886,6 +897,53 @@ impl SurfaceGrid {
             });
     }
 
+    /// Fills [`SurfaceGrid::position`]: the smoothed offset S(w) less the smoothing's
+    /// second-order bias, as 2·S(w) − S(S(w)) (twicing: S = 1 + (σ²/2)∇² + …, so the bias
+    /// is S(w) − w ≈ S(S(w)) − S(w)), with the second S the same count-weighted kernel.
+    ///
+    /// The Gaussian rounds the bend where a plate's flat contact meets the bulging shoulder:
+    /// on the synthetic agri plate:40 the smoothed inner surface lay +0.3 mm outside the
+    /// generator's at 50 < |v| < 90 mm and −0.4 mm at 90–130 mm, and a smaller σ that fixed
+    /// it (1 mm) spoilt the normals (map RMS 0.32 → 1.1 mm). Twicing takes the bias out of
+    /// the positions for noise like a 1.5 mm σ's, and the normals stay on the smoother
+    /// `offset`. Cells at a rim keep their local linear level (it has no first-order bias,
+    /// and their second smoothing would reach over the rim); `enabled == false` keeps
+    /// `position` equal to `offset`.
+    fn sharpen(&mut self, shape: &GridShape, enabled: bool) {
+        self.position.clear();
+        self.position.extend_from_slice(&self.offset);
+        if !enabled || self.near_empty.len() != self.offset.len() {
+            return;
+        }
+        let (weight, value) = (&mut self.sharpen_weight, &mut self.sharpen_value);
+        weight.clear();
+        value.clear();
+        for (&n, &w) in self.count.iter().zip(&self.offset) {
+            let surface = w.is_finite();
+            weight.push(if surface { n } else { 0.0 });
+            value.push(if surface { n * w } else { 0.0 });
+        }
+        convolve(
+            weight,
+            shape.rows,
+            shape.cols,
+            &self.kernel,
+            &mut self.scratch,
+        );
+        convolve(
+            value,
+            shape.rows,
+            shape.cols,
+            &self.kernel,
+            &mut self.scratch,
+        );
+        for (k, p) in self.position.iter_mut().enumerate() {
+            if p.is_finite() && !self.near_empty[k] && weight[k] > 0.0 {
+                *p = 2.0 * *p - value[k] / weight[k];
+            }
+        }
+    }
+
     /// Residual cut: `outlier_sigmas` robust standard deviations of the point scatter, from
     /// the median of the per-cell standard deviations (outliers inflate a few cells, not the
     /// median).
@@ -923,10 +981,10 @@ impl SurfaceGrid {
         self.residual_rms.resize(cells, f32::NAN);
         for c in 0..cells {
             let n = self.count[c];
-            if n > 0.0 && self.offset[c].is_finite() {
+            if n > 0.0 && self.position[c].is_finite() {
                 let mean = self.sum[c] / n;
                 let var = (self.sum_sq[c] / n - mean * mean).max(0.0);
-                let bias = mean - self.offset[c];
+                let bias = mean - self.position[c];
                 self.residual_rms[c] = (var + bias * bias).sqrt();
             }
         }
@@ -953,8 +1011,9 @@ impl SurfaceGrid {
         }
     }
 
-    /// Smoothed offset at (θ, φ) by bicubic (Catmull–Rom) interpolation; `None` in holes.
-    pub fn offset_at(&self, theta: f64, phi: f64) -> Option<f64> {
+    /// The surface's position as an offset at (θ, φ) ([`SurfaceGrid::position`]), by bicubic
+    /// (Catmull–Rom) interpolation; `None` in holes.
+    pub fn position_at(&self, theta: f64, phi: f64) -> Option<f64> {
         let shape = self.shape?;
         let (r, c) = (
             (theta - shape.theta_start) / shape.theta_step - 0.5,
@@ -968,7 +1027,7 @@ impl SurfaceGrid {
         let at = |i: isize, j: isize| {
             let i = i.clamp(0, shape.rows as isize - 1) as usize;
             let j = j.clamp(0, shape.cols as isize - 1) as usize;
-            self.offset[i * shape.cols + j] as f64
+            self.position[i * shape.cols + j] as f64
         };
         // The four cells around the point must be surface; the outer ring only shapes the curve.
         for (dr, dc) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
@@ -986,10 +1045,9 @@ impl SurfaceGrid {
         Some(catmull_rom_with_holes(rows, tr))
     }
 
-    /// The grid column through `theta`: at every φ cell, the smoothed offset and its
-    /// derivative along θ (per radian), by Catmull–Rom across rows; NaN in holes. `false` when
+    /// The grid column through `theta`, by Catmull–Rom across rows; NaN in holes. `false` when
     /// θ is outside the grid.
-    pub fn column_at(&self, theta: f64, offset: &mut Vec<f64>, d_theta: &mut Vec<f64>) -> bool {
+    pub fn column_at(&self, theta: f64, column: &mut GridColumn) -> bool {
         let Some(shape) = self.shape else {
             return false;
         };
@@ -1008,11 +1066,18 @@ impl SurfaceGrid {
             [0.0, 1.0 - t, t, 0.0],
             [0.0, -1.0 / shape.theta_step, 1.0 / shape.theta_step, 0.0],
         );
+        let GridColumn {
+            position,
+            offset,
+            d_theta,
+        } = column;
+        position.clear();
         offset.clear();
         d_theta.clear();
         for c in 0..shape.cols {
             let p = rows.map(|b| self.offset[b + c] as f64);
             if !(p[1].is_finite() && p[2].is_finite()) {
+                position.push(f64::NAN);
                 offset.push(f64::NAN);
                 d_theta.push(f64::NAN);
                 continue;
@@ -1022,12 +1087,26 @@ impl SurfaceGrid {
             } else {
                 (w_lin, dw_lin)
             };
+            // The holes of `position` are those of `offset`.
+            let at = |v: f32| if v.is_finite() { v as f64 } else { 0.0 };
             let p = p.map(|v| if v.is_finite() { v } else { 0.0 });
+            let q = rows.map(|b| at(self.position[b + c]));
+            position.push(w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]);
             offset.push(w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3]);
             d_theta.push(dw[0] * p[0] + dw[1] * p[1] + dw[2] * p[2] + dw[3] * p[3]);
         }
         true
     }
+}
+
+/// One column of the grid at a section's θ ([`SurfaceGrid::column_at`]), per φ cell (mm):
+/// the position's offset, the smoothed offset the slopes come from, and its derivative along
+/// θ (mm per radian).
+#[derive(Clone, Debug, Default)]
+pub struct GridColumn {
+    pub position: Vec<f64>,
+    pub offset: Vec<f64>,
+    pub d_theta: Vec<f64>,
 }
 
 /// Catmull–Rom weights of p0..p3 at t ∈ [0, 1].
@@ -1159,6 +1238,61 @@ mod tests {
             }
         }
         (plane, weighted / weight)
+    }
+
+    #[test]
+    fn sharpening_takes_the_smoothing_s_rounding_out_of_a_bend() {
+        // A ridge across the grid, w = 2·exp(−x²/(2·3²)) cells from column 20 (curvature like
+        // a loaded shoulder's bend under a σ of one cell), evenly binned.
+        let (rows, cols) = (16, 40);
+        let truth = |c: usize| 2.0 * (-0.5 * ((c as f32 - 20.0) / 3.0).powi(2)).exp();
+        let mut grid = SurfaceGrid {
+            count: vec![5.0; rows * cols],
+            sum: (0..rows * cols).map(|k| 5.0 * truth(k % cols)).collect(),
+            ..SurfaceGrid::default()
+        };
+        gaussian_kernel(1.0, &mut grid.kernel);
+        let shape = GridShape {
+            theta_start: 0.0,
+            theta_step: 1.0,
+            rows,
+            phi_start: 0.0,
+            phi_step: 1.0,
+            cols,
+        };
+        let (mut support, mut offset) = (grid.count.clone(), grid.sum.clone());
+        let mut scratch = Vec::new();
+        convolve(&mut support, rows, cols, &grid.kernel, &mut scratch);
+        convolve(&mut offset, rows, cols, &grid.kernel, &mut scratch);
+        grid.offset = offset.iter().zip(&support).map(|(o, s)| o / s).collect();
+        let radius = grid.kernel.len() / 2;
+        let mut marks = Vec::new();
+        mark_near_empty(
+            &grid.count,
+            rows,
+            cols,
+            radius,
+            &mut grid.near_empty,
+            &mut marks,
+        );
+        let interior: Vec<bool> = grid.near_empty.iter().map(|&near| !near).collect();
+        let worst = |field: &[f32]| {
+            (0..rows * cols)
+                .filter(|&k| interior[k])
+                .map(|k| (field[k] - truth(k % cols)).abs())
+                .fold(0.0f32, f32::max)
+        };
+        grid.sharpen(&shape, false);
+        assert_eq!(grid.position, grid.offset);
+        grid.sharpen(&shape, true);
+        let (smoothed, sharpened) = (worst(&grid.offset), worst(&grid.position));
+        // The ridge's top is 0.11 cells (of 2.0) low after the smoothing; twicing leaves a
+        // fifth of that or less. The rim cells keep the smoothed level.
+        assert!(smoothed > 0.08, "{smoothed}");
+        assert!(sharpened < 0.2 * smoothed, "{sharpened} against {smoothed}");
+        for k in (0..rows * cols).filter(|&k| grid.near_empty[k]) {
+            assert_eq!(grid.position[k], grid.offset[k]);
+        }
     }
 
     #[test]
