@@ -309,10 +309,11 @@ impl Estimator {
     ) -> Result<Estimator, ApplyError> {
         // The shell's heights are measured from the map's nodes, which the bake's smoothing
         // rounds at the liner's bends as the unsharpened frame surface rounds them: the two
-        // roundings cancel in the shell's frame, and sharpening the frame alone made the
-        // full-size synthetic suites' shell RMS 0.001–0.011 mm worse.
+        // roundings cancel in the shell's positions, and sharpening the frame's alone made
+        // the full-size synthetic suites' shell RMS 0.001–0.011 mm worse. (Its normals at
+        // strong bends are sharpened: see `SurfaceGrid::sharpen`.)
         if settings.method == Method::Shell {
-            settings.surface.sharpen = false;
+            settings.surface.sharpen_positions = false;
         }
         let grid = map.info.grid;
         if map.inner.len() != grid.len() || map.inner.iter().all(|p| !p[0].is_finite()) {

@@ -37,8 +37,10 @@ pub struct SurfaceGridSettings {
     pub outlier_sigmas: f64,
     /// Residuals below this are never outliers (mm): protects a very clean cloud.
     pub outlier_floor_mm: f64,
-    /// Take the smoothing's curvature bias out of the positions ([`SurfaceGrid::position`]).
-    pub sharpen: bool,
+    /// Take the smoothing's curvature bias out of the positions ([`SurfaceGrid::sharpen`]).
+    pub sharpen_positions: bool,
+    /// … and out of the slopes where it is far above its noise (strong bends).
+    pub sharpen_bends: bool,
 }
 
 impl Default for SurfaceGridSettings {
@@ -50,7 +52,8 @@ impl Default for SurfaceGridSettings {
             max_offset_mm: 80.0,
             outlier_sigmas: 4.0,
             outlier_floor_mm: 0.6,
-            sharpen: true,
+            sharpen_positions: true,
+            sharpen_bends: true,
         }
     }
 }
@@ -100,8 +103,9 @@ pub struct SurfaceGrid {
     pub shape: Option<GridShape>,
     /// Points per cell.
     pub count: Vec<f32>,
-    /// Smoothed offset from the reference profile (mm); NaN where the cell is a hole. What
-    /// the surface's slopes (the chart's normals) are taken from.
+    /// Smoothed offset from the reference profile (mm), sharpened at strong bends
+    /// ([`SurfaceGrid::sharpen`]); NaN where the cell is a hole. What the surface's slopes
+    /// (the chart's normals) are taken from.
     pub offset: Vec<f32>,
     /// The smoothed offset with the smoothing's own curvature bias taken out (mm), what the
     /// surface's positions are taken from; see [`SurfaceGrid::sharpen`]. NaN in holes.
@@ -153,6 +157,36 @@ fn gaussian_kernel(sigma: f64, out: &mut Vec<f32>) {
     for v in out.iter_mut() {
         *v /= total;
     }
+}
+
+/// How far above its own noise (standard deviations) the smoothing's bias must be before the
+/// slopes take it out ([`SurfaceGrid::sharpen`]). Measured on the full-size agri plate:40
+/// (map method; worst lug wall, map RMS): k = 3 4.39 / 0.317 mm, 8 4.23 / 0.311, 20 3.57 /
+/// 0.307, 50 2.72 / 0.304, 150 2.84 / 0.304; without 4.93 / 0.310. Only the strongest bends
+/// (a correction ≳ 0.5 mm at the suites' density and noise) are worth the twiced slopes'
+/// noise.
+pub const BEND_NOISE_MULTIPLE: f32 = 50.0;
+
+/// Σ (g − g∗g)² over the 2D kernel g = a ⊗ a of the normalised 1D taps `a`: the variance of
+/// the twicing correction S(w) − S(S(w)) per unit point variance at a cell of unit support.
+fn twicing_noise_gain(taps: &[f32]) -> f32 {
+    let n = taps.len();
+    let r = n / 2;
+    // b = a ∗ a, index m at offset m − (n − 1) = m − 2r; summed as it is formed (this runs
+    // every frame, and the frame does not allocate).
+    let b = |m: usize| -> f32 {
+        (0..n)
+            .filter_map(|i| {
+                m.checked_sub(i)
+                    .filter(|&j| j < n)
+                    .map(|j| taps[i] * taps[j])
+            })
+            .sum()
+    };
+    let aa: f32 = taps.iter().map(|x| x * x).sum();
+    let bb: f32 = (0..2 * n - 1).map(|m| b(m).powi(2)).sum();
+    let ab: f32 = taps.iter().enumerate().map(|(i, x)| x * b(i + r)).sum();
+    aa * aa - 2.0 * ab * ab + bb * bb
 }
 
 /// Separable convolution of a rows × cols field in place (zero outside), using `scratch`.
@@ -591,7 +625,7 @@ impl SurfaceGrid {
         // and refitting them before it too changed the synthetic plates' estimates by at most
         // 0.004 mm RMS for twice the cost.
         self.level_lopsided_cells(&shape);
-        self.sharpen(&shape, settings.sharpen);
+        self.sharpen(&shape, settings);
         self.residuals(&shape);
     }
 
@@ -897,22 +931,29 @@ impl SurfaceGrid {
             });
     }
 
-    /// Fills [`SurfaceGrid::position`]: the smoothed offset S(w) less the smoothing's
-    /// second-order bias, as 2·S(w) − S(S(w)) (twicing: S = 1 + (σ²/2)∇² + …, so the bias
-    /// is S(w) − w ≈ S(S(w)) − S(w)), with the second S the same count-weighted kernel.
+    /// Takes the smoothing's second-order bias out where it matters: S(w) − w ≈ S(S(w)) − S(w)
+    /// (S = 1 + (σ²/2)∇² + …), so 2·S(w) − S(S(w)) (twicing) is the smoothed surface without
+    /// it; the second S is the same count-weighted kernel.
     ///
     /// The Gaussian rounds the bend where a plate's flat contact meets the bulging shoulder:
     /// on the synthetic agri plate:40 the smoothed inner surface lay +0.3 mm outside the
     /// generator's at 50 < |v| < 90 mm and −0.4 mm at 90–130 mm, and a smaller σ that fixed
-    /// it (1 mm) spoilt the normals (map RMS 0.32 → 1.1 mm). Twicing takes the bias out of
-    /// the positions for noise like a 1.5 mm σ's, and the normals stay on the smoother
-    /// `offset`. Cells at a rim keep their local linear level (it has no first-order bias,
-    /// and their second smoothing would reach over the rim); `enabled == false` keeps
-    /// `position` equal to `offset`.
-    fn sharpen(&mut self, shape: &GridShape, enabled: bool) {
+    /// it (1 mm) spoilt the normals (map RMS 0.32 → 1.1 mm).
+    /// - Positions ([`SurfaceGrid::position`], with `sharpen_positions`) take the whole
+    ///   correction: its noise is a 1.5 mm σ's.
+    /// - Slopes ([`SurfaceGrid::offset`], with `sharpen_bends`) take it only where it is far
+    ///   above its own noise, shrunk by c²/(c² + (k·σ_c)²) ([`BEND_NOISE_MULTIPLE`] k): at a
+    ///   loaded shoulder the smoothed normals lag the bend by degrees, and a 40 mm lug
+    ///   carried that to its top (the worst lug wall of agri plate:40, 4.9 mm off), while
+    ///   every cell's slopes twiced cost the flat contact 0.1 mm of map RMS.
+    ///
+    /// Cells at a rim keep their local linear level (it has no first-order bias, and their
+    /// second smoothing would reach over the rim).
+    fn sharpen(&mut self, shape: &GridShape, settings: &SurfaceGridSettings) {
         self.position.clear();
         self.position.extend_from_slice(&self.offset);
-        if !enabled || self.near_empty.len() != self.offset.len() {
+        let wanted = settings.sharpen_positions || settings.sharpen_bends;
+        if !wanted || self.near_empty.len() != self.offset.len() {
             return;
         }
         let (weight, value) = (&mut self.sharpen_weight, &mut self.sharpen_value);
@@ -937,9 +978,25 @@ impl SurfaceGrid {
             &self.kernel,
             &mut self.scratch,
         );
-        for (k, p) in self.position.iter_mut().enumerate() {
-            if p.is_finite() && !self.near_empty[k] && weight[k] > 0.0 {
-                *p = 2.0 * *p - value[k] / weight[k];
+        // Variance of the correction at a cell of support n is σ_p²·gain/n.
+        let point_variance = self.point_spread.unwrap_or(0.0).powi(2);
+        let bend_variance =
+            BEND_NOISE_MULTIPLE.powi(2) * point_variance * twicing_noise_gain(&self.kernel);
+        for k in 0..self.offset.len() {
+            let smoothed = self.offset[k];
+            if !smoothed.is_finite() || self.near_empty[k] || weight[k] <= 0.0 {
+                continue;
+            }
+            let correction = smoothed - value[k] / weight[k];
+            if settings.sharpen_positions {
+                self.position[k] = smoothed + correction;
+            }
+            if settings.sharpen_bends && self.support[k] > 0.0 {
+                let c2 = correction * correction;
+                let threshold = bend_variance / self.support[k];
+                if c2 > 0.0 {
+                    self.offset[k] = smoothed + correction * c2 / (c2 + threshold);
+                }
             }
         }
     }
@@ -1282,17 +1339,71 @@ mod tests {
                 .map(|k| (field[k] - truth(k % cols)).abs())
                 .fold(0.0f32, f32::max)
         };
-        grid.sharpen(&shape, false);
-        assert_eq!(grid.position, grid.offset);
-        grid.sharpen(&shape, true);
-        let (smoothed, sharpened) = (worst(&grid.offset), worst(&grid.position));
+        grid.support = support;
+        let smoothed = grid.offset.clone();
+        let settings = |positions, bends| SurfaceGridSettings {
+            sharpen_positions: positions,
+            sharpen_bends: bends,
+            ..SurfaceGridSettings::default()
+        };
+        grid.sharpen(&shape, &settings(false, false));
+        assert_eq!(grid.position, smoothed);
+        grid.sharpen(&shape, &settings(true, false));
+        assert_eq!(grid.offset, smoothed);
+        let (rounded, sharpened) = (worst(&smoothed), worst(&grid.position));
         // The ridge's top is 0.11 cells (of 2.0) low after the smoothing; twicing leaves a
         // fifth of that or less. The rim cells keep the smoothed level.
-        assert!(smoothed > 0.08, "{smoothed}");
-        assert!(sharpened < 0.2 * smoothed, "{sharpened} against {smoothed}");
-        for k in (0..rows * cols).filter(|&k| grid.near_empty[k]) {
-            assert_eq!(grid.position[k], grid.offset[k]);
+        assert!(rounded > 0.08, "{rounded}");
+        assert!(sharpened < 0.2 * rounded, "{sharpened} against {rounded}");
+        for k in (0..rows * cols).filter(|&k| !interior[k]) {
+            assert_eq!(grid.position[k], smoothed[k]);
         }
+        let positions = grid.position.clone();
+        // Noise-free points: the slopes take the whole correction.
+        grid.offset = smoothed.clone();
+        grid.point_spread = None;
+        grid.sharpen(&shape, &settings(false, true));
+        assert_eq!(grid.position, smoothed);
+        assert!(worst(&grid.offset) < 0.2 * rounded);
+        // Points scattered by 0.3 cells: this bend's 0.1-cell correction is far below the
+        // threshold (50 σ of the correction's noise) and the slopes keep the smoothing.
+        grid.offset = smoothed.clone();
+        grid.point_spread = Some(0.3);
+        grid.sharpen(&shape, &settings(true, true));
+        assert_eq!(grid.position, positions);
+        for k in 0..rows * cols {
+            let correction = positions[k] - smoothed[k];
+            assert!((grid.offset[k] - smoothed[k]).abs() <= 0.05 * correction.abs() + 1e-7);
+        }
+    }
+
+    #[test]
+    fn the_twicing_noise_gain_matches_the_sum_over_the_2d_kernels() {
+        let mut taps = Vec::new();
+        gaussian_kernel(1.3, &mut taps);
+        let n = taps.len();
+        // g ∗ g of the 2D kernel, directly.
+        let size = 2 * n - 1;
+        let mut gg = vec![0.0f64; size * size];
+        for (i, j, p, q) in (0..n).flat_map(|i| {
+            (0..n).flat_map(move |j| (0..n).flat_map(move |p| (0..n).map(move |q| (i, j, p, q))))
+        }) {
+            gg[(i + p) * size + j + q] += (taps[i] * taps[j] * taps[p] * taps[q]) as f64;
+        }
+        let r = n / 2;
+        let mut sum = 0.0;
+        for a in 0..size {
+            for b in 0..size {
+                let g = if (r..r + n).contains(&a) && (r..r + n).contains(&b) {
+                    (taps[a - r] * taps[b - r]) as f64
+                } else {
+                    0.0
+                };
+                sum += (g - gg[a * size + b]).powi(2);
+            }
+        }
+        let gain = twicing_noise_gain(&taps) as f64;
+        assert!((gain - sum).abs() < 1e-5 * sum, "{gain} against {sum}");
     }
 
     #[test]
