@@ -90,7 +90,10 @@ pub struct MapInfo {
 #[derive(Clone, Debug, PartialEq)]
 pub struct ThicknessMap {
     pub info: MapInfo,
-    /// Row-major, `grid.n_v` rows of `grid.n_u`; row 0 is the lowest v.
+    /// Row-major, `grid.n_v` rows of `grid.n_u`; row 0 is the lowest v. Measured along the
+    /// node's normal from the scan's own surface, which a refitted noisy scan's nodes miss by
+    /// up to a few tenths of a mm at tight bends (`bake::scan_surface`): `inner + t · n` then
+    /// misses the outer surface by as much.
     pub thickness: Vec<f32>,
     pub status: Vec<CellStatus>,
     /// The reference inner surface at every node, in the wheel frame (mm; NaN where the chart
