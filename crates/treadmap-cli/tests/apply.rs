@@ -480,6 +480,40 @@ fn the_tread_is_pressed_onto_a_given_obstacle() {
     assert!(pressed["real_contact"]["compression_taken_back_vertices"].as_u64() > Some(100));
 }
 
+/// `--no-sharpen` keeps the frame's surface as smoothed: the nodes (by their u, v) move by
+/// the twicing's correction, a fraction of a mm; a few at the sections' ends come or go with
+/// the arc lengths.
+#[test]
+fn the_frame_s_surface_is_sharpened_unless_told_not_to() {
+    let dir = suite();
+    let run = apply_plate_30(dir, "sharpened_map.ply", &[]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let run = apply_plate_30(dir, "unsharpened_map.ply", &["--no-sharpen"]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let nodes = |name: &str| {
+        let mesh = treadmap_io::read_scan(&dir.join(name)).unwrap().mesh;
+        let (u, v) = (field_of(dir, name, "u"), field_of(dir, name, "v"));
+        let key = |k: usize| ((u[k] * 10.0).round() as i64, (v[k] * 10.0).round() as i64);
+        (0..u.len())
+            .map(|k| (key(k), mesh.positions()[k]))
+            .collect::<std::collections::HashMap<_, _>>()
+    };
+    let (sharp, plain) = (nodes("sharpened_map.ply"), nodes("unsharpened_map.ply"));
+    let moved: Vec<f64> = sharp
+        .iter()
+        .filter_map(|(key, a)| plain.get(key).map(|b| (a - b).norm()))
+        .collect();
+    assert!(moved.len() as f64 > 0.99 * sharp.len().max(plain.len()) as f64);
+    let most = moved.iter().cloned().fold(0.0, f64::max);
+    let rms = (moved.iter().map(|d| d * d).sum::<f64>() / moved.len() as f64).sqrt();
+    eprintln!(
+        "plate:30 map: sharpening moved {} nodes by up to {most:.3} mm (RMS {rms:.3})",
+        moved.len()
+    );
+    assert!(most > 1e-3, "{most}");
+    assert!(rms < 0.3, "{rms}");
+}
+
 /// The shell's lug walls beside pressed tops bulge out (by default) and stay put with
 /// `--no-bulge`; the tops on the plate and everything else are the same either way.
 #[test]

@@ -93,6 +93,12 @@ pub struct ApplyArgs {
     /// pressed out of their tops (rubber keeps its volume).
     #[arg(long)]
     no_bulge: bool,
+    /// Keep the frame's smoothed surface as smoothed. By default its rounding of bends is
+    /// taken out again by twicing (2·S − S∘S): of the positions (map and constant methods)
+    /// and, where it stands far above its noise, of the normals (every method). See
+    /// BENCHMARKS.md, "The bake's rounded shoulders, and the frame's".
+    #[arg(long)]
+    no_sharpen: bool,
     /// Where each row of nodes is laid out from: `contact` (default) keeps the node at the
     /// middle of the contact (where the centreline came in most) where its section put it
     /// and runs the row out from there; `ends` keeps the row's first and last node, far out
@@ -279,6 +285,8 @@ fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
     settings.section_turn = args.section_turn;
     settings.row_strain = !args.nodes_on_sections;
     settings.bulge = !args.no_bulge;
+    settings.surface.sharpen_positions = !args.no_sharpen;
+    settings.surface.sharpen_bends = !args.no_sharpen;
     settings.row_anchor = match args.row_anchor {
         RowAnchorArg::Contact => RowAnchor::Contact,
         RowAnchorArg::Ends => RowAnchor::Ends,
