@@ -9,7 +9,7 @@
 
 use crate::apply::polar_profile::PolarProfile;
 use crate::apply::surface_grid::{
-    GridColumn, SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights,
+    GridColumn, SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights, weighted_sum,
 };
 use crate::geometry::{Point, Vector};
 use nalgebra::Isometry3;
@@ -931,9 +931,11 @@ impl Section<'_> {
                 );
             }
             let w = samples.weights[k];
-            let blend = |s: [f64; 4]| w[0] * s[0] + w[1] * s[1] + w[2] * s[2] + w[3] * s[3];
-            let (d0, d0_slope) = (samples.radius[k] + blend(p), samples.radius[k] + blend(o));
-            let d_theta = blend(q);
+            let (d0, d0_slope) = (
+                samples.radius[k] + weighted_sum(&w, &p),
+                samples.radius[k] + weighted_sum(&w, &o),
+            );
+            let d_theta = weighted_sum(&w, &q);
             let (d, point) = self.sample_point(k, d0, d_theta);
             scratch.distance[i] = d;
             scratch.untilted[i] = d0;
@@ -1019,9 +1021,9 @@ impl Section<'_> {
                 &slope_distance[seg - 1..seg + 3],
                 &distance_d_theta[seg - 1..seg + 3],
             );
-            let d = w[0] * dd[0] + w[1] * dd[1] + w[2] * dd[2] + w[3] * dd[3];
-            let d_phi = (dw[0] * ds[0] + dw[1] * ds[1] + dw[2] * ds[2] + dw[3] * ds[3]) * inv_step;
-            let d_theta = w[0] * dq[0] + w[1] * dq[1] + w[2] * dq[2] + w[3] * dq[3];
+            let d = weighted_sum(&w, dd);
+            let d_phi = weighted_sum(&dw, ds) * inv_step;
+            let d_theta = weighted_sum(&w, dq);
             let ks = lo + seg - 1;
             let delta = t * samples.step;
             let (cd, sd) = (

@@ -38,6 +38,7 @@ pub struct SurfaceGridSettings {
     /// Residuals below this are never outliers (mm): protects a very clean cloud.
     pub outlier_floor_mm: f64,
     /// Take the smoothing's curvature bias out of the positions ([`SurfaceGrid::sharpen`]).
+    /// The shell method keeps plain positions whatever this says (`Estimator::new`).
     pub sharpen_positions: bool,
     /// … and out of the slopes where it is far above its noise (strong bends).
     pub sharpen_bends: bool,
@@ -1145,12 +1146,12 @@ impl SurfaceGrid {
                 (w_lin, dw_lin)
             };
             // The holes of `position` are those of `offset`.
-            let at = |v: f32| if v.is_finite() { v as f64 } else { 0.0 };
-            let p = p.map(|v| if v.is_finite() { v } else { 0.0 });
-            let q = rows.map(|b| at(self.position[b + c]));
-            position.push(w[0] * q[0] + w[1] * q[1] + w[2] * q[2] + w[3] * q[3]);
-            offset.push(w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3]);
-            d_theta.push(dw[0] * p[0] + dw[1] * p[1] + dw[2] * p[2] + dw[3] * p[3]);
+            let zeroed = |v: f64| if v.is_finite() { v } else { 0.0 };
+            let p = p.map(zeroed);
+            let q = rows.map(|b| zeroed(self.position[b + c] as f64));
+            position.push(weighted_sum(&w, &q));
+            offset.push(weighted_sum(&w, &p));
+            d_theta.push(weighted_sum(&dw, &p));
         }
         true
     }
@@ -1164,6 +1165,12 @@ pub struct GridColumn {
     pub position: Vec<f64>,
     pub offset: Vec<f64>,
     pub d_theta: Vec<f64>,
+}
+
+/// Σ wₖ·pₖ of four (Catmull–Rom) weights and the four values of their stencil.
+#[inline(always)]
+pub fn weighted_sum(w: &[f64; 4], p: &[f64]) -> f64 {
+    w[0] * p[0] + w[1] * p[1] + w[2] * p[2] + w[3] * p[3]
 }
 
 /// Catmull–Rom weights of p0..p3 at t ∈ [0, 1].
