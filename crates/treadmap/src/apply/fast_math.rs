@@ -16,32 +16,24 @@ const ATAN_COEFFICIENTS: [f64; 8] = [
     -0.004_073_347_327_613_825_6,
 ];
 
-/// `atan2(y, x)` in (−π, π], to within 4.1e-8 rad.
-#[inline]
+/// `atan2(y, x)` in (−π, π], to within 4.1e-8 rad. Without data-dependent branches, so that
+/// loops over it vectorise; 0 at the origin.
+#[inline(always)]
 pub fn fast_atan2(y: f64, x: f64) -> f64 {
     use std::f64::consts::{FRAC_PI_2, PI};
     let (ax, ay) = (x.abs(), y.abs());
-    let (num, den, swapped) = if ay > ax {
-        (ax, ay, true)
-    } else {
-        (ay, ax, false)
-    };
-    if den == 0.0 {
-        return 0.0;
-    }
-    let z = num / den;
+    let swapped = ay > ax;
+    let num = if swapped { ax } else { ay };
+    let den = if swapped { ay } else { ax };
+    let z = if den > 0.0 { num / den } else { 0.0 };
     let z2 = z * z;
     let mut p = ATAN_COEFFICIENTS[7];
     for &c in ATAN_COEFFICIENTS[..7].iter().rev() {
         p = p * z2 + c;
     }
     let mut angle = z * p;
-    if swapped {
-        angle = FRAC_PI_2 - angle;
-    }
-    if x < 0.0 {
-        angle = PI - angle;
-    }
+    angle = if swapped { FRAC_PI_2 - angle } else { angle };
+    angle = if x < 0.0 { PI - angle } else { angle };
     if y < 0.0 { -angle } else { angle }
 }
 

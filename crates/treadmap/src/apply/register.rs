@@ -638,11 +638,12 @@ const NEWTON_MAX_GROWTH: f64 = 2.0;
 #[derive(Clone, Debug, Default)]
 pub struct SurfaceRefiner {
     sample: Vec<Point>,
-    /// Per sampled point after the current pose: position, signed residual (mm; NaN off the
-    /// profile) and the surface normal there.
-    position: Vec<Point>,
+    /// Per sampled point after the current pose: the signed residual (mm; NaN off the
+    /// profile) and its derivatives in the three parameters (rotation about x and y,
+    /// translation along z): `p × n` (x, y) and `n.z` for the point p and the surface normal
+    /// n there. Structure of arrays, so that both passes over them vectorise.
     residual: Vec<f64>,
-    normal: Vec<Vector>,
+    jacobian: [Vec<f64>; 3],
     abs: Vec<f64>,
     /// The profile's slope dr/dφ at its samples (central differences), for the normals.
     slope: Vec<f64>,
@@ -682,9 +683,10 @@ impl SurfaceRefiner {
             return unchanged;
         }
         self.prepare_slope(profile);
-        self.position.resize(n, Point::origin());
         self.residual.resize(n, f64::NAN);
-        self.normal.resize(n, Vector::zeros());
+        for column in &mut self.jacobian {
+            column.resize(n, 0.0);
+        }
         let mut iterations = 0;
         let mut last = (0.0, 0.0);
         // Steps are compared in mm: rotations times the crown's distance from the axle.
@@ -712,7 +714,8 @@ impl SurfaceRefiner {
             let mut normal_sums = [[0.0f64; 6]; 2];
             let mut b = SVector::<f64, 3>::zeros();
             let (mut inliers, mut sum_sq) = (0usize, 0.0);
-            for ((p, &e), nrm) in self.position.iter().zip(&self.residual).zip(&self.normal) {
+            let [j0, j1, j2] = &self.jacobian;
+            for (k, &e) in self.residual.iter().enumerate() {
                 let x = e / c;
                 // NaN (off the profile) is skipped too.
                 if x.is_nan() || x.abs() >= 1.0 {
@@ -721,9 +724,7 @@ impl SurfaceRefiner {
                 let w = (1.0 - x * x).powi(2);
                 inliers += 1;
                 sum_sq += e * e;
-                let pn = p.coords.cross(nrm);
-                // Parameters: rotation about x and y, translation along z.
-                let j = SVector::<f64, 3>::new(pn.x, pn.y, nrm.z);
+                let j = SVector::<f64, 3>::new(j0[k], j1[k], j2[k]);
                 let products = [
                     j[0] * j[0],
                     j[0] * j[1],
@@ -822,8 +823,9 @@ impl SurfaceRefiner {
     }
 
     /// Signed distance of every sampled point (after `pose`) from the reference surface,
-    /// along the profile's normal, and that normal: no trigonometry (cos φ and sin φ are the
-    /// point's own direction from the section pole), so a pass costs ~10 ns a point.
+    /// along the profile's normal, and its derivatives in the parameters: no trigonometry
+    /// (cos φ and sin φ are the point's own direction from the section pole), and vectorised,
+    /// so a pass over the 8 000 points costs ~0.07 ms on two cores.
     fn residuals(
         &mut self,
         pose: &Isometry3<f64>,
@@ -836,45 +838,147 @@ impl SurfaceRefiner {
             profile.phi_start,
             1.0 / profile.phi_step,
         );
-        // r'(φ) is a central difference of the samples, so it needs one on either side.
-        let last = radius.len() - 2;
+        let lookup = ResidualLookup {
+            m: std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)])),
+            radius,
+            slope,
+            centre,
+            phi_start,
+            inv_step,
+        };
+        let [j0, j1, j2] = &mut self.jacobian;
         self.sample
             .par_chunks(REFINE_CHUNK)
-            .zip(self.position.par_chunks_mut(REFINE_CHUNK))
             .zip(self.residual.par_chunks_mut(REFINE_CHUNK))
-            .zip(self.normal.par_chunks_mut(REFINE_CHUNK))
-            .for_each(|(((sample, position), residual), normal)| {
-                for (((q, p_out), e_out), n_out) in
-                    sample.iter().zip(position).zip(residual).zip(normal)
-                {
-                    let p = Point::new(
-                        m[(0, 0)] * q.x + m[(0, 1)] * q.y + m[(0, 2)] * q.z + m[(0, 3)],
-                        m[(1, 0)] * q.x + m[(1, 1)] * q.y + m[(1, 2)] * q.z + m[(1, 3)],
-                        m[(2, 0)] * q.x + m[(2, 1)] * q.y + m[(2, 2)] * q.z + m[(2, 3)],
-                    );
-                    *p_out = p;
-                    // sqrt, not hypot: libm's overflow-safe hypot costs ~20 ns, and mm
-                    // coordinates are nowhere near overflow.
-                    let rho = (p.x * p.x + p.y * p.y).sqrt();
-                    let dr = rho - centre;
-                    let d = (dr * dr + p.z * p.z).sqrt();
-                    let x = (fast_atan2(p.z, dr) - phi_start) * inv_step;
-                    if !(x >= 1.0 && x < last as f64) || d == 0.0 || rho == 0.0 {
-                        *e_out = f64::NAN;
-                        continue;
-                    }
-                    let k = x as usize;
-                    let t = x - k as f64;
-                    let r = radius[k] + t * (radius[k + 1] - radius[k]);
-                    let r_prime = slope[k] + t * (slope[k + 1] - slope[k]);
-                    let (c, s) = (dr / d, p.z / d);
-                    // Profile tangent in (ρ, z) and its outward normal.
-                    let (tr, tz) = (r_prime * c - r * s, r_prime * s + r * c);
-                    let len = (tr * tr + tz * tz).sqrt();
-                    let (nr, nz) = (tz / len, -tr / len);
-                    *e_out = (d - r) * (c * nr + s * nz);
-                    *n_out = Vector::new(p.x / rho * nr, p.y / rho * nr, nz);
-                }
+            .zip(j0.par_chunks_mut(REFINE_CHUNK))
+            .zip(j1.par_chunks_mut(REFINE_CHUNK))
+            .zip(j2.par_chunks_mut(REFINE_CHUNK))
+            .for_each(|((((sample, residual), j0), j1), j2)| {
+                residual_chunk(
+                    &lookup,
+                    sample,
+                    ResidualChunk {
+                        residual,
+                        jacobian: [j0, j1, j2],
+                    },
+                )
             });
+    }
+}
+
+/// The pose and the reference profile as [`SurfaceRefiner::residuals`] reads them.
+struct ResidualLookup<'a> {
+    /// The pose as a 3 × 4 matrix.
+    m: [[f64; 4]; 3],
+    radius: &'a [f64],
+    slope: &'a [f64],
+    centre: f64,
+    phi_start: f64,
+    inv_step: f64,
+}
+
+/// One chunk's outputs of the residual pass.
+struct ResidualChunk<'a> {
+    residual: &'a mut [f64],
+    jacobian: [&'a mut [f64]; 3],
+}
+
+/// One chunk of the residual pass, compiled for the best vector unit the machine has (as
+/// the surface grid's polar pass is): AVX2 without FMA, so the results are the same.
+fn residual_chunk(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { residual_chunk_avx2(lookup, sample, out) };
+        }
+    }
+    residual_chunk_generic(lookup, sample, out)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn residual_chunk_avx2(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
+    residual_chunk_generic(lookup, sample, out)
+}
+
+/// Two branch-free loops (off the profile is a NaN residual, chosen at the end), the
+/// profile's table read in the second with its index provably in bounds, and one division
+/// per reciprocal: so that both vectorise. As scalar code with six divisions a point this
+/// pass was 27 ns a point.
+#[inline(always)]
+fn residual_chunk_generic(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
+    let ResidualLookup {
+        m,
+        radius,
+        slope,
+        centre,
+        phi_start,
+        inv_step,
+    } = *lookup;
+    let n = sample.len().min(REFINE_CHUNK);
+    let ResidualChunk {
+        residual,
+        jacobian: [j0, j1, j2],
+    } = out;
+    let (residual, j0, j1, j2) = (&mut residual[..n], &mut j0[..n], &mut j1[..n], &mut j2[..n]);
+    let (mut px, mut py, mut pz) = (
+        [0.0; REFINE_CHUNK],
+        [0.0; REFINE_CHUNK],
+        [0.0; REFINE_CHUNK],
+    );
+    let (mut rho, mut d, mut x) = (
+        [0.0; REFINE_CHUNK],
+        [0.0; REFINE_CHUNK],
+        [0.0; REFINE_CHUNK],
+    );
+    for (i, q) in sample[..n].iter().enumerate() {
+        let (qx, qy, qz) = (q.x, q.y, q.z);
+        px[i] = m[0][0] * qx + m[0][1] * qy + m[0][2] * qz + m[0][3];
+        py[i] = m[1][0] * qx + m[1][1] * qy + m[1][2] * qz + m[1][3];
+        pz[i] = m[2][0] * qx + m[2][1] * qy + m[2][2] * qz + m[2][3];
+    }
+    for i in 0..n {
+        // sqrt, not hypot: libm's overflow-safe hypot costs ~20 ns, and mm coordinates are
+        // nowhere near overflow.
+        rho[i] = (px[i] * px[i] + py[i] * py[i]).sqrt();
+        let dr = rho[i] - centre;
+        d[i] = (dr * dr + pz[i] * pz[i]).sqrt();
+        x[i] = (fast_atan2(pz[i], dr) - phi_start) * inv_step;
+    }
+    // r'(φ) is a central difference of the samples, so it needs one on either side: the
+    // profile is read from sample 1 to `last`.
+    let last = radius.len().min(slope.len()).saturating_sub(2);
+    if last < 2 {
+        residual.fill(f64::NAN);
+        return;
+    }
+    let (radius, slope) = (&radius[..=last], &slope[..=last]);
+    let last_f = last as f64;
+    for i in 0..n {
+        let (rho, d, x) = (rho[i], d[i], x[i]);
+        let (px, py, pz) = (px[i], py[i], pz[i]);
+        let on_profile = x >= 1.0 && x < last_f && d != 0.0 && rho != 0.0;
+        let k = (x.clamp(1.0, last_f) as usize).min(last - 1);
+        let t = x - k as f64;
+        let r = radius[k] + t * (radius[k + 1] - radius[k]);
+        let r_prime = slope[k] + t * (slope[k + 1] - slope[k]);
+        let dr = rho - centre;
+        let (inv_d, inv_rho) = (d.recip(), rho.recip());
+        let (c, s) = (dr * inv_d, pz * inv_d);
+        // Profile tangent in (ρ, z) and its outward normal.
+        let (tr, tz) = (r_prime * c - r * s, r_prime * s + r * c);
+        let inv_len = (tr * tr + tz * tz).sqrt().recip();
+        let (nr, nz) = (tz * inv_len, -tr * inv_len);
+        residual[i] = if on_profile {
+            (d - r) * (c * nr + s * nz)
+        } else {
+            f64::NAN
+        };
+        // The derivatives: p × n for the two rotations, n.z for the translation.
+        let (nx, ny) = (px * inv_rho * nr, py * inv_rho * nr);
+        j0[i] = py * nz - pz * ny;
+        j1[i] = pz * nx - px * nz;
+        j2[i] = nz;
     }
 }

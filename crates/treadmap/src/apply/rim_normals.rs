@@ -42,6 +42,8 @@ pub struct RimNodes<'a> {
 pub struct RimNormals {
     /// Whether each node is at a rim.
     at_rim: Vec<bool>,
+    /// Per column, nodes since the last invalid one along u (a sweep's state).
+    since_invalid: Vec<u8>,
     fixes: Vec<(usize, Vector)>,
 }
 
@@ -81,35 +83,55 @@ impl RimNormals {
     }
 
     /// `at_rim[k]`: node k is valid and an invalid node lies within [`RIM_REACH`] of it along
-    /// its station (v) or its column (u), inside the grid. Each station is marked on its own,
-    /// in parallel, from the stations within reach (a sequential sweep along u took as long as
-    /// the window fits).
+    /// its station (v) or its column (u), inside the grid. Four sweeps of the distance to
+    /// the last invalid node seen (along the stations and back, then along each station and
+    /// back), each a pass over contiguous memory: looking up the 16 neighbours of every node
+    /// took twice as long as all the window fits.
     fn mark_rims(&mut self, valid: &[bool], stations: usize, columns: usize) {
         let n = stations * columns;
         self.at_rim.clear();
         self.at_rim.resize(n, false);
+        // Along u: per column, nodes since the last invalid one, saturating (no invalid node
+        // yet, or further than the reach, is FAR).
+        const FAR: u8 = u8::MAX;
+        self.since_invalid.clear();
+        self.since_invalid.resize(columns, FAR);
+        let step = |since: &mut u8, valid: bool| {
+            *since = if valid { since.saturating_add(1) } else { 0 };
+        };
+        for (valid, rim) in valid.chunks(columns).zip(self.at_rim.chunks_mut(columns)) {
+            for ((since, &v), at_rim) in self.since_invalid.iter_mut().zip(valid).zip(rim) {
+                step(since, v);
+                *at_rim = *since as usize <= RIM_REACH;
+            }
+        }
+        self.since_invalid.fill(FAR);
+        let rows = valid
+            .chunks(columns)
+            .zip(self.at_rim.chunks_mut(columns))
+            .rev();
+        for (valid, rim) in rows {
+            for ((since, &v), at_rim) in self.since_invalid.iter_mut().zip(valid).zip(rim) {
+                step(since, v);
+                *at_rim |= *since as usize <= RIM_REACH;
+            }
+        }
+        // Along v, station by station, in parallel.
         self.at_rim
             .par_chunks_mut(columns)
-            .enumerate()
-            .for_each(|(r, rim)| mark_station(valid, stations, columns, r, rim));
-    }
-}
-
-/// Marks the valid nodes of station `r` that have an invalid node within [`RIM_REACH`] along
-/// the station or along their column.
-fn mark_station(valid: &[bool], stations: usize, columns: usize, r: usize, rim: &mut [bool]) {
-    let row = &valid[r * columns..(r + 1) * columns];
-    let invalid_at = |rr: usize, j: usize| !valid[rr * columns + j];
-    for (j, at_rim) in rim.iter_mut().enumerate() {
-        if !row[j] {
-            continue;
-        }
-        *at_rim = (1..=RIM_REACH).any(|d| {
-            (j >= d && !row[j - d])
-                || (j + d < columns && !row[j + d])
-                || (r >= d && invalid_at(r - d, j))
-                || (r + d < stations && invalid_at(r + d, j))
-        });
+            .zip(valid.par_chunks(columns))
+            .for_each(|(rim, valid)| {
+                let mut since = FAR;
+                for (at_rim, &v) in rim.iter_mut().zip(valid) {
+                    step(&mut since, v);
+                    *at_rim |= since as usize <= RIM_REACH;
+                }
+                since = FAR;
+                for (at_rim, &v) in rim.iter_mut().zip(valid).rev() {
+                    step(&mut since, v);
+                    *at_rim = v && (*at_rim || since as usize <= RIM_REACH);
+                }
+            });
     }
 }
 

@@ -281,28 +281,38 @@ impl RowStrain {
             .for_each(
                 |(task, ((((positions, normals), valid), outer), thickness))| {
                     let first_station = task * STATIONS_PER_TASK;
-                    for (k, is_valid) in valid.iter_mut().enumerate() {
-                        if !*is_valid {
-                            continue;
+                    let rows = valid.chunks_mut(columns).enumerate();
+                    for (row, valid) in rows {
+                        let r = first_station + row;
+                        for (j, is_valid) in valid.iter_mut().enumerate() {
+                            if !*is_valid {
+                                continue;
+                            }
+                            let k = row * columns + j;
+                            let source = sources[source_index(stations, columns, r, j)];
+                            if source.from == RowSource::NONE {
+                                *is_valid = false;
+                                continue;
+                            }
+                            let (a, b) = (
+                                source.from as usize * columns + j,
+                                source.to as usize * columns + j,
+                            );
+                            let t = source.t as f64;
+                            let p = old_positions[a] + (old_positions[b] - old_positions[a]) * t;
+                            // One square root and one division: `try_normalize` divides
+                            // three times, and this pass is a fifth of the frame.
+                            let blend = old_normals[a] * (1.0 - t) + old_normals[b] * t;
+                            let length_sq = blend.norm_squared();
+                            let normal = if length_sq > 0.0 {
+                                blend * length_sq.sqrt().recip()
+                            } else {
+                                old_normals[a]
+                            };
+                            positions[k] = p;
+                            normals[k] = normal;
+                            outer[k] = p + normal * thickness[k] as f64;
                         }
-                        let (r, j) = (first_station + k / columns, k % columns);
-                        let source = sources[source_index(stations, columns, r, j)];
-                        if source.from == RowSource::NONE {
-                            *is_valid = false;
-                            continue;
-                        }
-                        let (a, b) = (
-                            source.from as usize * columns + j,
-                            source.to as usize * columns + j,
-                        );
-                        let t = source.t as f64;
-                        let p = old_positions[a] + (old_positions[b] - old_positions[a]) * t;
-                        let normal = (old_normals[a] * (1.0 - t) + old_normals[b] * t)
-                            .try_normalize(0.0)
-                            .unwrap_or(old_normals[a]);
-                        positions[k] = p;
-                        normals[k] = normal;
-                        outer[k] = p + normal * thickness[k] as f64;
                     }
                 },
             );

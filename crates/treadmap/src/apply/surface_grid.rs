@@ -21,6 +21,8 @@ use rayon::prelude::*;
 /// Points per parallel work item: large enough to amortise scheduling, small enough that the
 /// per-chunk buffers stay in L1.
 const CHUNK: usize = 2048;
+/// Cells per parallel task when the per-thread partials are merged.
+const MERGE_CELLS: usize = 8192;
 
 /// How the grid bins and smooths one frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -724,15 +726,28 @@ impl SurfaceGrid {
         self.min.resize(cells, f32::INFINITY);
         self.max.clear();
         self.max.resize(cells, f32::NEG_INFINITY);
-        for part in &self.partials {
-            for (c, cell) in part.cells.iter().enumerate() {
-                self.count[c] += cell.count;
-                self.sum[c] += cell.sum;
-                self.sum_sq[c] += cell.sum_sq;
-                self.min[c] = self.min[c].min(cell.min);
-                self.max[c] = self.max[c].max(cell.max);
-            }
-        }
+        // The partials summed in parallel over the cells, in the same order in every cell.
+        let partials = &self.partials;
+        self.count
+            .par_chunks_mut(MERGE_CELLS)
+            .zip(self.sum.par_chunks_mut(MERGE_CELLS))
+            .zip(self.sum_sq.par_chunks_mut(MERGE_CELLS))
+            .zip(self.min.par_chunks_mut(MERGE_CELLS))
+            .zip(self.max.par_chunks_mut(MERGE_CELLS))
+            .enumerate()
+            .for_each(|(chunk, ((((count, sum), sum_sq), min), max))| {
+                let first = chunk * MERGE_CELLS;
+                for part in partials {
+                    let cells = &part.cells[first..first + count.len()];
+                    for (i, cell) in cells.iter().enumerate() {
+                        count[i] += cell.count;
+                        sum[i] += cell.sum;
+                        sum_sq[i] += cell.sum_sq;
+                        min[i] = min[i].min(cell.min);
+                        max[i] = max[i].max(cell.max);
+                    }
+                }
+            });
         self.points_used = self.count.iter().map(|&c| c as usize).sum::<usize>();
         self.points_rejected = n - self.points_used;
     }
