@@ -2,7 +2,8 @@
 //! the same buffers. The frame is the synthetic agri tyre at plate:30 with the camera's full
 //! 300 000-point cloud (the coarse 5 mm reference keeps the setup short; the map grid is the
 //! default 1 mm × 1 mm either way). `map_300k_nodes_on_sections` is the chart without its
-//! row pass (`apply --nodes-on-sections`), for the pass's cost.
+//! row pass (`apply --nodes-on-sections`), for the pass's cost, and `map_300k_nodes_2mm` the
+//! default frame on a map baked with nodes 2 mm apart (`bake --du 2 --dv 2`).
 //!
 //! `shell_frame` is the shell method's frame at full size: the `synth` default reference
 //! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
@@ -24,6 +25,21 @@ use treadmap_synth::{Case, Reference, SynthOptions, TyreModel, TyreSpec};
 
 /// Points in the camera's cloud of one frame (SPEC §7).
 const FRAME_POINTS: usize = 300_000;
+/// Node spacing of the coarser map benched beside the default 1 mm one (mm).
+const COARSE_NODES_MM: f64 = 2.0;
+
+fn bake_map(reference: &Reference, params: &BakeParams) -> ThicknessMap {
+    bake(
+        BakeInput {
+            inner: &reference.inner,
+            outer: &reference.outer,
+            tags: &reference.tags,
+        },
+        params,
+    )
+    .expect("bake")
+    .map
+}
 
 /// The synthetic agri plate:30 frame of [`FRAME_POINTS`] points made with `options`, the
 /// reference scan it was loaded from and the map baked from that.
@@ -37,16 +53,7 @@ fn plate_30_frame(mut options: SynthOptions) -> PlateFrame {
     let model = TyreModel::new(&TyreSpec::agri()).expect("agri model");
     options.case.measurement.inner_points = FRAME_POINTS;
     let reference = generate_reference(&model, &options.reference, 1).expect("reference");
-    let map = bake(
-        BakeInput {
-            inner: &reference.inner,
-            outer: &reference.outer,
-            tags: &reference.tags,
-        },
-        &BakeParams::default(),
-    )
-    .expect("bake")
-    .map;
+    let map = bake_map(&reference, &BakeParams::default());
     let scenario = Scenario::parse("plate:30").expect("scenario");
     let case = generate_case(&model, &scenario, &options, 1).expect("case");
     PlateFrame {
@@ -57,7 +64,11 @@ fn plate_30_frame(mut options: SynthOptions) -> PlateFrame {
 }
 
 fn apply_frame(c: &mut Criterion) {
-    let PlateFrame { map, case, .. } = plate_30_frame(SynthOptions::coarse());
+    let PlateFrame {
+        map,
+        case,
+        reference,
+    } = plate_30_frame(SynthOptions::coarse());
     let cloud = case.inner_cloud.positions.clone();
 
     let mut group = c.benchmark_group("apply_frame");
@@ -77,6 +88,20 @@ fn apply_frame(c: &mut Criterion) {
         let estimator = Estimator::new(&map, None, settings).expect("estimator");
         bench_frames(&mut group, name, estimator, &cloud, &case.tags, false);
     }
+    // The same frame on a map of nodes 2 mm apart (`bake --du 2 --dv 2`): a quarter of the
+    // nodes, for what the node grid costs.
+    let mut coarse_nodes = BakeParams::default();
+    (coarse_nodes.chart.du, coarse_nodes.chart.dv) = (COARSE_NODES_MM, COARSE_NODES_MM);
+    let coarse_map = bake_map(&reference, &coarse_nodes);
+    let estimator = Estimator::new(&coarse_map, None, ApplySettings::default()).expect("estimator");
+    bench_frames(
+        &mut group,
+        "map_300k_nodes_2mm",
+        estimator,
+        &cloud,
+        &case.tags,
+        false,
+    );
     // The same frame pressed onto the plate it stands on: as a plane, and as the mesh
     // `synth` writes (`obstacle.ply`, two triangles).
     let plate_mesh = case.obstacle_mesh_in_camera().expect("a loaded case");

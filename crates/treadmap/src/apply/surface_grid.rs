@@ -143,6 +143,8 @@ pub struct SurfaceGrid {
     near_empty: Vec<bool>,
     /// [`SurfaceGrid::point_spread`] of the frame's points as binned.
     point_spread: Option<f32>,
+    /// The per-cell standard deviations [`SurfaceGrid::point_spread`] takes the median of.
+    cell_spread: Vec<f32>,
     scratch_marks: Vec<bool>,
     /// The second smoothing's weights and weighted values ([`SurfaceGrid::sharpen`]).
     sharpen_weight: Vec<f32>,
@@ -857,27 +859,33 @@ impl SurfaceGrid {
         // pole has cells of half the crown's area, and a threshold from the mean count alone
         // made holes of it.
         let cols = shape.cols;
-        let area = |cell: usize, offset_sum: f32, support: f32| -> f32 {
-            let c = cell % cols;
+        let (column_radius, column_cos) = (&self.column_radius[..cols], &self.column_cos[..cols]);
+        let centre_rho = self.centre_rho;
+        // The area of the cell in column `c` (the grid is read row by row, so no division
+        // finds it).
+        let area = move |c: usize, offset_sum: f32, support: f32| -> f32 {
             let w = if support > 0.0 {
                 offset_sum / support
             } else {
                 0.0
             };
-            let distance = (self.column_radius[c] + w).max(0.0);
-            (self.centre_rho + distance * self.column_cos[c]).max(0.0) * distance
+            let distance = (column_radius[c] + w).max(0.0);
+            (centre_rho + distance * column_cos[c]).max(0.0) * distance
         };
-        let (points, total_area) = self
+        let (mut points, mut total_area) = (0.0f64, 0.0f64);
+        let rows = self
             .count
-            .iter()
-            .enumerate()
-            .filter(|&(_, &k)| k > 0.0)
-            .fold((0.0f64, 0.0f64), |(n, a), (cell, &k)| {
-                (
-                    n + k as f64,
-                    a + area(cell, self.offset[cell], self.support[cell]) as f64,
-                )
-            });
+            .chunks(cols)
+            .zip(self.offset.chunks(cols))
+            .zip(self.support.chunks(cols));
+        for ((count, offset), support) in rows {
+            for (c, ((&k, &o), &s)) in count.iter().zip(offset).zip(support).enumerate() {
+                if k > 0.0 {
+                    points += k as f64;
+                    total_area += area(c, o, s) as f64;
+                }
+            }
+        }
         let density = if total_area > 0.0 {
             points / total_area
         } else {
@@ -888,14 +896,19 @@ impl SurfaceGrid {
         let occupied = self.count.iter().filter(|&&k| k > 0.0).count().max(1);
         self.min_support = (fraction * total_area / occupied as f64) as f32;
         let fraction = fraction as f32;
-        for (cell, (o, &s)) in self.offset.iter_mut().zip(&self.support).enumerate() {
-            let needed = fraction * area(cell, *o, s);
-            *o = if s > 0.0 && s >= needed {
-                *o / s
-            } else {
-                f32::NAN
-            };
-        }
+        self.offset
+            .par_chunks_mut(cols)
+            .zip(self.support.par_chunks(cols))
+            .for_each(|(offset, support)| {
+                for (c, (o, &s)) in offset.iter_mut().zip(support).enumerate() {
+                    let needed = fraction * area(c, *o, s);
+                    *o = if s > 0.0 && s >= needed {
+                        *o / s
+                    } else {
+                        f32::NAN
+                    };
+                }
+            });
     }
 
     /// Refits the cells whose kernel reaches an empty cell (a hole's rim, the edge of the
@@ -1030,16 +1043,21 @@ impl SurfaceGrid {
     /// The scatter of the points about their cell's mean (mm, 1σ): the median of the
     /// per-cell standard deviations (outliers inflate a few cells, not the median). `None`
     /// without a cell of three points.
-    fn point_spread(&self) -> Option<f32> {
-        let mut spread: Vec<f32> = (0..self.count.len())
-            .filter(|&c| self.count[c] >= 3.0)
-            .map(|c| {
-                let n = self.count[c];
-                let mean = self.sum[c] / n;
-                // Sample standard deviation.
-                ((self.sum_sq[c] / n - mean * mean).max(0.0) * n / (n - 1.0)).sqrt()
-            })
-            .collect();
+    fn point_spread(&mut self) -> Option<f32> {
+        let spread = &mut self.cell_spread;
+        spread.clear();
+        spread.extend(
+            self.count
+                .iter()
+                .zip(&self.sum)
+                .zip(&self.sum_sq)
+                .filter(|&((&n, _), _)| n >= 3.0)
+                .map(|((&n, &sum), &sum_sq)| {
+                    let mean = sum / n;
+                    // Sample standard deviation.
+                    ((sum_sq / n - mean * mean).max(0.0) * n / (n - 1.0)).sqrt()
+                }),
+        );
         if spread.is_empty() {
             return None;
         }
