@@ -904,8 +904,9 @@ unsafe fn residual_chunk_avx2(lookup: &ResidualLookup, sample: &[Point], out: Re
 
 /// Two branch-free loops (off the profile is a NaN residual, chosen at the end), the
 /// profile's table read in the second with its index provably in bounds, and one division
-/// per reciprocal: so that both vectorise. As scalar code with six divisions a point this
-/// pass was 27 ns a point.
+/// per reciprocal, so that the compiler vectorises them (with AVX2 the square roots and
+/// divisions run four to an instruction). As scalar code with six divisions a point this
+/// pass was 27 ns a point; now about half that.
 #[inline(always)]
 fn residual_chunk_generic(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
     let ResidualLookup {

@@ -300,8 +300,9 @@ impl RowStrain {
                             );
                             let t = source.t as f64;
                             let p = old_positions[a] + (old_positions[b] - old_positions[a]) * t;
-                            // One square root and one division: `try_normalize` divides
-                            // three times, and this pass is a fifth of the frame.
+                            // One square root and one division a node: `try_normalize`
+                            // divided three times (with two more for r and j, this pass
+                            // took 0.5 ms more of the frame).
                             let blend = old_normals[a] * (1.0 - t) + old_normals[b] * t;
                             let length_sq = blend.norm_squared();
                             let normal = if length_sq > 0.0 {
