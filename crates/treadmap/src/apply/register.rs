@@ -480,6 +480,95 @@ mod tests {
         )
     }
 
+    /// The residual pass's vectorised loops against the obvious per-point computation
+    /// (libm's atan2, a division wherever one is written), on points in and off a profile's
+    /// span, seen through a random pose.
+    #[test]
+    fn the_residual_pass_matches_the_obvious_version() {
+        use crate::apply::polar_profile::PolarProfile;
+        let mut rng = ChaCha8Rng::seed_from_u64(21);
+        let profile = PolarProfile {
+            centre_rho: 300.0,
+            phi_start: -1.3,
+            phi_step: 0.004,
+            radius: (0..650)
+                .map(|k| 140.0 + 6.0 * (k as f64 * 0.02).sin())
+                .collect(),
+        };
+        let pose = random_pose(&mut rng);
+        let camera_from_wheel = pose.inverse();
+        // Points around the section circle (some beyond either end of the profile), turned
+        // about the axle, put into the camera frame.
+        let wheel: Vec<Point> = (0..3000)
+            .map(|_| {
+                let (theta, phi): (f64, f64) =
+                    (rng.random_range(-3.1..3.1), rng.random_range(-1.6..1.6));
+                let d = 140.0 + rng.random_range(-10.0..10.0);
+                let rho = profile.centre_rho + d * f64::cos(phi);
+                Point::new(rho * theta.cos(), rho * theta.sin(), d * phi.sin())
+            })
+            .collect();
+        let mut refiner = SurfaceRefiner {
+            sample: wheel.iter().map(|p| camera_from_wheel * p).collect(),
+            ..SurfaceRefiner::default()
+        };
+        let n = refiner.sample.len();
+        refiner.prepare_slope(&profile);
+        refiner.residual.resize(n, 0.0);
+        for column in &mut refiner.jacobian {
+            column.resize(n, 0.0);
+        }
+        refiner.residuals(&pose, &profile);
+        let last = (profile.radius.len() - 2) as f64;
+        let (mut compared, mut off) = (0, 0);
+        for (k, q) in refiner.sample.iter().enumerate() {
+            let p = pose * q;
+            let rho = p.x.hypot(p.y);
+            let dr = rho - profile.centre_rho;
+            let d = dr.hypot(p.z);
+            let x = (p.z.atan2(dr) - profile.phi_start) / profile.phi_step;
+            // Too near an end of the profile for the fast atan2 to be sure of the side.
+            if (x - 1.0).abs() < 1e-4 || (x - last).abs() < 1e-4 {
+                continue;
+            }
+            if !(x >= 1.0 && x < last) {
+                assert!(refiner.residual[k].is_nan(), "point {k} is off the profile");
+                off += 1;
+                continue;
+            }
+            let i = x as usize;
+            let t = x - i as f64;
+            let (radius, slope) = (&profile.radius, &refiner.slope);
+            let r = radius[i] + t * (radius[i + 1] - radius[i]);
+            let r_prime = slope[i] + t * (slope[i + 1] - slope[i]);
+            let (c, s) = (dr / d, p.z / d);
+            let (tr, tz) = (r_prime * c - r * s, r_prime * s + r * c);
+            let len = tr.hypot(tz);
+            let (nr, nz) = (tz / len, -tr / len);
+            let normal = Vector::new(p.x / rho * nr, p.y / rho * nr, nz);
+            let turn = p.coords.cross(&normal);
+            let expected = [(d - r) * (c * nr + s * nz), turn.x, turn.y, normal.z];
+            let got = [
+                refiner.residual[k],
+                refiner.jacobian[0][k],
+                refiner.jacobian[1][k],
+                refiner.jacobian[2][k],
+            ];
+            for (e, g) in expected.iter().zip(&got) {
+                // The fast atan2 is within 4.1e-8 rad: a few 1e-6 of a sample's step.
+                assert!(
+                    (e - g).abs() < 1e-5 * (1.0 + e.abs()),
+                    "point {k}: {g} against {e}"
+                );
+            }
+            compared += 1;
+        }
+        assert!(
+            compared > 2000 && off > 100,
+            "{compared} compared, {off} off the profile"
+        );
+    }
+
     #[test]
     fn recovers_pose_with_moved_tags() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);
