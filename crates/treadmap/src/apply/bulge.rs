@@ -176,22 +176,44 @@ impl LugColumns {
             ..*p
         };
         let placed = || vertices.iter().map(|(k, p)| (*k as usize, unwrapped(p)));
-        let (u_lo, u_hi, v_lo, v_hi) = placed().fold(
-            (
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            ),
-            |(a, b, c, d), (_, p)| (a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v)),
+        // The cells are laid from the view's lowest (u, v), less a margin; the grid spans
+        // only the pressed vertices and that margin round them (the filters' whole reach,
+        // so nothing they spread is cut off). Over the whole view it was 3× the cells, and
+        // its filters most of the bulge's cost.
+        let span = |(a, b, c, d): Span, p: &PressedVertex| {
+            (a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v))
+        };
+        type Span = (f64, f64, f64, f64);
+        let empty: Span = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
         );
+        let (view, pressed) = placed().fold((empty, empty), |(view, pressed), (_, p)| {
+            let pressed = if p.column_pressed > 0.0 {
+                span(pressed, &p)
+            } else {
+                pressed
+            };
+            (span(view, &p), pressed)
+        });
+        if !pressed.0.is_finite() {
+            return vec![0.0; vertices.len()];
+        }
         let margin = 2.0 * BULGE_REACH_MM;
-        let (u0, v0) = (u_lo - margin, v_lo - margin);
-        let cols = ((u_hi - u_lo + 2.0 * margin) / CELL_MM).ceil() as usize + 1;
-        let rows = ((v_hi - v_lo + 2.0 * margin) / CELL_MM).ceil() as usize + 1;
+        let (u0, v0) = (view.0 - margin, view.2 - margin);
+        let lattice = |x: f64, origin: f64| ((x - origin) / CELL_MM) as usize;
+        let (first_col, first_row) = (
+            lattice((pressed.0 - margin).max(u0), u0),
+            lattice((pressed.2 - margin).max(v0), v0),
+        );
+        let cols = lattice(pressed.1 + margin, u0) + 1 - first_col;
+        let rows = lattice(pressed.3 + margin, v0) + 1 - first_row;
+        // Only pressed vertices are looked up, and those lie inside.
         let cell = |p: &PressedVertex| {
-            let c = (((p.u - u0) / CELL_MM) as usize).min(cols - 1);
-            let r = (((p.v - v0) / CELL_MM) as usize).min(rows - 1);
+            let c = (lattice(p.u, u0) - first_col).min(cols - 1);
+            let r = (lattice(p.v, v0) - first_row).min(rows - 1);
             r * cols + c
         };
         let (mut lost, mut room) = (vec![0.0f64; rows * cols], vec![0.0f64; rows * cols]);
