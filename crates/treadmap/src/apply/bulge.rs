@@ -178,12 +178,12 @@ impl LugColumns {
         let placed = || vertices.iter().map(|(k, p)| (*k as usize, unwrapped(p)));
         // The cells are laid from the view's lowest (u, v), less a margin; the grid spans
         // only the pressed vertices and that margin round them (the filters' whole reach,
-        // so nothing they spread is cut off). Over the whole view it was 3× the cells, and
-        // its filters most of the bulge's cost.
+        // so nothing they spread is cut off). Over the whole view it was 2.5× the cells on
+        // the synthetic agri plate:30, and its filters most of the bulge's cost.
+        type Span = (f64, f64, f64, f64);
         let span = |(a, b, c, d): Span, p: &PressedVertex| {
             (a.min(p.u), b.max(p.u), c.min(p.v), d.max(p.v))
         };
-        type Span = (f64, f64, f64, f64);
         let empty: Span = (
             f64::INFINITY,
             f64::NEG_INFINITY,
