@@ -872,7 +872,7 @@ impl SurfaceGrid {
             let distance = (column_radius[c] + w).max(0.0);
             (centre_rho + distance * column_cos[c]).max(0.0) * distance
         };
-        let (mut points, mut total_area) = (0.0f64, 0.0f64);
+        let (mut points, mut total_area, mut occupied) = (0.0f64, 0.0f64, 0usize);
         let rows = self
             .count
             .chunks(cols)
@@ -883,6 +883,7 @@ impl SurfaceGrid {
                 if k > 0.0 {
                     points += k as f64;
                     total_area += area(c, o, s) as f64;
+                    occupied += 1;
                 }
             }
         }
@@ -893,8 +894,7 @@ impl SurfaceGrid {
         };
         let (g, s) = (settings.max_gap_mm, settings.smoothing_mm);
         let fraction = density * (-(g * g) / (8.0 * s * s)).exp();
-        let occupied = self.count.iter().filter(|&&k| k > 0.0).count().max(1);
-        self.min_support = (fraction * total_area / occupied as f64) as f32;
+        self.min_support = (fraction * total_area / occupied.max(1) as f64) as f32;
         let fraction = fraction as f32;
         self.offset
             .par_chunks_mut(cols)
