@@ -32,7 +32,8 @@
 //!   which the obstacle presses; its energy is part of the minimisation, so the carcass, not
 //!   the rubber, takes the deflection. Afterwards every column whose top would be inside the
 //!   obstacle is shortened by exactly that depth (uniform strain over its height), so no
-//!   rubber penetrates, and each lug's lost volume reappears as a parabolic bulge of its walls.
+//!   rubber penetrates, and the lost volume reappears as a parabolic bulge of the walls nearest
+//!   to it.
 //!
 //! # Why this and not an analytic ring
 //!

@@ -6,10 +6,13 @@
 //! belongs to (or up to the surface itself where it belongs to none). Where the column's top
 //! would lie inside the obstacle, the column is shortened by exactly that depth `δ`, with a
 //! uniform strain over its height above the neutral surface, so the top comes to rest on the
-//! obstacle and every point below it moves proportionally less. The volume each lug loses is
-//! given back by moving its drafted walls outwards along the pattern's wall normal with a
-//! parabolic profile over the height (zero at the carcass and at the pressed top), scaled per
-//! lug so that lost and bulged volume are equal.
+//! obstacle and every point below it moves proportionally less. The volume each column loses
+//! is given back by the wall nearest to it: every drafted wall moves outwards along the
+//! pattern's wall normal with a parabolic profile over the height (zero at the carcass and at
+//! the top), by the volume lost behind it (along its inward normal, up to the lug's medial
+//! line; sipes, which close under the load, are passed) per unit of wall length. Lost and
+//! given-back volume agree up to the grid (within 5 % on the synthetic suites); `truth.json`
+//! records both.
 
 use super::field::DeformationField;
 use crate::mesh::MaterialPoint;
@@ -19,10 +22,42 @@ use crate::pattern::{PatternSample, SurfaceClass};
 use rayon::prelude::*;
 use treadmap::{Point, Vector};
 
-/// Bulge scale of each lug or block (indexed by feature id) and the volumes behind it.
+/// How far behind a wall (mm, in the pattern plane) the rubber it gives back can lie: beyond
+/// the medial line of the widest lug of either built-in tread.
+const MAX_REACH_MM: f64 = 40.0;
+
+/// The given-back volume is summed on a grid this many rubber-grid steps apart: it is a
+/// report, and at the rubber grid's own spacing it was most of the generator's time.
+const ACCOUNT_STEPS: f64 = 2.0;
+
+/// Wall normals closer than this (cosine, about 11°) belong to the same wall.
+const SAME_WALL_COSINE: f64 = 0.98;
+
+/// How far (in ray steps) the distance to the nearest wall may fall short of the ray's before
+/// the ray counts as past the lug's medial line: a quarter step, half of it past the line.
+const MEDIAL_TOLERANCE: f64 = 0.25;
+
+/// The rubber's lost volume over the pressed region, which each wall gives back.
+///
+/// A wall gives back what its lug lost *behind it*: along the wall's inward normal, up to the
+/// lug's medial line (where the nearest wall becomes another one), so every pressed column
+/// feeds the wall nearest to it. A lug's lost volume used to be shared among whatever part of
+/// its walls was pressed, which put a block's whole loss into a sliver of wall where an
+/// indenter or a cleat pressed the block only partly: 7 mm bulges under 0.7 mm of compression,
+/// across a 6 mm groove into the next block (suv point:20).
 #[derive(Clone, Debug, Default)]
 pub struct Bulges {
-    scale: Vec<f64>,
+    /// Lost volume per unit chart area (mm) on a grid over the pressed region, indexed
+    /// `i * nv + j` for `u = u0 + i·step`, `v = v0 + j·step`; zero outside it.
+    lost_density: Vec<f64>,
+    u0: f64,
+    v0: f64,
+    step: f64,
+    nu: usize,
+    nv: usize,
+    circumference: f64,
+    /// Features (lugs, blocks) that lost any volume, by feature id.
+    pressed_features: Vec<bool>,
     pub lost_volume_mm3: f64,
     pub bulged_volume_mm3: f64,
 }
@@ -42,6 +77,12 @@ fn bulge_shape(eta: f64) -> f64 {
     4.0 * e * (1.0 - e)
 }
 
+/// `∫ bulge_shape(η) dη` from `eta_root` to 1: the bulge's area over a wall from its root up.
+fn bulge_shape_above(eta_root: f64) -> f64 {
+    let e = eta_root.clamp(0.0, 1.0);
+    2.0 / 3.0 - 2.0 * e * e + 4.0 / 3.0 * e * e * e
+}
+
 /// Unit tangents along `u` and `v` on the deformed surface at `theta` with normal `n`.
 pub(crate) fn tangents(theta: f64, n: &Vector) -> (Vector, Vector) {
     let e = Vector::new(-theta.sin(), theta.cos(), 0.0);
@@ -54,11 +95,105 @@ impl Bulges {
         Bulges::default()
     }
 
-    fn scale_of(&self, feature: Option<u32>) -> f64 {
-        feature
-            .and_then(|f| self.scale.get(f as usize))
+    /// Lost volume per chart area at `(u, v)`: the nearest grid cell's, zero off the grid.
+    fn lost_density_at(&self, u: f64, v: f64) -> f64 {
+        if self.lost_density.is_empty() {
+            return 0.0;
+        }
+        let du = (u - self.u0).rem_euclid(self.circumference);
+        let i = (du / self.step).round();
+        let j = ((v - self.v0) / self.step).round();
+        if i < 0.0 || j < 0.0 || i >= self.nu as f64 || j >= self.nv as f64 {
+            return 0.0;
+        }
+        self.lost_density[i as usize * self.nv + j as usize]
+    }
+
+    /// Whether the grid lies within a ray's reach of `(u, v)` (the walk out to the wall's
+    /// root and the ray in, each up to [`MAX_REACH_MM`]): a wall farther from every pressed
+    /// column gives nothing back, and most walls of a long pressed lug are.
+    fn within_reach(&self, u: f64, v: f64) -> bool {
+        let reach = 2.0 * MAX_REACH_MM;
+        let du = (u - self.u0 + reach).rem_euclid(self.circumference);
+        let dv = v - self.v0 + reach;
+        du <= (self.nu as f64 - 1.0) * self.step + 2.0 * reach
+            && (0.0..=(self.nv as f64 - 1.0) * self.step + 2.0 * reach).contains(&dv)
+    }
+
+    /// Bulge amplitude (mm, at the wall's mid-height) of the wall at chart `(u, v)` of
+    /// `feature`, pointing out along `outward`: the volume lost behind it per unit of wall
+    /// length over the bulge's area on the wall.
+    fn wall_amplitude(
+        &self,
+        model: &TyreModel,
+        depth: f64,
+        u: f64,
+        v: f64,
+        outward: [f64; 2],
+        feature: u32,
+    ) -> f64 {
+        if !self
+            .pressed_features
+            .get(feature as usize)
             .copied()
-            .unwrap_or(0.0)
+            .unwrap_or(false)
+        {
+            return 0.0;
+        }
+        if !self.within_reach(u, v) {
+            return 0.0;
+        }
+        let ds = self.step;
+        let same_wall = |sample: &PatternSample| {
+            sample.feature == Some(feature)
+                && sample
+                    .bulge_direction
+                    .is_some_and(|d| d[0] * outward[0] + d[1] * outward[1] >= SAME_WALL_COSINE)
+        };
+        // The ray starts at the wall's root, so that every point of a wall gets the same rubber
+        // behind it, the wall's own included.
+        let mut root = 0.0;
+        while root < MAX_REACH_MM
+            && same_wall(
+                &model.pattern_sample(u + outward[0] * (root + ds), v + outward[1] * (root + ds)),
+            )
+        {
+            root += ds;
+        }
+        let (u, v) = (u + outward[0] * root, v + outward[1] * root);
+        let steps = (MAX_REACH_MM / ds).ceil() as usize;
+        let mut behind = 0.0;
+        // Where the ray left its wall's zone: beyond it the distance to the nearest lug wall
+        // grows as fast as the ray goes while this wall is the nearest. Sipes are passed: a
+        // slit closes under the load and carries on the rubber's push.
+        let mut zone_end: Option<f64> = None;
+        for k in 0..steps {
+            let s = (k as f64 + 0.5) * ds;
+            let (qu, qv) = (u - outward[0] * s, v - outward[1] * s);
+            let sample = model.pattern_sample(qu, qv);
+            if sample.feature != Some(feature) {
+                if k == 0 {
+                    continue;
+                }
+                break;
+            }
+            match zone_end {
+                None if sample.lug_wall_distance > 0.0 => {
+                    zone_end = Some(s - sample.lug_wall_distance)
+                }
+                // Still on a wall: this one, not another of the lug's.
+                None if !same_wall(&sample) && sample.bulge_direction.is_some() => break,
+                None => {}
+                // Past the lug's medial line: another wall is nearer.
+                Some(end) if sample.lug_wall_distance < s - end - MEDIAL_TOLERANCE * ds => break,
+                Some(_) => {}
+            }
+            behind += self.lost_density_at(qu, qv) * ds;
+        }
+        let base = model.base_thickness(v);
+        let height = base + model.pattern_sample(u, v).top_height - depth;
+        let area = height * bulge_shape_above((base - depth) / height);
+        if area > 1e-9 { behind / area } else { 0.0 }
     }
 }
 
@@ -88,8 +223,9 @@ pub fn column(
     }
 }
 
-/// Per-lug bulge scales from a chart grid of spacing `step` over `region` (u from, u length,
-/// v from, v to): lost volume over the wall area that bulges.
+/// The lost volume on a chart grid of spacing `step` over `region` (u from, u length, v from,
+/// v to), and the volume the walls give back (counted on the same grid, widened by the walls'
+/// reach).
 pub fn bulges(
     model: &TyreModel,
     field: &DeformationField,
@@ -102,14 +238,14 @@ pub fn bulges(
     let nu = ((u_len / step).ceil() as usize).max(1) + 1;
     let nv = (((v1 - v0) / step).ceil() as usize).max(1) + 1;
     let depth = field.neutral_depth();
-    // Per column of the grid: (feature, lost, wall weight) contributions, reduced in order.
-    let parts: Vec<(Vec<f64>, Vec<f64>)> = (0..nu)
+    // Per grid column along u: the lost volume per chart area of its cells, and per feature.
+    let columns: Vec<(Vec<f64>, Vec<f64>)> = (0..nu)
         .into_par_iter()
         .map(|i| {
+            let mut density = vec![0.0; nv];
             let mut lost = vec![0.0; feature_count];
-            let mut wall = vec![0.0; feature_count];
             let u = u0 + i as f64 * step;
-            for j in 0..nv {
+            for (j, cell) in density.iter_mut().enumerate() {
                 let v = v0 + j as f64 * step;
                 if v.abs() > model.half_length() {
                     continue;
@@ -121,42 +257,92 @@ pub fn bulges(
                     continue;
                 }
                 let t = model.base_thickness(v) + sample.height;
-                let height = col.top - depth;
-                let area = model.meridian(v).position.x * step / model.centreline_radius() * step;
-                lost[f as usize] += col.compression * (t - depth) / height * area;
-                if let Some(dir) = sample.bulge_direction {
-                    // Thickness slope along the bulge direction (chart finite difference;
-                    // pattern x and chart u differ only by a scale near 1 on the tread).
-                    let h = 0.25 * step;
-                    let ahead = model.thickness(u + dir[0] * h, v + dir[1] * h).unwrap_or(t);
-                    let behind = model.thickness(u - dir[0] * h, v - dir[1] * h).unwrap_or(t);
-                    let slope = ((behind - ahead) / (2.0 * h)).max(0.0);
-                    let eta = (t - depth) / height;
-                    wall[f as usize] += col.compression * bulge_shape(eta) * slope * area;
-                }
+                *cell = col.compression * (t - depth) / (col.top - depth);
+                lost[f as usize] += *cell * cell_area(model, v, step);
             }
-            (lost, wall)
+            (density, lost)
         })
         .collect();
     let mut lost = vec![0.0; feature_count];
-    let mut wall = vec![0.0; feature_count];
-    for (l, w) in parts {
+    let mut lost_density = Vec::with_capacity(nu * nv);
+    for (density, l) in columns {
+        lost_density.extend(density);
         for f in 0..feature_count {
             lost[f] += l[f];
-            wall[f] += w[f];
         }
     }
-    let scale: Vec<f64> = lost
-        .iter()
-        .zip(&wall)
-        .map(|(l, w)| if *w > 1e-12 { l / w } else { 0.0 })
-        .collect();
-    let bulged: f64 = scale.iter().zip(&wall).map(|(s, w)| s * w).sum();
-    Bulges {
-        scale,
+    let mut bulges = Bulges {
+        lost_density,
+        u0,
+        v0,
+        step,
+        nu,
+        nv,
+        circumference: model.circumference(),
+        pressed_features: lost.iter().map(|&l| l > 0.0).collect(),
         lost_volume_mm3: lost.iter().sum(),
-        bulged_volume_mm3: bulged,
-    }
+        bulged_volume_mm3: 0.0,
+    };
+    bulges.bulged_volume_mm3 = given_back(model, depth, &bulges, region, ACCOUNT_STEPS * step);
+    bulges
+}
+
+/// Area (mm²) of a chart cell `step` on a side at `v`: u is arc length on the centreline,
+/// shorter towards the shoulders in proportion to the radius.
+fn cell_area(model: &TyreModel, v: f64, step: f64) -> f64 {
+    model.meridian(v).position.x * step / model.centreline_radius() * step
+}
+
+/// The volume the walls of `bulges` give back, summed over a chart grid of spacing `step`
+/// round `region`: each wall cell's bulge times its height step (the thickness slope along
+/// the bulge direction times the cell's area).
+fn given_back(
+    model: &TyreModel,
+    depth: f64,
+    bulges: &Bulges,
+    region: (f64, f64, f64, f64),
+    step: f64,
+) -> f64 {
+    let (u0, u_len, v0, v1) = region;
+    let (u0, u_len) = (u0 - MAX_REACH_MM, u_len + 2.0 * MAX_REACH_MM);
+    let (v0, v1) = (v0 - MAX_REACH_MM, v1 + MAX_REACH_MM);
+    let nu = (u_len / step).ceil() as usize + 1;
+    let nv = ((v1 - v0) / step).ceil() as usize + 1;
+    (0..nu)
+        .into_par_iter()
+        .map(|i| {
+            let u = u0 + i as f64 * step;
+            let mut volume = 0.0;
+            for j in 0..nv {
+                let v = v0 + j as f64 * step;
+                if v.abs() > model.half_length() {
+                    continue;
+                }
+                let sample = model.pattern_sample(u, v);
+                let (Some(f), Some(dir)) = (sample.feature, sample.bulge_direction) else {
+                    continue;
+                };
+                let amplitude = bulges.wall_amplitude(model, depth, u, v, dir, f);
+                if amplitude <= 0.0 {
+                    continue;
+                }
+                // Thickness slope along the bulge direction (chart finite difference;
+                // pattern x and chart u differ only by a scale near 1 on the tread).
+                let t = model.base_thickness(v) + sample.height;
+                let h = 0.25 * step;
+                let ahead = model.thickness(u + dir[0] * h, v + dir[1] * h).unwrap_or(t);
+                let behind = model.thickness(u - dir[0] * h, v - dir[1] * h).unwrap_or(t);
+                let slope = ((behind - ahead) / (2.0 * h)).max(0.0);
+                let height = model.base_thickness(v) + sample.top_height - depth;
+                let eta = (t - depth) / height;
+                volume += amplitude * bulge_shape(eta) * slope * cell_area(model, v, step);
+            }
+            volume
+        })
+        .collect::<Vec<f64>>()
+        .iter()
+        // In order, so that the figure does not depend on the number of threads.
+        .sum()
 }
 
 /// A material point of the loaded tyre.
@@ -201,26 +387,22 @@ pub fn place(
     let top = model.base_thickness(m.v) + sample.top_height;
     let height = top - depth;
     let tip = frame.position + frame.normal * height;
-    let pressed = obstacle.depth_along(&tip, &frame.normal);
-    if pressed <= 0.0 {
-        return PlacedPoint {
-            position: free,
-            compression: 0.0,
-            contact: false,
-        };
-    }
+    let pressed = obstacle.depth_along(&tip, &frame.normal).max(0.0);
     let eta = ((m.h - depth) / height).min(1.0);
     let compression = pressed * eta;
     let mut position = free - frame.normal * compression;
     let on_surface = (m.h - model.thickness(m.u, m.v).unwrap_or(m.h)).abs() < 1e-9;
-    let contact = on_surface
+    let contact = pressed > 0.0
+        && on_surface
         && (sample.class == SurfaceClass::Top || sample.feature.is_none())
         && (m.h - top).abs() < 1e-9;
-    if let (Some(dir), true) = (sample.bulge_direction, on_surface) {
-        let (tu, tv) = tangents(theta, &frame.normal);
-        let direction = (tu * dir[0] + tv * dir[1]).normalize();
-        let bulge = bulges.scale_of(sample.feature) * pressed * bulge_shape(eta);
+    // A wall bulges with the rubber pressed behind it, whether or not its own top is pressed.
+    if let (Some(dir), Some(feature), true) = (sample.bulge_direction, sample.feature, on_surface) {
+        let amplitude = bulges.wall_amplitude(model, depth, m.u, m.v, dir, feature);
+        let bulge = amplitude * bulge_shape(eta);
         if bulge > 0.0 {
+            let (tu, tv) = tangents(theta, &frame.normal);
+            let direction = (tu * dir[0] + tv * dir[1]).normalize();
             let mut amount = bulge;
             // Never into the obstacle: halve until clear.
             for _ in 0..20 {
@@ -238,5 +420,146 @@ pub fn place(
         position,
         compression,
         contact,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::spec::TyreSpec;
+
+    /// Bulges of a window of tread that lost the same share of every column's rubber.
+    fn uniformly_pressed(model: &TyreModel, window: (f64, f64, f64, f64), step: f64) -> Bulges {
+        let (u0, u_len, v0, v1) = window;
+        let nu = (u_len / step) as usize + 1;
+        let nv = ((v1 - v0) / step) as usize + 1;
+        let depth = model.neutral_depth();
+        let mut lost_density = vec![0.0; nu * nv];
+        let mut pressed_features = Vec::new();
+        let mut lost = 0.0;
+        for i in 0..nu {
+            for j in 0..nv {
+                let (u, v) = (u0 + i as f64 * step, v0 + j as f64 * step);
+                let sample = model.pattern_sample(u, v);
+                let Some(f) = sample.feature else { continue };
+                let t = model.base_thickness(v) + sample.height;
+                let top = model.base_thickness(v) + sample.top_height;
+                let density = (t - depth) / (top - depth);
+                lost_density[i * nv + j] = density;
+                lost += density * cell_area(model, v, step);
+                if pressed_features.len() <= f as usize {
+                    pressed_features.resize(f as usize + 1, false);
+                }
+                pressed_features[f as usize] = true;
+            }
+        }
+        Bulges {
+            lost_density,
+            u0,
+            v0,
+            step,
+            nu,
+            nv,
+            circumference: model.circumference(),
+            pressed_features,
+            lost_volume_mm3: lost,
+            bulged_volume_mm3: 0.0,
+        }
+    }
+
+    #[test]
+    fn the_walls_give_back_what_the_rubber_behind_them_lost() {
+        // Chevron lugs; blocks with inclined grooves and sipes. Every column of the window
+        // feeds exactly one wall, so lost and given back agree up to the grid.
+        for spec in [TyreSpec::agri(), TyreSpec::suv()] {
+            let model = TyreModel::new(&spec).unwrap();
+            let window = (1600.0, 120.0, -60.0, 60.0);
+            let bulges = uniformly_pressed(&model, window, 0.5);
+            let given = given_back(&model, model.neutral_depth(), &bulges, window, 0.5);
+            let ratio = given / bulges.lost_volume_mm3;
+            assert!((ratio - 1.0).abs() < 0.03, "{}: {ratio}", spec.name);
+        }
+    }
+
+    /// Whether the lug wall nearest to `(u, v)` faces `outward`, searched by brute force over
+    /// the pattern within `reach` mm (sipes are not lug walls).
+    fn nearest_wall_faces(
+        model: &TyreModel,
+        u: f64,
+        v: f64,
+        outward: [f64; 2],
+        reach: f64,
+    ) -> bool {
+        let grid = 0.25;
+        let n = (reach / grid) as i32;
+        let mut nearest = (f64::INFINITY, false);
+        for i in -n..=n {
+            for j in -n..=n {
+                let (du, dv) = (i as f64 * grid, j as f64 * grid);
+                let d = (du * du + dv * dv).sqrt();
+                if d >= nearest.0 || d > reach {
+                    continue;
+                }
+                if let Some(dir) = model.pattern_sample(u + du, v + dv).bulge_direction {
+                    nearest = (
+                        d,
+                        dir[0] * outward[0] + dir[1] * outward[1] > SAME_WALL_COSINE,
+                    );
+                }
+            }
+        }
+        nearest.1
+    }
+
+    #[test]
+    fn a_wall_takes_the_rubber_whose_nearest_wall_it_is() {
+        // A block of the SUV's central row, cut by inclined lateral grooves and a sipe: a
+        // wall facing +v gets the rubber along its inward normal for which it is the nearest
+        // lug wall (checked by brute force), whatever was pressed beyond.
+        let model = TyreModel::new(&TyreSpec::suv()).unwrap();
+        let step = 0.25;
+        let bulges = uniformly_pressed(&model, (1600.0, 120.0, -60.0, 60.0), step);
+        let depth = model.neutral_depth();
+        let (u, outward) = (1685.3, [0.0, 1.0]);
+        let v = (0..200)
+            .map(|j| 15.0 + j as f64 * 0.02)
+            .find(|&v| model.pattern_sample(u, v).class == SurfaceClass::Wall)
+            .unwrap();
+        let sample = model.pattern_sample(u, v);
+        let feature = sample.feature.unwrap();
+        assert_eq!(sample.bulge_direction, Some(outward));
+        let amplitude = bulges.wall_amplitude(&model, depth, u, v, outward, feature);
+        let ds = 0.5;
+        let mut behind = 0.0;
+        let mut w = v + 5.0;
+        while w > v - 30.0 {
+            let q = model.pattern_sample(u, w);
+            if q.feature == Some(feature) && nearest_wall_faces(&model, u, w, outward, 12.0) {
+                behind += bulges.lost_density_at(u, w) * ds;
+            }
+            w -= ds;
+        }
+        let base = model.base_thickness(v);
+        let height = base + sample.top_height - depth;
+        let expected = behind / (height * bulge_shape_above((base - depth) / height));
+        assert!(expected > 0.5, "{expected}");
+        assert!(
+            (amplitude / expected - 1.0).abs() < 0.05,
+            "{amplitude} against {expected}"
+        );
+    }
+
+    #[test]
+    fn the_bulge_shape_integrates_to_its_area() {
+        for root in [0.0, 0.2, 0.5, 0.9] {
+            let n = 10_000;
+            let sum: f64 = (0..n)
+                .map(|k| {
+                    bulge_shape(root + (k as f64 + 0.5) / n as f64 * (1.0 - root)) * (1.0 - root)
+                        / n as f64
+                })
+                .sum();
+            assert!((sum - bulge_shape_above(root)).abs() < 1e-6, "{root}");
+        }
     }
 }

@@ -204,7 +204,8 @@ impl BlockPattern {
             Edge::Shoulder => &self.shoulder,
         };
         let zone = profile.zone(wall_profile_d);
-        let mut wall_distance = profile.distance_to_wall(wall_profile_d);
+        let lug_wall_distance = profile.distance_to_wall(wall_profile_d);
+        let mut wall_distance = lug_wall_distance;
         let block = (s.floor() as i64).rem_euclid(self.pitches as i64) as u32;
         let feature = if zone == WallZone::Base {
             None
@@ -258,6 +259,7 @@ impl BlockPattern {
             class,
             bulge_direction: bulge,
             wall_distance,
+            lug_wall_distance,
         }
     }
 }

@@ -121,6 +121,7 @@ impl ChevronPattern {
                         bulge_direction: (zone == WallZone::Wall)
                             .then_some([sd.gradient.x, sd.gradient.y]),
                         wall_distance: self.wall.distance_to_wall(sd.distance),
+                        lug_wall_distance: self.wall.distance_to_wall(sd.distance),
                     };
                 }
             }
@@ -128,6 +129,7 @@ impl ChevronPattern {
         if best.feature.is_none() {
             // Distance to the nearest wall zone from the base: nearest outline minus reach.
             best.wall_distance = self.base_wall_distance(x, v);
+            best.lug_wall_distance = best.wall_distance;
         }
         best
     }

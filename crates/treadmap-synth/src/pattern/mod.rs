@@ -61,6 +61,8 @@ pub struct PatternSample {
     pub bulge_direction: Option<[f64; 2]>,
     /// Distance in the pattern plane to the nearest wall zone (0 on a wall).
     pub wall_distance: f64,
+    /// The same without the sipes: to the nearest wall that bulges.
+    pub lug_wall_distance: f64,
 }
 
 impl PatternSample {
@@ -72,6 +74,7 @@ impl PatternSample {
             class: SurfaceClass::Base,
             bulge_direction: None,
             wall_distance: f64::INFINITY,
+            lug_wall_distance: f64::INFINITY,
         }
     }
 }
