@@ -181,6 +181,29 @@ impl Dropped {
             beyond_hole: self.beyond_hole + other.beyond_hole,
         }
     }
+
+    /// These less `part`, which they include.
+    fn without(self, part: Dropped) -> Dropped {
+        Dropped {
+            nodes: self.nodes - part.nodes,
+            bridged: self.bridged - part.bridged,
+            beyond_hole: self.beyond_hole - part.beyond_hole,
+        }
+    }
+
+    /// The measured nodes of column `j` that `column` (its sources, by station) drops.
+    fn of_column(column: &[RowSource], measured: &[u32], nodes: &ChartNodes, j: usize) -> Dropped {
+        let mut dropped = Dropped::default();
+        for &r in measured {
+            if column[r as usize].from == RowSource::NONE {
+                let k = r as usize * nodes.columns + j;
+                dropped.nodes += 1;
+                dropped.bridged += nodes.bridged[k] as usize;
+                dropped.beyond_hole += nodes.beyond_hole[k] as usize;
+            }
+        }
+        dropped
+    }
 }
 
 /// The pass's buffers, reused frame after frame.
@@ -189,6 +212,11 @@ pub struct RowStrain {
     /// Per block of [`COLUMNS_PER_TASK`] columns, station by station
     /// ([`source_index`]): each pass reads it in runs of a block's width.
     sources: Vec<RowSource>,
+    /// Per column: how many stations its anchor node is from the anchor station
+    /// ([`NOT_ANCHORED`] where the column was not anchored at the contact).
+    anchor_gap: Vec<u32>,
+    /// One column's measured nodes, for the columns that borrow their anchor.
+    borrowing: BlockScratch,
     stretch: Vec<f64>,
     positions: Vec<Point>,
     normals: Vec<Vector>,
@@ -248,14 +276,18 @@ impl RowStrain {
             columns,
         };
         let stretch = &self.stretch;
-        let lost = self
+        self.anchor_gap.clear();
+        self.anchor_gap.resize(columns, NOT_ANCHORED);
+        let mut lost = self
             .sources
             .par_chunks_mut(COLUMNS_PER_TASK * stations.max(1))
+            .zip(self.anchor_gap.par_chunks_mut(COLUMNS_PER_TASK))
             .enumerate()
-            .map_init(BlockScratch::default, |scratch, (task, sources)| {
+            .map_init(BlockScratch::default, |scratch, (task, (sources, gaps))| {
                 place_block(
                     scratch,
                     sources,
+                    gaps,
                     task * COLUMNS_PER_TASK,
                     &nodes,
                     stretch,
@@ -264,6 +296,20 @@ impl RowStrain {
                 )
             })
             .reduce(Dropped::default, Dropped::add);
+        if let Some(station) = anchor_station {
+            let max_gap = (MAX_ANCHOR_GAP_MM / du).ceil() as u32;
+            lost = borrow_anchors(
+                &mut self.borrowing,
+                &mut self.sources,
+                &self.anchor_gap,
+                max_gap,
+                &nodes,
+                stretch,
+                reference,
+                station,
+                lost,
+            );
+        }
 
         // Second pass, station by station: the nodes at their new places.
         self.positions.resize(n, Point::origin());
@@ -332,10 +378,13 @@ impl RowStrain {
 /// The sources of the block of columns `first_column..` that `sources` holds (station by
 /// station, [`source_index`]). The chart is read station by station, the block's columns
 /// side by side; each column is then walked on its own (`anchor_station`: see
-/// [`walk_column`]). Returns the nodes dropped.
+/// [`walk_column`]), and `gaps` gets how far from the anchor station its anchor node was.
+/// Returns the nodes dropped.
+#[allow(clippy::too_many_arguments)]
 fn place_block(
     scratch: &mut BlockScratch,
     sources: &mut [RowSource],
+    gaps: &mut [u32],
     first_column: usize,
     nodes: &ChartNodes,
     stretch: &[f64],
@@ -391,33 +440,171 @@ fn place_block(
             }
         }
         scratch.column.resize(stations, RowSource::default());
+        let alignment = match anchor_station {
+            Some(station) => Alignment::Station(station),
+            None => Alignment::Ends,
+        };
         walk_column(
             &scratch.measured,
             &scratch.measured_s,
             &scratch.target_s,
             &mut scratch.column,
-            anchor_station,
+            alignment,
         );
+        if let (Some(station), true) = (anchor_station, scratch.measured.len() >= MIN_ROW_NODES) {
+            let k = nearest_measured(&scratch.measured, station);
+            gaps[b] = (scratch.measured[k] as usize).abs_diff(station) as u32;
+        }
         for (r, &source) in scratch.column.iter().enumerate() {
             sources[r * width + b] = source;
         }
-        for &r in &scratch.measured {
-            if scratch.column[r as usize].from == RowSource::NONE {
-                let k = r as usize * columns + first_column + b;
-                lost.nodes += 1;
-                lost.bridged += nodes.bridged[k] as usize;
-                lost.beyond_hole += nodes.beyond_hole[k] as usize;
-            }
-        }
+        lost = lost.add(Dropped::of_column(
+            &scratch.column,
+            &scratch.measured,
+            nodes,
+            first_column + b,
+        ));
     }
     lost
 }
 
+/// A column whose nearest measured node to the anchor station is further than this from it
+/// (mm of reference centreline) takes its anchor from a column beside it. The rows at the
+/// edge of the camera's view can lose their nodes across the contact (on the synthetic agri
+/// point:20 the last row had none over the 280 mm round it), and the node nearest the
+/// contact, left where its section put it, was 130–150 mm out: on agri plate:30 and
+/// long-cleat:30 such rows came out 2–3 mm along u from the truth, the worst lug walls of
+/// both methods.
+const MAX_ANCHOR_GAP_MM: f64 = 10.0;
+/// How many columns (either way) a column looks for one to borrow its anchor from.
+const MAX_BORROW_COLUMNS: usize = 8;
+/// [`RowStrain::anchor_gap`] of a column not anchored at the contact.
+const NOT_ANCHORED: u32 = u32::MAX;
+
+/// Re-walks the columns anchored too far from the anchor station (`gaps` over `max_gap`) so
+/// that their node nearest it goes where the nearest well-anchored column's node at that
+/// station went (the same fraction of the way between stations): neighbouring rows stretch
+/// alike. `lost` (the nodes dropped so far) is returned with those columns' drops redone.
+#[allow(clippy::too_many_arguments)]
+fn borrow_anchors(
+    scratch: &mut BlockScratch,
+    sources: &mut [RowSource],
+    gaps: &[u32],
+    max_gap: u32,
+    nodes: &ChartNodes,
+    stretch: &[f64],
+    reference: &ReferenceRowLengths,
+    anchor_station: usize,
+    mut lost: Dropped,
+) -> Dropped {
+    let (stations, columns) = (nodes.station_index.len(), nodes.columns);
+    let anchored = |j: usize| gaps[j] <= max_gap;
+    for j in 0..columns {
+        if gaps[j] == NOT_ANCHORED || anchored(j) {
+            continue;
+        }
+        let Some(lender) = (1..=MAX_BORROW_COLUMNS)
+            .flat_map(|d| [j.checked_sub(d), Some(j + d)])
+            .flatten()
+            .find(|&c| c < columns && anchored(c))
+        else {
+            continue;
+        };
+        column_lengths(scratch, nodes, stretch, reference, j);
+        let k = nearest_measured(&scratch.measured, anchor_station);
+        let r = scratch.measured[k] as usize;
+        let lent = sources[source_index(stations, columns, r, lender)];
+        if !nodes.valid[r * columns + lender] || lent.from == RowSource::NONE {
+            continue;
+        }
+        let to_station = lent.from as f64 + lent.t as f64 * (lent.to as f64 - lent.from as f64);
+        let offset =
+            arc_length_at(&scratch.measured, &scratch.measured_s, to_station) - scratch.target_s[k];
+        for r in 0..stations {
+            scratch.column[r] = sources[source_index(stations, columns, r, j)];
+        }
+        let before = Dropped::of_column(&scratch.column, &scratch.measured, nodes, j);
+        walk_column(
+            &scratch.measured,
+            &scratch.measured_s,
+            &scratch.target_s,
+            &mut scratch.column,
+            Alignment::Offset(offset),
+        );
+        for (r, &source) in scratch.column.iter().enumerate() {
+            sources[source_index(stations, columns, r, j)] = source;
+        }
+        lost = lost.without(before).add(Dropped::of_column(
+            &scratch.column,
+            &scratch.measured,
+            nodes,
+            j,
+        ));
+    }
+    lost
+}
+
+/// Column `j`'s measured stations, their arc lengths along its polyline and the model's
+/// (both from its first measured node) into `scratch`, as [`place_block`] finds them for a
+/// block of columns.
+fn column_lengths(
+    scratch: &mut BlockScratch,
+    nodes: &ChartNodes,
+    stretch: &[f64],
+    reference: &ReferenceRowLengths,
+    j: usize,
+) {
+    let stations = nodes.station_index.len();
+    scratch.measured.clear();
+    scratch.measured_s.clear();
+    scratch.target_s.clear();
+    scratch.column.resize(stations, RowSource::default());
+    let (mut previous, mut measured_so_far, mut target_so_far) = (None::<Point>, 0.0, 0.0);
+    for r in 0..stations {
+        if r > 0 && previous.is_some() {
+            target_so_far += stretch[r - 1] * reference.at(nodes.station_index[r - 1], j);
+        }
+        let k = r * nodes.columns + j;
+        if !nodes.valid[k] {
+            continue;
+        }
+        let p = nodes.positions[k];
+        if let Some(q) = previous {
+            measured_so_far += (p - q).norm();
+        }
+        previous = Some(p);
+        scratch.measured.push(r as u32);
+        scratch.measured_s.push(measured_so_far);
+        scratch.target_s.push(target_so_far);
+    }
+}
+
+/// The arc length along a column's polyline at fractional station `station`, linear
+/// between its measured nodes (and along the end segments past them).
+fn arc_length_at(measured: &[u32], measured_s: &[f64], station: f64) -> f64 {
+    let after = measured
+        .partition_point(|&r| (r as f64) <= station)
+        .clamp(1, measured.len() - 1);
+    let (r0, r1) = (measured[after - 1] as f64, measured[after] as f64);
+    let (s0, s1) = (measured_s[after - 1], measured_s[after]);
+    s0 + (s1 - s0) * (station - r0) / (r1 - r0)
+}
+
+/// How a column's model lengths are laid on its polyline.
+#[derive(Clone, Copy, Debug)]
+enum Alignment {
+    /// Scaled to the measured length between the first and last node.
+    Ends,
+    /// The measured node nearest this station stays.
+    Station(usize),
+    /// Shifted by this much (mm) along the polyline.
+    Offset(f64),
+}
+
 /// One column's sources from its measured stations (increasing), their measured arc
 /// lengths along the column's polyline and the model's arc lengths (both from the first).
-/// With `anchor_station`, the measured node nearest that station stays and the model's
-/// lengths run from it; without, the model's lengths are scaled to the measured length
-/// between the first and last node. Each node then takes the place on the polyline at its
+/// The model's lengths are laid on the polyline as `alignment` says (from a node that
+/// stays, shifted, or scaled between the ends). Each node then takes the place on the polyline at its
 /// model length, up to [`MAX_EXTRAPOLATION_MM`] past either end along the end segment;
 /// further, or inside a hole of the row, it is dropped.
 fn walk_column(
@@ -425,7 +612,7 @@ fn walk_column(
     measured_s: &[f64],
     target_s: &[f64],
     sources: &mut [RowSource],
-    anchor_station: Option<usize>,
+    alignment: Alignment,
 ) {
     for (r, source) in sources.iter_mut().enumerate() {
         *source = RowSource::stay(r);
@@ -440,12 +627,13 @@ fn walk_column(
     if !(model_length > 0.0 && measured_length > 0.0 && model_length.is_finite()) {
         return;
     }
-    let (scale, offset) = match anchor_station {
-        None => (measured_length / model_length, 0.0),
-        Some(station) => {
+    let (scale, offset) = match alignment {
+        Alignment::Ends => (measured_length / model_length, 0.0),
+        Alignment::Station(station) => {
             let k = nearest_measured(measured, station);
             (1.0, measured_s[k] - target_s[k])
         }
+        Alignment::Offset(offset) => (1.0, offset),
     };
     let last_segment = measured.len() - 2;
     // Walk the polyline once: the targets increase along it.
@@ -555,13 +743,11 @@ mod tests {
             .map(|&r| (measured[0]..r).map(|q| step(q as usize)).sum())
             .collect();
         let mut sources = vec![RowSource::default(); stations];
-        walk_column(
-            &measured,
-            &measured_s,
-            &target_s,
-            &mut sources,
-            anchor_station,
-        );
+        let alignment = match anchor_station {
+            Some(station) => Alignment::Station(station),
+            None => Alignment::Ends,
+        };
+        walk_column(&measured, &measured_s, &target_s, &mut sources, alignment);
         sources
     }
 
@@ -625,10 +811,15 @@ mod tests {
         for anchor_station in [None, Some(31)] {
             let mut fast = vec![RowSource::default(); stations * columns];
             let mut lost = Dropped::default();
-            for (task, sources) in fast.chunks_mut(COLUMNS_PER_TASK * stations).enumerate() {
+            let mut gaps = vec![NOT_ANCHORED; columns];
+            let blocks = fast
+                .chunks_mut(COLUMNS_PER_TASK * stations)
+                .zip(gaps.chunks_mut(COLUMNS_PER_TASK));
+            for (task, (sources, gaps)) in blocks.enumerate() {
                 lost = lost.add(place_block(
                     &mut BlockScratch::default(),
                     sources,
+                    gaps,
                     task * COLUMNS_PER_TASK,
                     &nodes,
                     &stretch,
@@ -694,6 +885,84 @@ mod tests {
             let x = place(&holed, sources[r]).expect("kept");
             assert!((x - r as f64).abs() < 1e-9, "node {r} at {x}");
         }
+    }
+
+    #[test]
+    fn a_row_with_no_node_near_the_contact_is_anchored_as_the_row_beside_it() {
+        // Straight rows of nodes 1 mm apart, the model 1.2 mm a station, anchored at station
+        // 30: node r belongs at 30 + 1.2 (r − 30) in every row. The first two rows have a hole
+        // over stations 20..=45, as the rows at the edge of a view lose their nodes across
+        // the contact: left alone, their node 19 would stay put and the rest follow it.
+        let (stations, columns, anchor) = (60, 6, 30);
+        let hole = |r: usize, j: usize| j < 2 && (20..=45).contains(&r);
+        let mut positions = Vec::new();
+        let mut valid = Vec::new();
+        for r in 0..stations {
+            for j in 0..columns {
+                positions.push(Point::new(r as f64, j as f64, 0.0));
+                valid.push(!hole(r, j));
+            }
+        }
+        let flags = vec![false; stations * columns];
+        let station_index: Vec<usize> = (0..stations).collect();
+        let stretch = vec![1.0; stations - 1];
+        let reference = ReferenceRowLengths {
+            by_station: vec![1.2; stations * columns],
+            columns,
+        };
+        let nodes = ChartNodes {
+            positions: &positions,
+            valid: &valid,
+            bridged: &flags,
+            beyond_hole: &flags,
+            station_index: &station_index,
+            columns,
+        };
+        let mut sources = vec![RowSource::default(); stations * columns];
+        let mut gaps = vec![NOT_ANCHORED; columns];
+        let lost = place_block(
+            &mut BlockScratch::default(),
+            &mut sources,
+            &mut gaps,
+            0,
+            &nodes,
+            &stretch,
+            &reference,
+            Some(anchor),
+        );
+        assert_eq!(&gaps, &[11, 11, 0, 0, 0, 0]);
+        let first_row: Vec<Option<f64>> = (0..stations).map(|r| Some(r as f64)).collect();
+        let alone = place(&first_row, sources[source_index(stations, columns, 10, 0)]);
+        assert!((alone.expect("kept") - 8.2).abs() < 1e-5, "{alone:?}");
+        let lost = borrow_anchors(
+            &mut BlockScratch::default(),
+            &mut sources,
+            &gaps,
+            10,
+            &nodes,
+            &stretch,
+            &reference,
+            anchor,
+            lost,
+        );
+        let mut dropped = 0;
+        for j in 0..columns {
+            let row: Vec<Option<f64>> = (0..stations)
+                .map(|r| valid[r * columns + j].then_some(r as f64))
+                .collect();
+            for r in (0..stations).filter(|&r| !hole(r, j)) {
+                let expected = 30.0 + 1.2 * (r as f64 - 30.0);
+                match place(&row, sources[source_index(stations, columns, r, j)]) {
+                    Some(x) => assert!((x - expected).abs() < 1e-5, "row {j} node {r} at {x}"),
+                    None => {
+                        assert!(!(-2.0..=61.0).contains(&expected), "row {j} node {r}");
+                        dropped += 1;
+                    }
+                }
+            }
+        }
+        // Four nodes past each end of every row.
+        assert_eq!((dropped, lost.nodes), (48, 48));
     }
 
     #[test]
