@@ -10,9 +10,11 @@
 //! is given back by the wall nearest to it: every drafted wall moves outwards along the
 //! pattern's wall normal with a parabolic profile over the height (zero at the carcass and at
 //! the top), by the volume lost behind it (along its inward normal, up to the lug's medial
-//! line; sipes, which close under the load, are passed) per unit of wall length. Lost and
-//! given-back volume agree up to the grid (within 5 % on the synthetic suites); `truth.json`
-//! records both.
+//! line; sipes, which close under the load, are passed) per unit of wall length, but never
+//! more than half-way across its groove: the facing wall may come as far, and rubber does not
+//! pass through rubber. Lost and given-back volume agree up to the grid and what the narrow
+//! grooves hold back (the synthetic suites give back 100–103 % of it, 85–87 % under the suv's
+//! indenter and offset and lateral cleats); `truth.json` records both.
 
 use super::field::DeformationField;
 use crate::mesh::MaterialPoint;
@@ -29,6 +31,9 @@ const MAX_REACH_MM: f64 = 40.0;
 /// The given-back volume is summed on a grid this many rubber-grid steps apart: it is a
 /// report, and at the rubber grid's own spacing it was most of the generator's time.
 const ACCOUNT_STEPS: f64 = 2.0;
+
+/// The step of the search for a groove's facing wall (mm).
+const GAP_STEP_MM: f64 = 0.1;
 
 /// Wall normals closer than this (cosine, about 11°) belong to the same wall.
 const SAME_WALL_COSINE: f64 = 0.98;
@@ -287,6 +292,40 @@ pub fn bulges(
     bulges
 }
 
+/// How far across its groove (mm, along `outward` in the pattern plane) the wall point at
+/// `(u, v)`, `t` above the inner surface, has before the facing wall at the same height;
+/// infinite where none faces it within `reach` (a shoulder, a wide groove).
+fn groove_gap(model: &TyreModel, u: f64, v: f64, outward: [f64; 2], t: f64, reach: f64) -> f64 {
+    let steps = (reach / GAP_STEP_MM).ceil() as usize;
+    // Down the wall and across the floor first: the facing wall is where the tread rises
+    // to this height again.
+    let mut below = false;
+    for k in 1..=steps {
+        let s = k as f64 * GAP_STEP_MM;
+        let here = model
+            .thickness(u + outward[0] * s, v + outward[1] * s)
+            .unwrap_or(0.0);
+        if here < t {
+            below = true;
+        } else if below {
+            return s;
+        }
+    }
+    f64::INFINITY
+}
+
+/// A wall point's bulge (mm), `free` as the volume balance gives it, cut to half its groove's
+/// gap: the facing wall may bulge towards it as much, and rubber does not pass through
+/// rubber. Under the suv's indenter a wall had bulged 3.9 mm into a groove 2.3 mm wide at that
+/// height.
+fn wall_bulge(model: &TyreModel, u: f64, v: f64, outward: [f64; 2], t: f64, free: f64) -> f64 {
+    if free <= 0.0 {
+        return 0.0;
+    }
+    // Only a gap under twice the bulge can cut it.
+    free.min(0.5 * groove_gap(model, u, v, outward, t, 2.0 * free))
+}
+
 /// Area (mm²) of a chart cell `step` on a side at `v`: u is arc length on the centreline,
 /// shorter towards the shoulders in proportion to the radius.
 fn cell_area(model: &TyreModel, v: f64, step: f64) -> f64 {
@@ -335,7 +374,8 @@ fn given_back(
                 let slope = ((behind - ahead) / (2.0 * h)).max(0.0);
                 let height = model.base_thickness(v) + sample.top_height - depth;
                 let eta = (t - depth) / height;
-                volume += amplitude * bulge_shape(eta) * slope * cell_area(model, v, step);
+                let bulge = wall_bulge(model, u, v, dir, t, amplitude * bulge_shape(eta));
+                volume += bulge * slope * cell_area(model, v, step);
             }
             volume
         })
@@ -399,7 +439,7 @@ pub fn place(
     // A wall bulges with the rubber pressed behind it, whether or not its own top is pressed.
     if let (Some(dir), Some(feature), true) = (sample.bulge_direction, sample.feature, on_surface) {
         let amplitude = bulges.wall_amplitude(model, depth, m.u, m.v, dir, feature);
-        let bulge = amplitude * bulge_shape(eta);
+        let bulge = wall_bulge(model, m.u, m.v, dir, m.h, amplitude * bulge_shape(eta));
         if bulge > 0.0 {
             let (tu, tv) = tangents(theta, &frame.normal);
             let direction = (tu * dir[0] + tv * dir[1]).normalize();
@@ -428,8 +468,13 @@ mod tests {
     use super::*;
     use crate::spec::TyreSpec;
 
-    /// Bulges of a window of tread that lost the same share of every column's rubber.
-    fn uniformly_pressed(model: &TyreModel, window: (f64, f64, f64, f64), step: f64) -> Bulges {
+    /// Bulges of a window of tread that lost the same `share` of every column's rubber.
+    fn uniformly_pressed(
+        model: &TyreModel,
+        window: (f64, f64, f64, f64),
+        step: f64,
+        share: f64,
+    ) -> Bulges {
         let (u0, u_len, v0, v1) = window;
         let nu = (u_len / step) as usize + 1;
         let nv = ((v1 - v0) / step) as usize + 1;
@@ -444,7 +489,7 @@ mod tests {
                 let Some(f) = sample.feature else { continue };
                 let t = model.base_thickness(v) + sample.height;
                 let top = model.base_thickness(v) + sample.top_height;
-                let density = (t - depth) / (top - depth);
+                let density = share * (t - depth) / (top - depth);
                 lost_density[i * nv + j] = density;
                 lost += density * cell_area(model, v, step);
                 if pressed_features.len() <= f as usize {
@@ -470,11 +515,12 @@ mod tests {
     #[test]
     fn the_walls_give_back_what_the_rubber_behind_them_lost() {
         // Chevron lugs; blocks with inclined grooves and sipes. Every column of the window
-        // feeds exactly one wall, so lost and given back agree up to the grid.
+        // feeds exactly one wall, so lost and given back agree up to the grid (5 % of the
+        // rubber pressed out: bulges well within the grooves).
         for spec in [TyreSpec::agri(), TyreSpec::suv()] {
             let model = TyreModel::new(&spec).unwrap();
             let window = (1600.0, 120.0, -60.0, 60.0);
-            let bulges = uniformly_pressed(&model, window, 0.5);
+            let bulges = uniformly_pressed(&model, window, 0.5, 0.05);
             let given = given_back(&model, model.neutral_depth(), &bulges, window, 0.5);
             let ratio = given / bulges.lost_volume_mm3;
             assert!((ratio - 1.0).abs() < 0.03, "{}: {ratio}", spec.name);
@@ -518,7 +564,7 @@ mod tests {
         // lug wall (checked by brute force), whatever was pressed beyond.
         let model = TyreModel::new(&TyreSpec::suv()).unwrap();
         let step = 0.25;
-        let bulges = uniformly_pressed(&model, (1600.0, 120.0, -60.0, 60.0), step);
+        let bulges = uniformly_pressed(&model, (1600.0, 120.0, -60.0, 60.0), step, 1.0);
         let depth = model.neutral_depth();
         let (u, outward) = (1685.3, [0.0, 1.0]);
         let v = (0..200)
@@ -546,6 +592,32 @@ mod tests {
         assert!(
             (amplitude / expected - 1.0).abs() < 0.05,
             "{amplitude} against {expected}"
+        );
+    }
+
+    #[test]
+    fn a_wall_bulges_at_most_half_way_across_its_groove() {
+        // A wall of the SUV's 6 mm lateral grooves (10° drafts) 2 mm above the groove's floor,
+        // where the indenter case bulged it most: the facing wall is where the tread first
+        // rises to the same height again.
+        let model = TyreModel::new(&TyreSpec::suv()).unwrap();
+        let (u, v, outward) = (1774.93, 4.9, [0.9396926207859084, -0.3420201433256687]);
+        let outward = [-outward[0], -outward[1]];
+        let t = model.thickness(u, v).unwrap();
+        let gap = groove_gap(&model, u, v, outward, t, 20.0);
+        assert!((1.0..6.0).contains(&gap), "{gap}");
+        let at = |s: f64| {
+            model
+                .thickness(u + outward[0] * s, v + outward[1] * s)
+                .unwrap()
+        };
+        assert!(at(gap) >= t && at(gap - GAP_STEP_MM) < t, "{gap}");
+        assert_eq!(wall_bulge(&model, u, v, outward, t, 10.0), 0.5 * gap);
+        assert_eq!(wall_bulge(&model, u, v, outward, t, 0.2), 0.2);
+        // Nothing faces a shoulder's outer wall.
+        assert_eq!(
+            groove_gap(&model, u, 105.0, [0.0, 1.0], 12.0, 20.0),
+            f64::INFINITY
         );
     }
 
