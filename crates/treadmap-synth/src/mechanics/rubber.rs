@@ -125,6 +125,36 @@ impl Bulges {
             && (0.0..=(self.nv as f64 - 1.0) * self.step + 2.0 * reach).contains(&dv)
     }
 
+    /// How far along `direction` from `(u, v)` a ray leaves the grid (mm, in the pattern
+    /// plane), `None` if it never meets it.
+    fn ray_leaves(&self, u: f64, v: f64, direction: [f64; 2]) -> Option<f64> {
+        let half_turn = 0.5 * self.circumference;
+        let du = (u - self.u0 + half_turn).rem_euclid(self.circumference) - half_turn;
+        let start = [du, v - self.v0];
+        let size = [
+            (self.nu as f64 - 1.0) * self.step,
+            (self.nv as f64 - 1.0) * self.step,
+        ];
+        let (mut enter, mut leave) = (0.0f64, f64::INFINITY);
+        for axis in 0..2 {
+            // The cells' half-step round the grid's end nodes counts as inside.
+            let (lo, hi) = (-0.5 * self.step, size[axis] + 0.5 * self.step);
+            if direction[axis].abs() < 1e-12 {
+                if start[axis] < lo || start[axis] > hi {
+                    return None;
+                }
+                continue;
+            }
+            let (a, b) = (
+                (lo - start[axis]) / direction[axis],
+                (hi - start[axis]) / direction[axis],
+            );
+            enter = enter.max(a.min(b));
+            leave = leave.min(a.max(b));
+        }
+        (enter <= leave).then_some(leave)
+    }
+
     /// Bulge amplitude (mm, at the wall's mid-height) of the wall at chart `(u, v)` of
     /// `feature`, pointing out along `outward`: the volume lost behind it per unit of wall
     /// length over the bulge's area on the wall.
@@ -166,7 +196,12 @@ impl Bulges {
             root += ds;
         }
         let (u, v) = (u + outward[0] * root, v + outward[1] * root);
-        let steps = (MAX_REACH_MM / ds).ceil() as usize;
+        // Past where the ray leaves the grid there is nothing more to give back.
+        let Some(leaves) = self.ray_leaves(u, v, [-outward[0], -outward[1]]) else {
+            return 0.0;
+        };
+        let steps = ((leaves.min(MAX_REACH_MM) / ds).ceil() as usize + 1)
+            .min((MAX_REACH_MM / ds).ceil() as usize);
         let mut behind = 0.0;
         // Where the ray left its wall's zone: beyond it the distance to the nearest lug wall
         // grows as fast as the ray goes while this wall is the nearest. Sipes are passed: a
