@@ -24,8 +24,9 @@ use crate::pattern::{PatternSample, SurfaceClass};
 use rayon::prelude::*;
 use treadmap::{Point, Vector};
 
-/// How far behind a wall (mm, in the pattern plane) the rubber it gives back can lie: beyond
-/// the medial line of the widest lug of either built-in tread.
+/// How far behind a wall (mm, in the pattern plane) the rubber it gives back can lie, and how
+/// far out its root can be: every lug top of the built-in treads lies within 17 mm of a wall
+/// (the suv's; the agri's 13 mm), and their walls are under 10 mm wide.
 const MAX_REACH_MM: f64 = 40.0;
 
 /// The given-back volume is summed on a grid this many rubber-grid steps apart: it is a
@@ -155,7 +156,7 @@ impl Bulges {
         (enter <= leave).then_some(leave)
     }
 
-    /// Bulge amplitude (mm, at the wall's mid-height) of the wall at chart `(u, v)` of
+    /// Bulge amplitude (mm, where the profile `4η(1 − η)` is 1) of the wall at chart `(u, v)` of
     /// `feature`, pointing out along `outward`: the volume lost behind it per unit of wall
     /// length over the bulge's area on the wall.
     fn wall_amplitude(
