@@ -152,6 +152,8 @@ struct BlockScratch {
     measured_s: Vec<f64>,
     target_s: Vec<f64>,
     column: Vec<RowSource>,
+    /// One walk of a column whose runs are laid out one at a time ([`borrow_anchors`]).
+    walked: Vec<RowSource>,
 }
 
 /// Where node (station row `r`, column `j` of `columns`) is in [`RowStrain::sources`]:
@@ -482,9 +484,9 @@ const MAX_BORROW_COLUMNS: usize = 8;
 const NOT_ANCHORED: u32 = u32::MAX;
 
 /// Re-walks the columns anchored too far from the anchor station (`gaps` over `max_gap`) so
-/// that their node nearest it goes where the nearest well-anchored column's node at that
-/// station went (the same fraction of the way between stations): neighbouring rows stretch
-/// alike. `lost` (the nodes dropped so far) is returned with those columns' drops redone.
+/// that, in each run of their nodes between holes longer than that, the node nearest the
+/// anchor goes where the nearest well-anchored column's node at that station went (the same
+/// fraction of the way between stations): neighbouring rows stretch alike. `lost` (the nodes dropped so far) is returned with those columns' drops redone.
 #[allow(clippy::too_many_arguments)]
 fn borrow_anchors(
     scratch: &mut BlockScratch,
@@ -511,26 +513,44 @@ fn borrow_anchors(
             continue;
         };
         column_lengths(scratch, nodes, stretch, reference, j);
-        let k = nearest_measured(&scratch.measured, anchor_station);
-        let r = scratch.measured[k] as usize;
-        let lent = sources[source_index(stations, columns, r, lender)];
-        if !nodes.valid[r * columns + lender] || lent.from == RowSource::NONE {
-            continue;
-        }
-        let to_station = lent.from as f64 + lent.t as f64 * (lent.to as f64 - lent.from as f64);
-        let offset =
-            arc_length_at(&scratch.measured, &scratch.measured_s, to_station) - scratch.target_s[k];
         for r in 0..stations {
             scratch.column[r] = sources[source_index(stations, columns, r, j)];
         }
         let before = Dropped::of_column(&scratch.column, &scratch.measured, nodes, j);
-        walk_column(
-            &scratch.measured,
-            &scratch.measured_s,
-            &scratch.target_s,
-            &mut scratch.column,
-            Alignment::Offset(offset),
-        );
+        scratch.walked.resize(stations, RowSource::default());
+        // Each run of nodes between holes longer than `max_gap` is laid out from its own
+        // node nearest the anchor: across a long hole the polyline's chord is shorter than
+        // the row (by 5 mm over the 280 mm of agri point:20's last row), which would shift
+        // the run beyond it.
+        let measured = &scratch.measured;
+        let mut start = 0;
+        while start < measured.len() {
+            let mut end = start + 1;
+            while end < measured.len() && measured[end] - measured[end - 1] <= max_gap {
+                end += 1;
+            }
+            let run = &measured[start..end];
+            let k = start + nearest_measured(run, anchor_station);
+            let r = measured[k] as usize;
+            let lent = sources[source_index(stations, columns, r, lender)];
+            if nodes.valid[r * columns + lender] && lent.from != RowSource::NONE {
+                let to_station =
+                    lent.from as f64 + lent.t as f64 * (lent.to as f64 - lent.from as f64);
+                let offset =
+                    arc_length_at(measured, &scratch.measured_s, to_station) - scratch.target_s[k];
+                walk_column(
+                    measured,
+                    &scratch.measured_s,
+                    &scratch.target_s,
+                    &mut scratch.walked,
+                    Alignment::Offset(offset),
+                );
+                for &r in run {
+                    scratch.column[r as usize] = scratch.walked[r as usize];
+                }
+            }
+            start = end;
+        }
         for (r, &source) in scratch.column.iter().enumerate() {
             sources[source_index(stations, columns, r, j)] = source;
         }
@@ -963,6 +983,85 @@ mod tests {
         }
         // Four nodes past each end of every row.
         assert_eq!((dropped, lost.nodes), (48, 48));
+    }
+
+    #[test]
+    fn each_run_of_a_row_across_a_long_hole_borrows_its_own_anchor() {
+        // Rows bent round a 60 mm radius, nodes 1 mm apart along the arc, the model 1.2 mm a
+        // station, anchored at station 30: node r belongs 30 + 1.2 (r − 30) mm along the arc.
+        // The first two rows have a hole over stations 12..=50, whose chord is 0.7 mm shorter
+        // than the arc: laid out from one node, the run beyond the hole came out that far off.
+        let (stations, columns, anchor, radius) = (60, 6, 30, 60.0);
+        let hole = |r: usize, j: usize| j < 2 && (12..=50).contains(&r);
+        let mut positions = Vec::new();
+        let mut valid = Vec::new();
+        for r in 0..stations {
+            let angle = r as f64 / radius;
+            for j in 0..columns {
+                positions.push(Point::new(
+                    radius * angle.sin(),
+                    radius * (1.0 - angle.cos()),
+                    j as f64,
+                ));
+                valid.push(!hole(r, j));
+            }
+        }
+        let flags = vec![false; stations * columns];
+        let station_index: Vec<usize> = (0..stations).collect();
+        let stretch = vec![1.0; stations - 1];
+        let reference = ReferenceRowLengths {
+            by_station: vec![1.2; stations * columns],
+            columns,
+        };
+        let nodes = ChartNodes {
+            positions: &positions,
+            valid: &valid,
+            bridged: &flags,
+            beyond_hole: &flags,
+            station_index: &station_index,
+            columns,
+        };
+        let mut sources = vec![RowSource::default(); stations * columns];
+        let mut gaps = vec![NOT_ANCHORED; columns];
+        let lost = place_block(
+            &mut BlockScratch::default(),
+            &mut sources,
+            &mut gaps,
+            0,
+            &nodes,
+            &stretch,
+            &reference,
+            Some(anchor),
+        );
+        borrow_anchors(
+            &mut BlockScratch::default(),
+            &mut sources,
+            &gaps,
+            10,
+            &nodes,
+            &stretch,
+            &reference,
+            anchor,
+            lost,
+        );
+        for j in 0..2 {
+            // Arc length along the row is the station number.
+            let row: Vec<Option<f64>> = (0..stations)
+                .map(|r| valid[r * columns + j].then_some(r as f64))
+                .collect();
+            for r in (0..stations).filter(|&r| !hole(r, j)) {
+                let expected = 30.0 + 1.2 * (r as f64 - 30.0);
+                if let Some(x) = place(&row, sources[source_index(stations, columns, r, j)]) {
+                    assert!(
+                        (x - expected).abs() < 2e-3,
+                        "row {j} node {r} at {x}, not {expected}"
+                    );
+                }
+            }
+            // The run beyond the hole is there: node 51 belongs at 55.2 mm.
+            let beyond = place(&row, sources[source_index(stations, columns, 51, j)]);
+            assert!(beyond.is_some(), "row {j}");
+        }
     }
 
     #[test]
