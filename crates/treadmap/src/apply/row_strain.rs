@@ -16,8 +16,8 @@
 //! Each node is moved along its row's polyline of measured nodes to the arc length the model
 //! gives it. A row with no node near the contact (the view's edge rows can lose theirs across
 //! it) takes its anchor from the row beside it, each run between long holes on its own
-//! (`borrow_anchors`). Stop 19 anchored each row at its first and last node instead, far out in the
-//! camera's view, the model scaled between them ([`RowAnchor::Ends`]); but a load off the
+//! (`borrow_anchors`). Stop 19 anchored each row at its first and last node instead, far out
+//! in the camera's view, the model scaled between them ([`RowAnchor::Ends`]); but a load off the
 //! middle turns the sections there too, by ±2.6 mm along u at the shoulders of the synthetic
 //! suv at long-cleat:30:60 (opposite at the two ends of the view), and anchored at the
 //! contact the shell method's RMS there went 0.637 → 0.399 mm. With a map baked on
