@@ -101,6 +101,29 @@ impl Bulges {
         Bulges::default()
     }
 
+    /// The lost volume per chart area `lost_density` on the grid of `nu` × `nv` cells `step`
+    /// apart from `(u0, v0)`, and the lost volume of each feature; nothing given back yet.
+    fn on_grid(
+        model: &TyreModel,
+        (u0, v0, step): (f64, f64, f64),
+        (nu, nv): (usize, usize),
+        lost_density: Vec<f64>,
+        lost_by_feature: &[f64],
+    ) -> Bulges {
+        Bulges {
+            lost_density,
+            u0,
+            v0,
+            step,
+            nu,
+            nv,
+            circumference: model.circumference(),
+            pressed_features: lost_by_feature.iter().map(|&l| l > 0.0).collect(),
+            lost_volume_mm3: lost_by_feature.iter().sum(),
+            bulged_volume_mm3: 0.0,
+        }
+    }
+
     /// Lost volume per chart area at `(u, v)`: the nearest grid cell's, zero off the grid.
     fn lost_density_at(&self, u: f64, v: f64) -> f64 {
         if self.lost_density.is_empty() {
@@ -113,17 +136,6 @@ impl Bulges {
             return 0.0;
         }
         self.lost_density[i as usize * self.nv + j as usize]
-    }
-
-    /// Whether the grid lies within a ray's reach of `(u, v)` (the walk out to the wall's
-    /// root and the ray in, each up to [`MAX_REACH_MM`]): a wall farther from every pressed
-    /// column gives nothing back, and most walls of a long pressed lug are.
-    fn within_reach(&self, u: f64, v: f64) -> bool {
-        let reach = 2.0 * MAX_REACH_MM;
-        let du = (u - self.u0 + reach).rem_euclid(self.circumference);
-        let dv = v - self.v0 + reach;
-        du <= (self.nu as f64 - 1.0) * self.step + 2.0 * reach
-            && (0.0..=(self.nv as f64 - 1.0) * self.step + 2.0 * reach).contains(&dv)
     }
 
     /// How far along `direction` from `(u, v)` a ray leaves the grid (mm, in the pattern
@@ -176,7 +188,14 @@ impl Bulges {
         {
             return 0.0;
         }
-        if !self.within_reach(u, v) {
+        // A wall whose line misses the grid, from as far out as its root can be, gives nothing
+        // back (most walls of a long pressed lug): no walk to its root.
+        let inward = [-outward[0], -outward[1]];
+        let farthest_root = (u + outward[0] * MAX_REACH_MM, v + outward[1] * MAX_REACH_MM);
+        if self
+            .ray_leaves(farthest_root.0, farthest_root.1, inward)
+            .is_none()
+        {
             return 0.0;
         }
         let ds = self.step;
@@ -198,7 +217,7 @@ impl Bulges {
         }
         let (u, v) = (u + outward[0] * root, v + outward[1] * root);
         // Past where the ray leaves the grid there is nothing more to give back.
-        let Some(leaves) = self.ray_leaves(u, v, [-outward[0], -outward[1]]) else {
+        let Some(leaves) = self.ray_leaves(u, v, inward) else {
             return 0.0;
         };
         let steps = ((leaves.min(MAX_REACH_MM) / ds).ceil() as usize + 1)
@@ -312,18 +331,7 @@ pub fn bulges(
             lost[f] += l[f];
         }
     }
-    let mut bulges = Bulges {
-        lost_density,
-        u0,
-        v0,
-        step,
-        nu,
-        nv,
-        circumference: model.circumference(),
-        pressed_features: lost.iter().map(|&l| l > 0.0).collect(),
-        lost_volume_mm3: lost.iter().sum(),
-        bulged_volume_mm3: 0.0,
-    };
+    let mut bulges = Bulges::on_grid(model, (u0, v0, step), (nu, nv), lost_density, &lost);
     bulges.bulged_volume_mm3 = given_back(model, depth, &bulges, region, ACCOUNT_STEPS * step);
     bulges
 }
@@ -516,8 +524,7 @@ mod tests {
         let nv = ((v1 - v0) / step) as usize + 1;
         let depth = model.neutral_depth();
         let mut lost_density = vec![0.0; nu * nv];
-        let mut pressed_features = Vec::new();
-        let mut lost = 0.0;
+        let mut lost = Vec::new();
         for i in 0..nu {
             for j in 0..nv {
                 let (u, v) = (u0 + i as f64 * step, v0 + j as f64 * step);
@@ -527,25 +534,13 @@ mod tests {
                 let top = model.base_thickness(v) + sample.top_height;
                 let density = share * (t - depth) / (top - depth);
                 lost_density[i * nv + j] = density;
-                lost += density * cell_area(model, v, step);
-                if pressed_features.len() <= f as usize {
-                    pressed_features.resize(f as usize + 1, false);
+                if lost.len() <= f as usize {
+                    lost.resize(f as usize + 1, 0.0);
                 }
-                pressed_features[f as usize] = true;
+                lost[f as usize] += density * cell_area(model, v, step);
             }
         }
-        Bulges {
-            lost_density,
-            u0,
-            v0,
-            step,
-            nu,
-            nv,
-            circumference: model.circumference(),
-            pressed_features,
-            lost_volume_mm3: lost,
-            bulged_volume_mm3: 0.0,
-        }
+        Bulges::on_grid(model, (u0, v0, step), (nu, nv), lost_density, &lost)
     }
 
     #[test]
