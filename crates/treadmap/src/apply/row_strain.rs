@@ -909,6 +909,104 @@ mod tests {
         }
     }
 
+    /// A chart of `stations` × `columns` nodes at `position(r, j)`, those `missing(r, j)`
+    /// left out, and a model of 1.2 mm a station in every row.
+    struct BorrowCase {
+        stations: usize,
+        columns: usize,
+        positions: Vec<Point>,
+        valid: Vec<bool>,
+        flags: Vec<bool>,
+        station_index: Vec<usize>,
+        stretch: Vec<f64>,
+        reference: ReferenceRowLengths,
+    }
+
+    impl BorrowCase {
+        fn new(
+            (stations, columns): (usize, usize),
+            position: impl Fn(usize, usize) -> Point,
+            missing: impl Fn(usize, usize) -> bool,
+        ) -> BorrowCase {
+            let cells = (0..stations).flat_map(|r| (0..columns).map(move |j| (r, j)));
+            BorrowCase {
+                stations,
+                columns,
+                positions: cells.clone().map(|(r, j)| position(r, j)).collect(),
+                valid: cells.map(|(r, j)| !missing(r, j)).collect(),
+                flags: vec![false; stations * columns],
+                station_index: (0..stations).collect(),
+                stretch: vec![1.0; stations - 1],
+                reference: ReferenceRowLengths {
+                    by_station: vec![1.2; stations * columns],
+                    columns,
+                },
+            }
+        }
+
+        fn nodes(&self) -> ChartNodes<'_> {
+            ChartNodes {
+                positions: &self.positions,
+                valid: &self.valid,
+                bridged: &self.flags,
+                beyond_hole: &self.flags,
+                station_index: &self.station_index,
+                columns: self.columns,
+            }
+        }
+
+        /// The first pass anchored at `anchor`: sources, anchor gaps and the nodes dropped.
+        fn place(&self, anchor: usize) -> (Vec<RowSource>, Vec<u32>, Dropped) {
+            let mut sources = vec![RowSource::default(); self.stations * self.columns];
+            let mut gaps = vec![NOT_ANCHORED; self.columns];
+            let lost = place_block(
+                &mut BlockScratch::default(),
+                &mut sources,
+                &mut gaps,
+                0,
+                &self.nodes(),
+                &self.stretch,
+                &self.reference,
+                Some(anchor),
+            );
+            (sources, gaps, lost)
+        }
+
+        /// [`borrow_anchors`] over the first pass's `sources`, with anchors of up to 10
+        /// stations.
+        fn borrow(
+            &self,
+            sources: &mut [RowSource],
+            gaps: &[u32],
+            anchor: usize,
+            lost: Dropped,
+        ) -> Dropped {
+            borrow_anchors(
+                &mut BlockScratch::default(),
+                sources,
+                gaps,
+                10,
+                &self.nodes(),
+                &self.stretch,
+                &self.reference,
+                anchor,
+                lost,
+            )
+        }
+
+        /// Where row `j`'s node `r` went, in stations of its own row (mm along it when the
+        /// nodes are 1 mm apart).
+        fn placed(&self, sources: &[RowSource], r: usize, j: usize) -> Option<f64> {
+            let row: Vec<Option<f64>> = (0..self.stations)
+                .map(|q| self.valid[q * self.columns + j].then_some(q as f64))
+                .collect();
+            place(
+                &row,
+                sources[source_index(self.stations, self.columns, r, j)],
+            )
+        }
+    }
+
     #[test]
     fn a_row_with_no_node_near_the_contact_is_anchored_as_the_row_beside_it() {
         // Straight rows of nodes 1 mm apart, the model 1.2 mm a station, anchored at station
@@ -917,64 +1015,21 @@ mod tests {
         // the contact: left alone, their node 19 would stay put and the rest follow it.
         let (stations, columns, anchor) = (60, 6, 30);
         let hole = |r: usize, j: usize| j < 2 && (20..=45).contains(&r);
-        let mut positions = Vec::new();
-        let mut valid = Vec::new();
-        for r in 0..stations {
-            for j in 0..columns {
-                positions.push(Point::new(r as f64, j as f64, 0.0));
-                valid.push(!hole(r, j));
-            }
-        }
-        let flags = vec![false; stations * columns];
-        let station_index: Vec<usize> = (0..stations).collect();
-        let stretch = vec![1.0; stations - 1];
-        let reference = ReferenceRowLengths {
-            by_station: vec![1.2; stations * columns],
-            columns,
-        };
-        let nodes = ChartNodes {
-            positions: &positions,
-            valid: &valid,
-            bridged: &flags,
-            beyond_hole: &flags,
-            station_index: &station_index,
-            columns,
-        };
-        let mut sources = vec![RowSource::default(); stations * columns];
-        let mut gaps = vec![NOT_ANCHORED; columns];
-        let lost = place_block(
-            &mut BlockScratch::default(),
-            &mut sources,
-            &mut gaps,
-            0,
-            &nodes,
-            &stretch,
-            &reference,
-            Some(anchor),
+        let case = BorrowCase::new(
+            (stations, columns),
+            |r, j| Point::new(r as f64, j as f64, 0.0),
+            hole,
         );
+        let (mut sources, gaps, lost) = case.place(anchor);
         assert_eq!(&gaps, &[11, 11, 0, 0, 0, 0]);
-        let first_row: Vec<Option<f64>> = (0..stations).map(|r| Some(r as f64)).collect();
-        let alone = place(&first_row, sources[source_index(stations, columns, 10, 0)]);
+        let alone = case.placed(&sources, 10, 0);
         assert!((alone.expect("kept") - 8.2).abs() < 1e-5, "{alone:?}");
-        let lost = borrow_anchors(
-            &mut BlockScratch::default(),
-            &mut sources,
-            &gaps,
-            10,
-            &nodes,
-            &stretch,
-            &reference,
-            anchor,
-            lost,
-        );
+        let lost = case.borrow(&mut sources, &gaps, anchor, lost);
         let mut dropped = 0;
         for j in 0..columns {
-            let row: Vec<Option<f64>> = (0..stations)
-                .map(|r| valid[r * columns + j].then_some(r as f64))
-                .collect();
             for r in (0..stations).filter(|&r| !hole(r, j)) {
                 let expected = 30.0 + 1.2 * (r as f64 - 30.0);
-                match place(&row, sources[source_index(stations, columns, r, j)]) {
+                match case.placed(&sources, r, j) {
                     Some(x) => assert!((x - expected).abs() < 1e-5, "row {j} node {r} at {x}"),
                     None => {
                         assert!(!(-2.0..=61.0).contains(&expected), "row {j} node {r}");
@@ -995,65 +1050,21 @@ mod tests {
         // than the arc: laid out from one node, the run beyond the hole came out that far off.
         let (stations, columns, anchor, radius) = (60, 6, 30, 60.0);
         let hole = |r: usize, j: usize| j < 2 && (12..=50).contains(&r);
-        let mut positions = Vec::new();
-        let mut valid = Vec::new();
-        for r in 0..stations {
-            let angle = r as f64 / radius;
-            for j in 0..columns {
-                positions.push(Point::new(
-                    radius * angle.sin(),
-                    radius * (1.0 - angle.cos()),
-                    j as f64,
-                ));
-                valid.push(!hole(r, j));
-            }
-        }
-        let flags = vec![false; stations * columns];
-        let station_index: Vec<usize> = (0..stations).collect();
-        let stretch = vec![1.0; stations - 1];
-        let reference = ReferenceRowLengths {
-            by_station: vec![1.2; stations * columns],
-            columns,
-        };
-        let nodes = ChartNodes {
-            positions: &positions,
-            valid: &valid,
-            bridged: &flags,
-            beyond_hole: &flags,
-            station_index: &station_index,
-            columns,
-        };
-        let mut sources = vec![RowSource::default(); stations * columns];
-        let mut gaps = vec![NOT_ANCHORED; columns];
-        let lost = place_block(
-            &mut BlockScratch::default(),
-            &mut sources,
-            &mut gaps,
-            0,
-            &nodes,
-            &stretch,
-            &reference,
-            Some(anchor),
+        let case = BorrowCase::new(
+            (stations, columns),
+            |r, j| {
+                let angle = r as f64 / radius;
+                Point::new(radius * angle.sin(), radius * (1.0 - angle.cos()), j as f64)
+            },
+            hole,
         );
-        borrow_anchors(
-            &mut BlockScratch::default(),
-            &mut sources,
-            &gaps,
-            10,
-            &nodes,
-            &stretch,
-            &reference,
-            anchor,
-            lost,
-        );
+        let (mut sources, gaps, lost) = case.place(anchor);
+        case.borrow(&mut sources, &gaps, anchor, lost);
         for j in 0..2 {
             // Arc length along the row is the station number.
-            let row: Vec<Option<f64>> = (0..stations)
-                .map(|r| valid[r * columns + j].then_some(r as f64))
-                .collect();
             for r in (0..stations).filter(|&r| !hole(r, j)) {
                 let expected = 30.0 + 1.2 * (r as f64 - 30.0);
-                if let Some(x) = place(&row, sources[source_index(stations, columns, r, j)]) {
+                if let Some(x) = case.placed(&sources, r, j) {
                     assert!(
                         (x - expected).abs() < 2e-3,
                         "row {j} node {r} at {x}, not {expected}"
@@ -1061,8 +1072,7 @@ mod tests {
                 }
             }
             // The run beyond the hole is there: node 51 belongs at 55.2 mm.
-            let beyond = place(&row, sources[source_index(stations, columns, 51, j)]);
-            assert!(beyond.is_some(), "row {j}");
+            assert!(case.placed(&sources, 51, j).is_some(), "row {j}");
         }
     }
 
