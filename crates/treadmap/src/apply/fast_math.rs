@@ -61,6 +61,31 @@ pub fn fast_atan2_f32(y: f32, x: f32) -> f32 {
     if y < 0.0 { -angle } else { angle }
 }
 
+/// Defines `fn $name`, which runs `$generic` compiled for AVX2 where the CPU has it and as
+/// baseline code elsewhere: a per-point pass written to vectorise gets twice the lanes of
+/// SSE2. Its loops write no fused multiply–adds, so none are made and the results are the same
+/// either way.
+macro_rules! avx2_where_available {
+    ($(#[$attr:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? = $generic:ident) => {
+        $(#[$attr])*
+        fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "avx2")]
+                unsafe fn avx2($($arg: $ty),*) $(-> $ret)? {
+                    $generic($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("avx2") {
+                    // SAFETY: the CPU has AVX2, checked just above.
+                    return unsafe { avx2($($arg),*) };
+                }
+            }
+            $generic($($arg),*)
+        }
+    };
+}
+pub(crate) use avx2_where_available;
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -19,7 +19,7 @@
 //!    The estimate barely depends on this part: the arc length is anchored at the tags, and
 //!    a 15 mm error in the centre costs about 0.01 mm RMS on the loaded synthetic cases.
 
-use crate::apply::fast_math::fast_atan2;
+use crate::apply::fast_math::{avx2_where_available, fast_atan2};
 use crate::geometry::{Point, TagSet, Vector};
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector2};
 use rayon::prelude::*;
@@ -972,23 +972,11 @@ struct ResidualChunk<'a> {
     jacobian: [&'a mut [f64]; 3],
 }
 
-/// One chunk of the residual pass, compiled for the best vector unit the machine has (as
-/// the surface grid's polar pass is): AVX2 without FMA, so the results are the same.
-fn residual_chunk(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { residual_chunk_avx2(lookup, sample, out) };
-        }
-    }
-    residual_chunk_generic(lookup, sample, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn residual_chunk_avx2(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk) {
-    residual_chunk_generic(lookup, sample, out)
+avx2_where_available! {
+    /// One chunk of the residual pass, compiled for the best vector unit the machine has (as
+    /// the surface grid's polar pass is).
+    fn residual_chunk(lookup: &ResidualLookup, sample: &[Point], out: ResidualChunk)
+        = residual_chunk_generic
 }
 
 /// Two branch-free loops (off the profile is a NaN residual, chosen at the end), the

@@ -12,7 +12,7 @@
 //! frame turned about the axle so that the middle of the field of view is at θ = 0 (no
 //! wrap-around inside the grid).
 
-use crate::apply::fast_math::fast_atan2_f32;
+use crate::apply::fast_math::{avx2_where_available, fast_atan2_f32};
 use crate::apply::polar_profile::PolarProfile;
 use crate::geometry::Point;
 use nalgebra::Isometry3;
@@ -501,34 +501,15 @@ struct PolarChunk<'a> {
     offset: &'a mut [f32],
 }
 
-/// The polar pass over one chunk, compiled for the best vector unit the machine has: the
-/// loops are written to vectorise, and AVX2 doubles the lanes of the baseline SSE2 (the
-/// results are the same: no fused multiply–adds are written, so none are made).
-fn polar_chunk(
-    points: &[Point],
-    m: &[[f64; 4]; 3],
-    lookup: &ProfileLookup,
-    out: PolarChunk,
-) -> [f32; 4] {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { polar_chunk_avx2(points, m, lookup, out) };
-        }
-    }
-    polar_chunk_generic(points, m, lookup, out)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn polar_chunk_avx2(
-    points: &[Point],
-    m: &[[f64; 4]; 3],
-    lookup: &ProfileLookup,
-    out: PolarChunk,
-) -> [f32; 4] {
-    polar_chunk_generic(points, m, lookup, out)
+avx2_where_available! {
+    /// The polar pass over one chunk, compiled for the best vector unit the machine has (the
+    /// loops are written to vectorise).
+    fn polar_chunk(
+        points: &[Point],
+        m: &[[f64; 4]; 3],
+        lookup: &ProfileLookup,
+        out: PolarChunk,
+    ) -> [f32; 4] = polar_chunk_generic
 }
 
 /// Polar coordinates (θ, φ) and offset from the profile of each point; NaN offset when the
