@@ -91,31 +91,17 @@ impl RimNormals {
         let n = stations * columns;
         self.at_rim.clear();
         self.at_rim.resize(n, false);
-        // Along u: per column, nodes since the last invalid one, saturating (no invalid node
-        // yet, or further than the reach, is FAR).
-        const FAR: u8 = u8::MAX;
-        self.since_invalid.clear();
+        // Along u, over the stations and back, per column.
         self.since_invalid.resize(columns, FAR);
-        let step = |since: &mut u8, valid: bool| {
-            *since = if valid { since.saturating_add(1) } else { 0 };
-        };
-        for (valid, rim) in valid.chunks(columns).zip(self.at_rim.chunks_mut(columns)) {
-            for ((since, &v), at_rim) in self.since_invalid.iter_mut().zip(valid).zip(rim) {
-                step(since, v);
-                *at_rim = *since as usize <= RIM_REACH;
-            }
-        }
-        self.since_invalid.fill(FAR);
-        let rows = valid
-            .chunks(columns)
-            .zip(self.at_rim.chunks_mut(columns))
-            .rev();
-        for (valid, rim) in rows {
-            for ((since, &v), at_rim) in self.since_invalid.iter_mut().zip(valid).zip(rim) {
-                step(since, v);
-                *at_rim |= *since as usize <= RIM_REACH;
-            }
-        }
+        let rows = || valid.chunks(columns);
+        mark_along_u(
+            &mut self.since_invalid,
+            rows().zip(self.at_rim.chunks_mut(columns)),
+        );
+        mark_along_u(
+            &mut self.since_invalid,
+            rows().zip(self.at_rim.chunks_mut(columns)).rev(),
+        );
         // Along v, station by station, in parallel.
         self.at_rim
             .par_chunks_mut(columns)
@@ -123,15 +109,37 @@ impl RimNormals {
             .for_each(|(rim, valid)| {
                 let mut since = FAR;
                 for (at_rim, &v) in rim.iter_mut().zip(valid) {
-                    step(&mut since, v);
+                    step_since_invalid(&mut since, v);
                     *at_rim |= since as usize <= RIM_REACH;
                 }
                 since = FAR;
                 for (at_rim, &v) in rim.iter_mut().zip(valid).rev() {
-                    step(&mut since, v);
+                    step_since_invalid(&mut since, v);
                     *at_rim = v && (*at_rim || since as usize <= RIM_REACH);
                 }
             });
+    }
+}
+
+/// Nodes since the last invalid one, saturating: no invalid node yet, or one further than
+/// any reach, is `FAR`.
+const FAR: u8 = u8::MAX;
+
+/// One node further along a sweep: its count of nodes since the last invalid one.
+fn step_since_invalid(since: &mut u8, valid: bool) {
+    *since = if valid { since.saturating_add(1) } else { 0 };
+}
+
+/// One sweep along u over `rows` (each station's valid flags and rim marks, in the order
+/// given): marks the nodes within [`RIM_REACH`] of the last invalid node of their column
+/// before them. `since` holds each column's count.
+fn mark_along_u<'a>(since: &mut [u8], rows: impl Iterator<Item = (&'a [bool], &'a mut [bool])>) {
+    since.fill(FAR);
+    for (valid, rim) in rows {
+        for ((since, &v), at_rim) in since.iter_mut().zip(valid).zip(rim) {
+            step_since_invalid(since, v);
+            *at_rim |= *since as usize <= RIM_REACH;
+        }
     }
 }
 
