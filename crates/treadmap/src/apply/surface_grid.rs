@@ -203,15 +203,27 @@ fn convolve(field: &mut [f32], rows: usize, cols: usize, kernel: &[f32], scratch
         .par_chunks_mut(cols)
         .zip(field.par_chunks(cols))
         .for_each(|(out, row)| {
-            for (c, o) in out.iter_mut().enumerate() {
-                let lo = c.saturating_sub(radius);
-                let hi = (c + radius + 1).min(cols);
-                let k0 = lo + radius - c;
-                *o = row[lo..hi]
-                    .iter()
-                    .zip(&kernel[k0..k0 + (hi - lo)])
-                    .map(|(v, w)| v * w)
-                    .sum();
+            // Tap by tap over the whole row, so that the loop runs across the cells (it
+            // vectorises) instead of along one cell's taps (a chain of dependent adds). Each
+            // cell still sums its taps in the same order from zero: the same values.
+            out.fill(0.0);
+            for (k, &w) in kernel.iter().enumerate() {
+                // Output c reads input c + k − radius.
+                let (out_lo, in_lo) = if k < radius {
+                    (radius - k, 0)
+                } else {
+                    (0, k - radius)
+                };
+                let len = cols.saturating_sub(out_lo.max(in_lo));
+                if len == 0 {
+                    continue;
+                }
+                for (o, &v) in out[out_lo..out_lo + len]
+                    .iter_mut()
+                    .zip(&row[in_lo..in_lo + len])
+                {
+                    *o += v * w;
+                }
             }
         });
     // Along θ: each output row is a weighted sum of input rows.
@@ -1316,6 +1328,41 @@ mod tests {
             }
         }
         (plane, weighted / weight)
+    }
+
+    #[test]
+    fn convolution_is_the_kernel_s_sum_over_the_cells_in_reach() {
+        use rand::{Rng, SeedableRng};
+        use rand_chacha::ChaCha8Rng;
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        // Grids narrower than the kernel's reach too (σ 1.7 cells: 11 taps).
+        for (rows, cols) in [(9, 23), (4, 3), (1, 1), (12, 5)] {
+            let mut kernel = Vec::new();
+            gaussian_kernel(1.7, &mut kernel);
+            let radius = kernel.len() as isize / 2;
+            let field: Vec<f32> = (0..rows * cols)
+                .map(|_| rng.random_range(-5.0..5.0))
+                .collect();
+            let mut fast = field.clone();
+            convolve(&mut fast, rows, cols, &kernel, &mut Vec::new());
+            for r in 0..rows as isize {
+                for c in 0..cols as isize {
+                    let mut sum = 0.0f64;
+                    for i in (r - radius).max(0)..(r + radius + 1).min(rows as isize) {
+                        for j in (c - radius).max(0)..(c + radius + 1).min(cols as isize) {
+                            let w = kernel[(i - r + radius) as usize]
+                                * kernel[(j - c + radius) as usize];
+                            sum += w as f64 * field[i as usize * cols + j as usize] as f64;
+                        }
+                    }
+                    let got = fast[r as usize * cols + c as usize] as f64;
+                    assert!(
+                        (got - sum).abs() < 1e-5,
+                        "({r}, {c}) of {rows} × {cols}: {got} against {sum}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
