@@ -457,6 +457,19 @@ impl Estimator {
         tags: &TagSet,
         out: &mut FrameEstimate,
     ) -> Result<(), ApplyError> {
+        // The frame runs on one of rayon's threads. Its parallel passes are short (tens of
+        // µs on a 2 mm map), and each one started from outside the pool waits for the pool's
+        // threads to be woken and to wake it again; on a worker they fork and join on its own
+        // queue. Already on a worker, this costs nothing.
+        rayon::scope(|_| self.estimate_on_worker(cloud, tags, out))
+    }
+
+    fn estimate_on_worker(
+        &mut self,
+        cloud: &[Point],
+        tags: &TagSet,
+        out: &mut FrameEstimate,
+    ) -> Result<(), ApplyError> {
         if cloud.is_empty() {
             return Err(ApplyError::EmptyCloud);
         }
