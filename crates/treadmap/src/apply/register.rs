@@ -737,6 +737,70 @@ pub struct SurfaceRefiner {
     /// The profile's slope dr/dφ at its samples (central differences), for the normals.
     slope: Vec<f64>,
     slope_of: Option<(f64, f64, usize)>,
+    /// Each chunk's share of the normal equations, in chunk order.
+    chunk_sums: Vec<NormalSums>,
+}
+
+/// The Tukey-weighted normal equations of a set of residuals: the six distinct entries of
+/// the symmetric normal matrices, reweighted (w) and Newton's (ψ′), the right-hand side, and
+/// the inliers' count and sum of squares.
+#[derive(Clone, Copy, Debug, Default)]
+struct NormalSums {
+    normal: [[f64; 6]; 2],
+    b: [f64; 3],
+    inliers: usize,
+    sum_sq: f64,
+}
+
+impl NormalSums {
+    /// The sums over one chunk of residuals `residual` with derivatives `jacobian`, at the
+    /// cut-off `c` (mm).
+    fn of_chunk(residual: &[f64], jacobian: [&[f64]; 3], c: f64) -> NormalSums {
+        let mut sums = NormalSums::default();
+        let [j0, j1, j2] = jacobian;
+        for (k, &e) in residual.iter().enumerate() {
+            let x = e / c;
+            // NaN (off the profile) is skipped too.
+            if x.is_nan() || x.abs() >= 1.0 {
+                continue;
+            }
+            let w = (1.0 - x * x).powi(2);
+            sums.inliers += 1;
+            sums.sum_sq += e * e;
+            let j = [j0[k], j1[k], j2[k]];
+            let products = [
+                j[0] * j[0],
+                j[0] * j[1],
+                j[0] * j[2],
+                j[1] * j[1],
+                j[1] * j[2],
+                j[2] * j[2],
+            ];
+            let psi_prime = (1.0 - x * x) * (1.0 - 5.0 * x * x);
+            for (k, jj) in products.iter().enumerate() {
+                sums.normal[0][k] += jj * w;
+                sums.normal[1][k] += jj * psi_prime;
+            }
+            for (b, jk) in sums.b.iter_mut().zip(j) {
+                *b -= jk * (w * e);
+            }
+        }
+        sums
+    }
+
+    fn plus(mut self, other: &NormalSums) -> NormalSums {
+        for (mine, theirs) in self.normal.iter_mut().zip(&other.normal) {
+            for (a, b) in mine.iter_mut().zip(theirs) {
+                *a += b;
+            }
+        }
+        for (a, b) in self.b.iter_mut().zip(&other.b) {
+            *a += b;
+        }
+        self.inliers += other.inliers;
+        self.sum_sq += other.sum_sq;
+        self
+    }
 }
 
 impl SurfaceRefiner {
@@ -798,37 +862,28 @@ impl SurfaceRefiner {
             let mid = self.abs.len() / 2;
             let median = *self.abs.select_nth_unstable_by(mid, f64::total_cmp).1;
             let c = (settings.tukey_sigmas * MAD_TO_SIGMA * median).max(settings.min_tukey_mm);
-            // The six distinct entries of the symmetric normal matrices: reweighted (w) and
-            // Newton's (ψ′).
-            let mut normal_sums = [[0.0f64; 6]; 2];
-            let mut b = SVector::<f64, 3>::zeros();
-            let (mut inliers, mut sum_sq) = (0usize, 0.0);
+            // The normal equations summed chunk by chunk in parallel, then the chunks in
+            // order: the same sums whichever thread took which chunk.
             let [j0, j1, j2] = &self.jacobian;
-            for (k, &e) in self.residual.iter().enumerate() {
-                let x = e / c;
-                // NaN (off the profile) is skipped too.
-                if x.is_nan() || x.abs() >= 1.0 {
-                    continue;
-                }
-                let w = (1.0 - x * x).powi(2);
-                inliers += 1;
-                sum_sq += e * e;
-                let j = SVector::<f64, 3>::new(j0[k], j1[k], j2[k]);
-                let products = [
-                    j[0] * j[0],
-                    j[0] * j[1],
-                    j[0] * j[2],
-                    j[1] * j[1],
-                    j[1] * j[2],
-                    j[2] * j[2],
-                ];
-                let psi_prime = (1.0 - x * x) * (1.0 - 5.0 * x * x);
-                for (k, jj) in products.iter().enumerate() {
-                    normal_sums[0][k] += jj * w;
-                    normal_sums[1][k] += jj * psi_prime;
-                }
-                b -= j * (w * e);
-            }
+            self.chunk_sums.clear();
+            self.residual
+                .par_chunks(REFINE_CHUNK)
+                .zip(j0.par_chunks(REFINE_CHUNK))
+                .zip(j1.par_chunks(REFINE_CHUNK))
+                .zip(j2.par_chunks(REFINE_CHUNK))
+                .map(|(((residual, j0), j1), j2)| NormalSums::of_chunk(residual, [j0, j1, j2], c))
+                .collect_into_vec(&mut self.chunk_sums);
+            let sums = self
+                .chunk_sums
+                .iter()
+                .fold(NormalSums::default(), |total, chunk| total.plus(chunk));
+            let NormalSums {
+                normal: normal_sums,
+                b,
+                inliers,
+                sum_sq,
+            } = sums;
+            let b = SVector::<f64, 3>::from(b);
             let symmetric = |s: &[f64; 6]| {
                 SMatrix::<f64, 3, 3>::new(s[0], s[1], s[2], s[1], s[3], s[4], s[2], s[4], s[5])
             };
