@@ -13,7 +13,9 @@
 //!   the obstacle;
 //! - a wall vertex (its normal mostly across the chart) at `η = h / top` moves out along its
 //!   wall's normal in the tangent plane by `scale · δ · 4η(1 − η)`, never into the obstacle
-//!   (and not at all where its own rubber is on the obstacle, held there by friction);
+//!   (and not at all where its own rubber is on the obstacle, held there by friction); its
+//!   `δ` is its column's, or the tread's mean [`BEHIND_WALL_MM`] behind it where that is
+//!   more (a wall beside a cleat's edge, whose own column is barely pressed);
 //! - `scale` keeps the volume: what the obstacle took from the tops is shared among the
 //!   pressed walls within [`BULGE_REACH_MM`] in proportion to the room a unit bulge of each
 //!   would take (about a lug's half-width: the lost volume of a top comes out of the walls
@@ -32,6 +34,11 @@ use rayon::prelude::*;
 /// How far the volume a top loses is spread over the walls round it (mm, half-width of
 /// the box filter over the chart, applied twice).
 pub const BULGE_REACH_MM: f64 = 8.0;
+/// How far behind a wall (into its lug, along the wall's inward direction) the tread's
+/// compression it answers to is taken, and the half-width of the box filter (applied twice)
+/// that takes its mean there (mm): the rubber within a lug's half-width behind the wall, not
+/// the lug across the groove.
+const BEHIND_WALL_MM: f64 = 4.0;
 /// Largest `scale`. A long lug `W` wide with its column `H` tall, pressed evenly, bulges out of
 /// its two walls with `scale ≈ 0.75 W / H`; 1.5 is a lug twice as wide as it is tall. Where
 /// much lost volume has few pressed walls within reach (the edge of a cleat), the shared
@@ -210,22 +217,66 @@ impl LugColumns {
         );
         let cols = lattice(pressed.1 + margin, u0) + 1 - first_col;
         let rows = lattice(pressed.3 + margin, v0) + 1 - first_row;
-        // Only pressed vertices are looked up, and those lie inside.
+        // The grid's cell of a vertex inside it (every pressed vertex is).
+        let inside = |p: &PressedVertex| {
+            let (c, r) = ((p.u - u0) / CELL_MM, (p.v - v0) / CELL_MM);
+            let (c0, r0) = (first_col as f64, first_row as f64);
+            (c0..c0 + cols as f64).contains(&c) && (r0..r0 + rows as f64).contains(&r)
+        };
         let cell = |p: &PressedVertex| {
             let c = (lattice(p.u, u0) - first_col).min(cols - 1);
             let r = (lattice(p.v, v0) - first_row).min(rows - 1);
             r * cols + c
         };
+        // The tread's mean column compression round each cell. A wall bulges by the more of
+        // its own column's compression and this mean [`BEHIND_WALL_MM`] behind it. Beside a
+        // cleat's edge the wall of the lug it presses stands on a column pressed barely or
+        // not at all, while the rubber pressed out behind it comes out of that wall: on the
+        // synthetic agri tyre under a cleat 60 mm off the centre, the shell's worst lug wall
+        // went from 3.64 to 2.85 mm with it.
+        let behind_reach = (BEHIND_WALL_MM / CELL_MM).round() as usize;
+        let (mut pressed_area, mut area) = (vec![0.0f64; rows * cols], vec![0.0f64; rows * cols]);
+        for (k, p) in placed() {
+            if inside(&p) {
+                let c = cell(&p);
+                pressed_area[c] += p.column_pressed * self.area[k] as f64;
+                area[c] += self.area[k] as f64;
+            }
+        }
+        filter(&mut pressed_area, rows, cols, behind_reach);
+        filter(&mut area, rows, cols, behind_reach);
+        let pressed_round = |p: &PressedVertex| {
+            if !inside(p) {
+                return 0.0;
+            }
+            let c = cell(p);
+            if area[c] > 0.0 {
+                pressed_area[c] / area[c]
+            } else {
+                0.0
+            }
+        };
+        // How far the rubber a vertex's wall answers to is pressed (mm); 0 off the walls.
+        let wall_pressed = |k: usize, p: &PressedVertex| match self.wall_direction(k) {
+            Some([a, b]) => {
+                let behind = PressedVertex {
+                    u: p.u - BEHIND_WALL_MM * a,
+                    v: p.v - BEHIND_WALL_MM * b,
+                    ..*p
+                };
+                p.column_pressed.max(pressed_round(&behind))
+            }
+            None => 0.0,
+        };
         let (mut lost, mut room) = (vec![0.0f64; rows * cols], vec![0.0f64; rows * cols]);
         for (k, p) in placed() {
-            if p.column_pressed <= 0.0 {
-                continue;
+            if p.column_pressed > 0.0 {
+                lost[cell(&p)] += p.own_compression * (self.area[k] * self.up[k]) as f64;
             }
-            let c = cell(&p);
-            lost[c] += p.own_compression * (self.area[k] * self.up[k]) as f64;
-            if self.wall_direction(k).is_some() {
+            let pressed = wall_pressed(k, &p);
+            if pressed > 0.0 {
                 let eta = eta(heights[k] as f64, self.top(k));
-                room[c] += p.column_pressed * shape(eta) * (self.area[k] * self.slope[k]) as f64;
+                room[cell(&p)] += pressed * shape(eta) * (self.area[k] * self.slope[k]) as f64;
             }
         }
         // Each cell's lost volume is shared among the walls within reach in proportion to
@@ -244,12 +295,10 @@ impl LugColumns {
         placed()
             .map(|(k, p)| {
                 // Rubber on the obstacle is held there (friction): it does not bulge.
-                if p.column_pressed > 0.0
-                    && p.own_compression == 0.0
-                    && self.wall_direction(k).is_some()
-                {
+                let pressed = wall_pressed(k, &p);
+                if pressed > 0.0 && p.own_compression == 0.0 {
                     scale[cell(&p)].min(MAX_SCALE)
-                        * p.column_pressed
+                        * pressed
                         * shape(eta(heights[k] as f64, self.top(k)))
                 } else {
                     0.0
@@ -483,6 +532,58 @@ mod tests {
                 assert_eq!(*b, 0.0);
             }
         }
+    }
+
+    #[test]
+    fn a_wall_beside_a_cleat_s_edge_bulges_with_the_rubber_pressed_behind_it() {
+        // The block's top pressed in by 2 mm on its half u > 0 only (a cleat's edge along v
+        // at u = 0). The walls facing ±v just short of the edge stand on free columns, and
+        // still give back some of what was pressed out behind them; the volume stays.
+        let (side, base, height, delta) = (20.0, 10.0, 30.0, 2.0);
+        let (uvh, faces) = block(side, base, height, 0.5);
+        let lugs = LugColumns::new(&uvh, &faces, 1e6);
+        let heights: Vec<f32> = uvh.iter().map(|p| p[2] as f32).collect();
+        let vertices: Vec<(u32, PressedVertex)> = pressed_top(&lugs, &uvh, base + height, delta)
+            .into_iter()
+            .map(|(k, p)| {
+                let free = PressedVertex {
+                    column_pressed: 0.0,
+                    own_compression: 0.0,
+                    ..p
+                };
+                (k, if p.u > 0.0 { p } else { free })
+            })
+            .collect();
+        let bulge = lugs.bulges(&heights, &vertices);
+        let lost: f64 = (0..uvh.len())
+            .map(|k| vertices[k].1.own_compression * (lugs.area[k] * lugs.up[k]) as f64)
+            .sum();
+        let bulged: f64 = (0..uvh.len())
+            .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
+            .sum();
+        assert!(
+            (bulged - lost).abs() < 0.02 * lost,
+            "bulged {bulged} of {lost}"
+        );
+        // Mid-wall on the +v wall, 1 mm either side of the edge.
+        let at = |u: f64| {
+            let k = (0..uvh.len())
+                .filter(|&k| lugs.wall_direction(k).is_some())
+                .min_by(|&a, &b| {
+                    let d = |k: usize| {
+                        (uvh[k][0] - u).abs() + (uvh[k][1] - 10.0).abs() + (uvh[k][2] - 25.0).abs()
+                    };
+                    d(a).total_cmp(&d(b))
+                })
+                .unwrap();
+            (vertices[k].1.column_pressed, bulge[k])
+        };
+        let ((free_column, free_side), (_, pressed_side)) = (at(-1.0), at(1.0));
+        assert_eq!(free_column, 0.0);
+        assert!(
+            free_side > 0.25 * pressed_side && pressed_side > 0.0,
+            "{free_side} beside the edge, {pressed_side} under it"
+        );
     }
 
     #[test]

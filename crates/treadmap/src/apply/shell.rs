@@ -253,8 +253,7 @@ struct Placed {
     compression: f64,
     /// How far the obstacle presses in the top of the vertex's lug column (mm).
     column_pressed: f64,
-    /// Unit direction the vertex's wall bulges along (zero off the walls and where the
-    /// column is free).
+    /// Unit direction the vertex's wall bulges along (zero off the walls).
     wall: Vector,
 }
 
@@ -525,9 +524,10 @@ impl ShellCoordinates {
                     None => own,
                 };
                 // The wall's direction across the chart, on the deformed surface: the cell's
-                // tangents along u and v, with the normal taken out.
+                // tangents along u and v, with the normal taken out. Every wall's, pressed or
+                // not: a wall next to pressed tread bulges too ([`super::bulge`]).
                 let wall = match across {
-                    Some([a, b]) if column.compression > 0.0 => {
+                    Some([a, b]) => {
                         let along_u = bilinear_ds(inner, t) / grid.du;
                         let along_v = bilinear_dt(inner, s) / grid.dv;
                         let w = along_u * a + along_v * b;
