@@ -182,7 +182,13 @@ impl LugColumns {
             u: unwrap_near(p.u, u_reference, self.circumference),
             ..*p
         };
-        let placed = || vertices.iter().map(|(k, p)| (*k as usize, unwrapped(p)));
+        // Unwrapped once, in parallel: the passes below read every vertex of the view four
+        // times.
+        let unwrapped_vertices: Vec<(usize, PressedVertex)> = vertices
+            .par_iter()
+            .map(|(k, p)| (*k as usize, unwrapped(p)))
+            .collect();
+        let placed = || unwrapped_vertices.iter().copied();
         // The cells are laid from the view's lowest (u, v), less a margin; the grid spans
         // only the pressed vertices and that margin round them (the filters' whole reach,
         // so nothing they spread is cut off). Over the whole view it was 2.5× the cells on
@@ -243,8 +249,10 @@ impl LugColumns {
                 area[c] += self.area[k] as f64;
             }
         }
-        filter(&mut pressed_area, rows, cols, behind_reach);
-        filter(&mut area, rows, cols, behind_reach);
+        rayon::join(
+            || filter(&mut pressed_area, rows, cols, behind_reach),
+            || filter(&mut area, rows, cols, behind_reach),
+        );
         let pressed_round = |p: &PressedVertex| {
             if !inside(p) {
                 return 0.0;
@@ -268,12 +276,16 @@ impl LugColumns {
             }
             None => 0.0,
         };
+        // Once per vertex, for the room and the bulge alike.
+        let walls_pressed: Vec<f64> = unwrapped_vertices
+            .par_iter()
+            .map(|&(k, p)| wall_pressed(k, &p))
+            .collect();
         let (mut lost, mut room) = (vec![0.0f64; rows * cols], vec![0.0f64; rows * cols]);
-        for (k, p) in placed() {
+        for ((k, p), &pressed) in placed().zip(&walls_pressed) {
             if p.column_pressed > 0.0 {
                 lost[cell(&p)] += p.own_compression * (self.area[k] * self.up[k]) as f64;
             }
-            let pressed = wall_pressed(k, &p);
             if pressed > 0.0 {
                 let eta = eta(heights[k] as f64, self.top(k));
                 room[cell(&p)] += pressed * shape(eta) * (self.area[k] * self.slope[k]) as f64;
@@ -293,9 +305,9 @@ impl LugColumns {
             .collect();
         filter(&mut scale, rows, cols, reach);
         placed()
-            .map(|(k, p)| {
+            .zip(walls_pressed)
+            .map(|((k, p), pressed)| {
                 // Rubber on the obstacle is held there (friction): it does not bulge.
-                let pressed = wall_pressed(k, &p);
                 if pressed > 0.0 && p.own_compression == 0.0 {
                     scale[cell(&p)].min(MAX_SCALE)
                         * pressed
