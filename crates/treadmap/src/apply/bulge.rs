@@ -17,9 +17,9 @@
 //!   `δ` is its column's, or the tread's mean [`BEHIND_WALL_MM`] behind it where that is
 //!   more (a wall beside a cleat's edge, whose own column is barely pressed);
 //! - `scale` keeps the volume: what the obstacle took from the tops is shared among the
-//!   pressed walls within [`BULGE_REACH_MM`] in proportion to the room a unit bulge of each
-//!   would take (about a lug's half-width: the lost volume of a top comes out of the walls
-//!   round it, not out of a lug further on), up to [`MAX_SCALE`].
+//!   walls with pressed rubber behind them within [`BULGE_REACH_MM`] in proportion to the
+//!   room a unit bulge of each would take (about a lug's half-width: the lost volume of a top
+//!   comes out of the walls round it, not out of a lug further on), up to [`MAX_SCALE`].
 //!
 //! The column's own shortening below its top (a vertex at η moving down by η δ) was tried and
 //! left out: on the synthetic suites the shell's RMS was 0.01–0.02 mm worse with it under the
@@ -223,7 +223,7 @@ impl LugColumns {
         );
         let cols = lattice(pressed.1 + margin, u0) + 1 - first_col;
         let rows = lattice(pressed.3 + margin, v0) + 1 - first_row;
-        // The grid's cell of a vertex inside it (every pressed vertex is).
+        // Whether a vertex lies in the grid (every pressed vertex does), and its cell there.
         let inside = |p: &PressedVertex| {
             let (c, r) = ((p.u - u0) / CELL_MM, (p.v - v0) / CELL_MM);
             let (c0, r0) = (first_col as f64, first_row as f64);
@@ -253,7 +253,7 @@ impl LugColumns {
             || filter(&mut pressed_area, rows, cols, behind_reach),
             || filter(&mut area, rows, cols, behind_reach),
         );
-        let pressed_round = |p: &PressedVertex| {
+        let mean_pressed_at = |p: &PressedVertex| {
             if !inside(p) {
                 return 0.0;
             }
@@ -272,7 +272,7 @@ impl LugColumns {
                     v: p.v - BEHIND_WALL_MM * b,
                     ..*p
                 };
-                p.column_pressed.max(pressed_round(&behind))
+                p.column_pressed.max(mean_pressed_at(&behind))
             }
             None => 0.0,
         };
