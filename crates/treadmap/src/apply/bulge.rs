@@ -484,6 +484,18 @@ mod tests {
             .collect()
     }
 
+    /// The volume the tops of `vertices` lost and the volume their walls' `bulge` gives back
+    /// (mm³).
+    fn volumes(lugs: &LugColumns, vertices: &[(u32, PressedVertex)], bulge: &[f64]) -> (f64, f64) {
+        let lost = (0..vertices.len())
+            .map(|k| vertices[k].1.own_compression * (lugs.area[k] * lugs.up[k]) as f64)
+            .sum();
+        let bulged = (0..vertices.len())
+            .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
+            .sum();
+        (lost, bulged)
+    }
+
     #[test]
     fn a_lug_across_the_charts_seam_bulges_as_anywhere_else() {
         // The block centred on u = 0: half of it at u just below the circumference.
@@ -520,12 +532,7 @@ mod tests {
         let heights: Vec<f32> = uvh.iter().map(|p| p[2] as f32).collect();
         let vertices = pressed_top(&lugs, &uvh, base + height, delta);
         let bulge = lugs.bulges(&heights, &vertices);
-        let lost: f64 = (0..uvh.len())
-            .map(|k| vertices[k].1.own_compression * (lugs.area[k] * lugs.up[k]) as f64)
-            .sum();
-        let bulged: f64 = (0..uvh.len())
-            .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
-            .sum();
+        let (lost, bulged) = volumes(&lugs, &vertices, &bulge);
         assert!(
             (lost - side * side * delta).abs() < 0.05 * lost,
             "lost {lost}"
@@ -567,12 +574,7 @@ mod tests {
             })
             .collect();
         let bulge = lugs.bulges(&heights, &vertices);
-        let lost: f64 = (0..uvh.len())
-            .map(|k| vertices[k].1.own_compression * (lugs.area[k] * lugs.up[k]) as f64)
-            .sum();
-        let bulged: f64 = (0..uvh.len())
-            .map(|k| bulge[k] * (lugs.area[k] * lugs.slope[k]) as f64)
-            .sum();
+        let (lost, bulged) = volumes(&lugs, &vertices, &bulge);
         assert!(
             (bulged - lost).abs() < 0.02 * lost,
             "bulged {bulged} of {lost}"
