@@ -865,7 +865,6 @@ impl SurfaceRefiner {
             // The normal equations summed chunk by chunk in parallel, then the chunks in
             // order: the same sums whichever thread took which chunk.
             let [j0, j1, j2] = &self.jacobian;
-            self.chunk_sums.clear();
             self.residual
                 .par_chunks(REFINE_CHUNK)
                 .zip(j0.par_chunks(REFINE_CHUNK))
