@@ -53,6 +53,12 @@ const NOISE_QUANTILE: f64 = 0.25;
 const NOISE_QUANTILE_Z: f64 = -0.674_5;
 /// Least share of a window measured for its fit to count in the noise estimate.
 const NOISE_MIN_WINDOW_SHARE: f64 = 0.75;
+/// Quantile of the scattered points' window counts taken as a smooth window's count. With
+/// the median, the windows kept on a passenger tyre's reference (4 mm lateral grooves,
+/// sipes; median count 48 against 17 on its faces and sidewalls) nearly all held a wall, and
+/// its 0.2 mm scan noise read 0.56 mm; the suv's 0.26, the agri's 0.23. With this quantile
+/// all three read 0.21.
+const SMOOTH_WINDOW_COUNT_QUANTILE: f64 = 0.25;
 /// Coefficients of a quadratic in two variables.
 const QUADRATIC_TERMS: usize = 6;
 /// The plane-against-quadratic statistic (χ² with 3 degrees of freedom on flat tread) up to
@@ -553,8 +559,10 @@ pub fn denoise_scattered(
             }
         }));
     };
-    // The noise from windows as full as most are: walls, steep in the chart, crowd points
-    // into a window, and a window with many of them is no measure of the noise.
+    // The noise from windows as full as those on smooth surface: walls, steep in the chart,
+    // crowd points into a window, and a window with many of them is no measure of the noise.
+    // On a tread of small blocks most windows hold a wall, so the count of a smooth one is a
+    // low quantile of the counts, not their median (see [`SMOOTH_WINDOW_COUNT_QUANTILE`]).
     let sampled: Vec<(usize, Option<f64>)> = usable
         .par_iter()
         .step_by(NOISE_STRIDE * NOISE_STRIDE)
@@ -567,8 +575,8 @@ pub fn denoise_scattered(
     if counts.is_empty() {
         return None;
     }
-    let mid = counts.len() / 2;
-    let typical = *counts.select_nth_unstable(mid).1 as f64;
+    let at = ((SMOOTH_WINDOW_COUNT_QUANTILE * counts.len() as f64) as usize).min(counts.len() - 1);
+    let typical = *counts.select_nth_unstable(at).1 as f64;
     let spreads: Vec<f64> = sampled
         .iter()
         .filter(|(count, _)| {
@@ -793,6 +801,56 @@ mod tests {
             wall_after <= wall_before * 1.05,
             "{wall_before} → {wall_after}"
         );
+    }
+
+    #[test]
+    fn a_tread_of_small_blocks_does_not_raise_the_noise() {
+        // A mesh's vertices over the chart: a smooth band (a sidewall) beside narrow blocks
+        // 8 mm high, 5 mm wide at 8 mm pitch, whose steep walls put a column of vertices into
+        // a strip 0.6 mm wide. Every window over the blocks holds a wall, and they are two
+        // thirds of the windows (a passenger tyre's reference in the camera's view: a third
+        // on its sidewalls): the noise must still be read on smooth surface.
+        const PITCH: f64 = 8.0;
+        const TOP: f64 = 5.0;
+        const HEIGHT: f64 = 8.0;
+        const WALL_MM: f64 = 0.6;
+        const BAND_MM: f64 = 30.0;
+        let mut rng = ChaCha8Rng::seed_from_u64(31);
+        let noise = Normal::new(0.0, 0.12).unwrap();
+        let block = |x: f64| {
+            if x.rem_euclid(PITCH) < TOP {
+                HEIGHT
+            } else {
+                0.0
+            }
+        };
+        let mut positions = Vec::new();
+        let mut values = Vec::new();
+        for j in 0..50 {
+            for i in 0..55 {
+                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let truth = if y < BAND_MM { 0.02 * x } else { block(x) };
+                positions.push([x, y]);
+                values.push(truth + noise.sample(&mut rng));
+            }
+        }
+        for j in 0..22 {
+            let y = BAND_MM + 1.0 + j as f64 * 1.1;
+            for pitch in 0..8 {
+                for (edge, falling) in [(TOP, true), (PITCH, false)] {
+                    for k in 1..5 {
+                        let t = k as f64 / 5.0;
+                        let x = pitch as f64 * PITCH + edge + t * WALL_MM;
+                        let truth = HEIGHT * if falling { 1.0 - t } else { t };
+                        positions.push([x, y + rng.random::<f64>() * 0.5]);
+                        values.push(truth + noise.sample(&mut rng));
+                    }
+                }
+            }
+        }
+        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM, None).unwrap();
+        assert!((summary.noise_mm - 0.12).abs() < 0.03, "{summary:?}");
     }
 
     #[test]
