@@ -14,7 +14,13 @@ const CASE_FILES: [&str; 5] = [
     "outer_truth.ply",
     "truth.json",
 ];
-const REFERENCE_FILES: [&str; 4] = ["inner.ply", "outer.ply", "tags.csv", "truth.json"];
+const REFERENCE_FILES: [&str; 5] = [
+    "inner.ply",
+    "outer.ply",
+    "tags.csv",
+    "truth.json",
+    "tyre.json",
+];
 
 /// Small, fast settings.
 fn fast(dir: &Path, out: &str, seed: &str, extra: &[&str]) -> common::Output {
@@ -186,12 +192,135 @@ fn the_same_seed_gives_the_same_bytes() {
     let a = files(&dir.path().join("a"));
     let b = files(&dir.path().join("b"));
     let c = files(&dir.path().join("c"));
-    // 4 reference files, 5 per case and the two loaded cases' obstacle.ply.
-    assert_eq!(a.len(), 21);
+    // 5 reference files, 5 per case and the two loaded cases' obstacle.ply.
+    assert_eq!(a.len(), 22);
     for (name, bytes) in &a {
         assert!(b.get(name) == Some(bytes), "{name} differs between runs");
     }
     assert_ne!(a["plate_20/inner.ply"], c["plate_20/inner.ply"]);
+}
+
+#[test]
+fn the_tyre_json_written_gives_the_same_tyre_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let built_in = fast(dir.path(), "a", "3", &[]);
+    assert_eq!(built_in.code, 0, "{}", built_in.stderr);
+    let spec: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("a/reference/tyre.json")).unwrap())
+            .unwrap();
+    assert_eq!(spec["name"], "suv");
+    assert_eq!(spec["tread"]["kind"], "blocks");
+    let args = [
+        "synth",
+        "--tyre-spec",
+        "a/reference/tyre.json",
+        "--scenarios",
+        "none,plate:20,long-cleat:15:40",
+        "--out",
+        "b",
+        "--seed",
+        "3",
+        "--coarse",
+        "--resolution",
+        "6",
+        "--points",
+        "4000",
+    ];
+    let from_file = treadmap(&args, dir.path());
+    assert_eq!(from_file.code, 0, "{}", from_file.stderr);
+    let (a, b) = (files(&dir.path().join("a")), files(&dir.path().join("b")));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (name, bytes) in &a {
+        assert!(b[name] == *bytes, "{name} differs");
+    }
+}
+
+#[test]
+fn bad_tyre_specs_fail_cleanly_and_leave_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let built_in = fast(dir.path(), "a", "1", &[]);
+    assert_eq!(built_in.code, 0, "{}", built_in.stderr);
+    let text = std::fs::read_to_string(dir.path().join("a/reference/tyre.json")).unwrap();
+    let spec: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let edited = |edit: &dyn Fn(&mut serde_json::Value)| {
+        let mut s = spec.clone();
+        edit(&mut s);
+        serde_json::to_string(&s).unwrap()
+    };
+    let cases = [
+        (
+            "cut.json",
+            text[..text.len() / 2].to_string(),
+            "not a tyre spec",
+        ),
+        (
+            "typo.json",
+            text.replace("\"crown_mm\"", "\"crwn_mm\""),
+            "unknown field `crwn_mm`",
+        ),
+        (
+            "metres.json",
+            edited(&|s| s["profile"]["centreline_radius_mm"] = 0.379.into()),
+            "outside 50–3000 mm",
+        ),
+        (
+            "soft.json",
+            edited(&|s| s["carcass"]["bending_modulus_mpa"] = 0.0.into()),
+            "carcass: bending modulus must be positive",
+        ),
+        (
+            "blind.json",
+            edited(&|s| s["camera_half_width_mm"] = (-1.0).into()),
+            "camera: half width",
+        ),
+        (
+            "thick.json",
+            edited(&|s| s["thickness"]["crown_mm"] = 1e9.into()),
+            "at most 25 % of the radius",
+        ),
+    ];
+    for (name, content, needle) in cases {
+        std::fs::write(dir.path().join(name), content).unwrap();
+        let run = treadmap(
+            &[
+                "synth",
+                "--tyre-spec",
+                name,
+                "--scenarios",
+                "plate:20",
+                "--coarse",
+                "--out",
+                "x",
+            ],
+            dir.path(),
+        );
+        assert_clean_failure(&run, name, needle);
+        assert!(!dir.path().join("x").exists(), "{name}");
+    }
+    let missing = treadmap(
+        &[
+            "synth",
+            "--tyre-spec",
+            "none.json",
+            "--scenarios",
+            "none",
+            "--out",
+            "x",
+        ],
+        dir.path(),
+    );
+    assert_clean_failure(&missing, "none.json", "cannot read");
+    // One tyre, not two, and not none: usage errors.
+    for tyre in [
+        &["--tyre", "suv", "--tyre-spec", "a/reference/tyre.json"][..],
+        &[],
+    ] {
+        let mut args = vec!["synth", "--scenarios", "none", "--out", "x"];
+        args.extend_from_slice(tyre);
+        let run = treadmap(&args, dir.path());
+        assert_eq!(run.code, 2, "{tyre:?}: {}", run.stderr);
+    }
+    assert!(!dir.path().join("x").exists());
 }
 
 #[test]

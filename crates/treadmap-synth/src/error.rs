@@ -16,6 +16,8 @@ pub enum SpecError {
     Tags(String),
     #[error("carcass: {0}")]
     Carcass(String),
+    #[error("camera: {0}")]
+    Camera(String),
 }
 
 /// A scenario item that is not `none`, `plate:D`, `point:D`, `long-cleat:D[:OFFSET]` or

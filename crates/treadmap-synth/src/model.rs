@@ -30,6 +30,12 @@ use treadmap::{Point, Vector};
 /// Largest thickness over a concave arc, as a fraction of its radius: keeps the outer
 /// surface regular where the normals converge.
 const MAX_CONCAVE_THICKNESS_FRACTION: f64 = 0.85;
+/// Centreline radii accepted (mm): wheels from 10 cm to 6 m across (beyond the largest
+/// mining tyres), so that a size in metres or micrometres is refused before the meshes are
+/// sized from it.
+const CENTRELINE_RADIUS_RANGE_MM: [f64; 2] = [50.0, 3000.0];
+/// Thickest rubber (carcass and tread together) as a share of the centreline radius.
+const MAX_RUBBER_FRACTION_OF_RADIUS: f64 = 0.25;
 
 /// A point of a surface with its unit normal (wheel frame).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -63,11 +69,62 @@ fn smootherstep(t: f64) -> f64 {
     t * t * t * (t * (6.0 * t - 15.0) + 10.0)
 }
 
+/// Every stiffness and factor of the carcass must be positive: the mechanical model divides
+/// by them.
+fn check_carcass(c: &crate::spec::CarcassSpec) -> Result<(), SpecError> {
+    for (name, value) in [
+        ("bending modulus", c.bending_modulus_mpa),
+        (
+            "crown circumferential factor",
+            c.crown_circumferential_factor,
+        ),
+        ("crown meridian factor", c.crown_meridian_factor),
+        ("bead stiffening", c.bead_stiffening),
+        ("crown membrane stiffness", c.crown_membrane_n_per_mm),
+        ("sidewall membrane stiffness", c.sidewall_membrane_n_per_mm),
+        ("crown shear stiffness", c.crown_shear_n_per_mm),
+        ("sidewall shear stiffness", c.sidewall_shear_n_per_mm),
+        (
+            "rubber compression modulus",
+            c.rubber_compression_modulus_mpa,
+        ),
+    ] {
+        if !(value.is_finite() && value > 0.0) {
+            return Err(SpecError::Carcass(format!(
+                "{name} must be positive, got {value}"
+            )));
+        }
+    }
+    Ok(())
+}
+
 impl TyreModel {
     pub fn new(spec: &TyreSpec) -> Result<TyreModel, SpecError> {
+        let radius = spec.profile.centreline_radius_mm;
+        let [least, most] = CENTRELINE_RADIUS_RANGE_MM;
+        if !(least..=most).contains(&radius) {
+            return Err(SpecError::Profile(format!(
+                "centreline radius {radius} mm is outside {least}–{most} mm (lengths are in mm)"
+            )));
+        }
         let profile = MeridianProfile::new(&spec.profile)?;
         let pattern = TreadPattern::new(&spec.tread)?;
         let th = &spec.thickness;
+        let thickest = th.crown_mm.max(th.sidewall_mm).max(th.bead_mm) + pattern.max_height();
+        if thickest.is_nan() || thickest > MAX_RUBBER_FRACTION_OF_RADIUS * radius {
+            return Err(SpecError::Thickness(format!(
+                "rubber up to {thickest} mm thick on a centreline radius of {radius} mm: at most \
+{:.0} % of the radius",
+                100.0 * MAX_RUBBER_FRACTION_OF_RADIUS
+            )));
+        }
+        check_carcass(&spec.carcass)?;
+        if !(spec.camera_half_width_mm.is_finite() && spec.camera_half_width_mm > 0.0) {
+            return Err(SpecError::Camera(format!(
+                "half width {} must be a positive length",
+                spec.camera_half_width_mm
+            )));
+        }
         let half = profile.half_length();
         let [a, b] = th.crown_to_sidewall_mm;
         if !(0.0 <= a && a <= b && b <= th.bead_ramp_start_mm && th.bead_ramp_start_mm < half) {

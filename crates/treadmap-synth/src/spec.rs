@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 
 /// A complete tyre description.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TyreSpec {
     /// Short name used in file names and `truth.json` (`agri`, `suv`).
     pub name: String,
@@ -25,6 +26,7 @@ pub struct TyreSpec {
 
 /// The inner meridian as an arc chain (see [`crate::profile`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ProfileSpec {
     /// Radius of the inner surface on the centre plane.
     pub centreline_radius_mm: f64,
@@ -49,6 +51,7 @@ pub struct ProfileSpec {
 
 /// Rubber thickness along the inner normal, without the tread pattern.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ThicknessSpec {
     /// Carcass and undertread under the tread (base of the lugs or grooves).
     pub crown_mm: f64,
@@ -66,6 +69,7 @@ pub struct ThicknessSpec {
 
 /// How the tread walls are shaped (both lugs and grooves).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct WallSpec {
     /// Draft: angle of the wall from the surface normal (walls are never vertical).
     pub draft_deg: f64,
@@ -87,6 +91,7 @@ pub enum TreadSpec {
 /// The pattern is drawn in a plane `(x, v)` with `x = (θ − phase)·pattern_radius` (arc
 /// length round the tread) and `v` the chart coordinate across it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct ChevronSpec {
     pub pattern_radius_mm: f64,
     pub lugs_per_side: u32,
@@ -104,6 +109,7 @@ pub struct ChevronSpec {
 /// All-terrain blocks: circumferential grooves split the tread into rows, inclined lateral
 /// grooves split rows into blocks, and some blocks carry a sipe.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct BlockSpec {
     pub pattern_radius_mm: f64,
     pub pitches: u32,
@@ -122,12 +128,14 @@ pub struct BlockSpec {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct GrooveSpec {
     pub centre_mm: f64,
     pub width_mm: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct RowSpec {
     /// Angle of the lateral grooves from the axial direction.
     pub lateral_angle_deg: f64,
@@ -141,6 +149,7 @@ pub struct RowSpec {
 /// A sipe: a narrow closed slot across the middle of a block, parallel to its lateral
 /// grooves.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SipeSpec {
     pub width_mm: f64,
     pub depth_mm: f64,
@@ -150,6 +159,7 @@ pub struct SipeSpec {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct TagSpec {
     /// Wanted spacing along the inner centreline; the real spacing divides the circumference.
     pub spacing_mm: f64,
@@ -160,6 +170,7 @@ pub struct TagSpec {
 /// Stiffness of the carcass shell and the tread rubber for the mechanical model (a radial
 /// carcass: meridians inextensible, hoop stiffness from the belt under the tread only).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct CarcassSpec {
     /// Effective bending modulus: bending stiffness is `E·h³/12` with `h` the local rubber
     /// thickness without tread (MPa).

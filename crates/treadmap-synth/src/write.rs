@@ -27,6 +27,9 @@ use treadmap_io::{
 pub const REFERENCE_FOLDER: &str = "reference";
 /// A loaded case's obstacle as a mesh (camera frame).
 pub const OBSTACLE_FILE: &str = "obstacle.ply";
+/// The tyre's description in the reference folder: what `synth --tyre-spec` reads back, so a
+/// built-in tyre's is where another tyre starts from.
+pub const TYRE_SPEC_FILE: &str = "tyre.json";
 
 fn scan_options(comment: String) -> WriteOptions {
     WriteOptions {
@@ -155,7 +158,14 @@ pub fn write_suite(
                 let reference = generate_reference(model, &options.reference, seed)?;
                 let dir = stage.path(REFERENCE_FOLDER);
                 write_reference(&dir, &reference)?;
-                let mut files = vec!["inner.ply", "outer.ply", "tags.csv", "truth.json"];
+                json(&dir.join(TYRE_SPEC_FILE), model.spec())?;
+                let mut files = vec![
+                    "inner.ply",
+                    "outer.ply",
+                    "tags.csv",
+                    "truth.json",
+                    TYRE_SPEC_FILE,
+                ];
                 if pictures {
                     crate::render::reference_pictures(model, &reference, &dir)?;
                     files.extend(["tread_map.png", "tread_below.png"]);

@@ -18,10 +18,15 @@ enum Tyre {
 }
 
 #[derive(Args)]
+#[command(group(clap::ArgGroup::new("which_tyre").required(true).args(["tyre", "tyre_spec"])))]
 pub struct SynthArgs {
-    /// Which tyre.
+    /// Which built-in tyre.
     #[arg(long, value_enum)]
-    tyre: Tyre,
+    tyre: Option<Tyre>,
+    /// Any other tyre, described in JSON with the fields of the `reference/tyre.json` that
+    /// every run writes (edit a built-in tyre's to start).
+    #[arg(long, value_name = "FILE.json")]
+    tyre_spec: Option<PathBuf>,
     /// Load cases, comma-separated: none, plate:D, point:D, long-cleat:D[:OFFSET],
     /// lat-cleat:D (D deflection in mm, OFFSET lateral offset in mm).
     #[arg(long, value_parser = parse_scenarios)]
@@ -115,6 +120,14 @@ fn non_negative(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A tyre described in JSON (see [`TyreSpec`]); unknown fields are refused, so that a
+/// misspelt one is not silently left at nothing.
+fn read_tyre_spec(path: &std::path::Path) -> Result<TyreSpec> {
+    let name = path.display();
+    let text = std::fs::read_to_string(path).with_context(|| format!("{name}: cannot read"))?;
+    serde_json::from_str(&text).with_context(|| format!("{name}: not a tyre spec"))
+}
+
 /// The options the arguments ask for (validated by the library before any work).
 fn options(args: &SynthArgs) -> SynthOptions {
     let mut o = if args.coarse {
@@ -163,11 +176,22 @@ fn options(args: &SynthArgs) -> SynthOptions {
 
 pub fn run(args: SynthArgs) -> Result<()> {
     let start = Instant::now();
-    let spec = match args.tyre {
-        Tyre::Agri => TyreSpec::agri(),
-        Tyre::Suv => TyreSpec::suv(),
+    let (spec, model) = match (&args.tyre_spec, args.tyre) {
+        (Some(path), _) => {
+            let spec = read_tyre_spec(path)?;
+            let model = TyreModel::new(&spec).with_context(|| path.display().to_string())?;
+            (spec, model)
+        }
+        (None, Some(tyre)) => {
+            let spec = match tyre {
+                Tyre::Agri => TyreSpec::agri(),
+                Tyre::Suv => TyreSpec::suv(),
+            };
+            let model = TyreModel::new(&spec).context("built-in tyre")?;
+            (spec, model)
+        }
+        (None, None) => unreachable!("clap requires --tyre or --tyre-spec"),
     };
-    let model = TyreModel::new(&spec).context("built-in tyre")?;
     let options = options(&args);
     options.validate()?;
     let summaries = treadmap_synth::write::write_suite(
