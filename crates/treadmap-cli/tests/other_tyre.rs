@@ -14,8 +14,12 @@ use common::treadmap;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
+fn tyres_folder() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../treadmap-synth/tyres")
+}
+
 fn passenger_spec() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../treadmap-synth/tyres/passenger.json")
+    tyres_folder().join("passenger.json")
 }
 
 fn run(dir: &Path, args: &[&str]) -> String {
@@ -117,4 +121,37 @@ fn a_passenger_tyre_from_a_spec_file_is_estimated_within_the_issue_s_bounds() {
         constant.1 > 5.0 * map.1,
         "constant {constant:?}, map {map:?}"
     );
+}
+
+#[test]
+fn every_tyre_spec_in_the_repository_builds() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut specs: Vec<PathBuf> = std::fs::read_dir(tyres_folder())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "json"))
+        .collect();
+    specs.sort();
+    assert!(specs.len() >= 2, "{specs:?}");
+    for spec in &specs {
+        let name = spec.file_stem().unwrap().to_str().unwrap();
+        let wrote = run(
+            dir.path(),
+            &[
+                "synth",
+                "--tyre-spec",
+                spec.to_str().unwrap(),
+                "--coarse",
+                "--resolution",
+                "8",
+                "--points",
+                "2000",
+                "--scenarios",
+                "plate:10",
+                "--out",
+                name,
+            ],
+        );
+        assert!(wrote.contains(name), "{wrote}");
+    }
 }
