@@ -803,6 +803,28 @@ mod tests {
         );
     }
 
+    /// Points jittered about a 1.1 mm lattice of `cols` × `rows` (a mesh's vertices, about
+    /// one per 1.2 mm²), each valued `surface` there plus `noise`; drawn point by point, x, y,
+    /// then the noise.
+    fn jittered(
+        rng: &mut ChaCha8Rng,
+        cols: usize,
+        rows: usize,
+        noise: &Normal<f64>,
+        surface: impl Fn(f64, f64) -> f64,
+    ) -> (Vec<[f64; 2]>, Vec<f64>) {
+        let (mut positions, mut values) = (Vec::new(), Vec::new());
+        for j in 0..rows {
+            for i in 0..cols {
+                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
+                positions.push([x, y]);
+                values.push(surface(x, y) + noise.sample(rng));
+            }
+        }
+        (positions, values)
+    }
+
     #[test]
     fn a_tread_of_small_blocks_does_not_raise_the_noise() {
         // A mesh's vertices over the chart: a smooth band (a sidewall) beside narrow blocks
@@ -824,17 +846,9 @@ mod tests {
                 0.0
             }
         };
-        let mut positions = Vec::new();
-        let mut values = Vec::new();
-        for j in 0..50 {
-            for i in 0..55 {
-                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
-                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
-                let truth = if y < BAND_MM { 0.02 * x } else { block(x) };
-                positions.push([x, y]);
-                values.push(truth + noise.sample(&mut rng));
-            }
-        }
+        let (mut positions, mut values) = jittered(&mut rng, 55, 50, &noise, |x, y| {
+            if y < BAND_MM { 0.02 * x } else { block(x) }
+        });
         for j in 0..22 {
             let y = BAND_MM + 1.0 + j as f64 * 1.1;
             for pitch in 0..8 {
@@ -860,17 +874,9 @@ mod tests {
         const PERIOD: f64 = 66.0;
         let mut rng = ChaCha8Rng::seed_from_u64(29);
         let noise = Normal::new(0.0, 0.12).unwrap();
-        let mut positions = Vec::new();
-        let mut values = Vec::new();
-        for j in 0..30 {
-            for i in 0..60 {
-                let x = i as f64 * 1.1 + rng.random::<f64>() * 0.8;
-                let y = j as f64 * 1.1 + rng.random::<f64>() * 0.8;
-                let across_seam = if x > PERIOD / 2.0 { x - PERIOD } else { x };
-                positions.push([x, y]);
-                values.push(lug(across_seam) + noise.sample(&mut rng));
-            }
-        }
+        let (positions, values) = jittered(&mut rng, 60, 30, &noise, |x, _| {
+            lug(if x > PERIOD / 2.0 { x - PERIOD } else { x })
+        });
         let shifted: Vec<[f64; 2]> = positions
             .iter()
             .map(|[x, y]| [(x + PERIOD / 2.0).rem_euclid(PERIOD), *y])
