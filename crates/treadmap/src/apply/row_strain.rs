@@ -21,8 +21,8 @@
 //! middle turns the sections there too, by ±2.6 mm along u at the shoulders of the synthetic
 //! suv at long-cleat:30:60 (opposite at the two ends of the view), and anchored at the
 //! contact the shell method's RMS there went 0.637 → 0.399 mm. With a map baked on
-//! the neutral surface (`--neutral-offset`) the centreline's strain is the neutral surface's
-//! and the rows are measured on the inner nodes: close, not exact.
+//! the neutral surface (`--neutral-offset`) the centreline's strain is the neutral surface's,
+//! and the rows are measured there too, the reference's and the frame's alike.
 
 use super::deformed_chart::DeformedChart;
 use crate::bake::ThicknessMap;
@@ -62,24 +62,40 @@ pub struct RowsMoved {
     pub anchor_station: Option<usize>,
 }
 
-/// The reference inner surface's length from each map station to the next, per node column
-/// (mm), station-major: `[i * columns + j]` is the row `j`'s length from station `i` to
-/// `i + 1` (periodic). Where the map has no surface there, the column's mean.
+/// The reference's length from each map station to the next, per node column (mm),
+/// station-major: `[i * columns + j]` is the row `j`'s length from station `i` to `i + 1`
+/// (periodic). Where the map has no surface there, the column's mean. Measured on the surface
+/// the map's arc lengths were: the inner surface, or the neutral surface `neutral_offset_mm`
+/// outside it.
 #[derive(Clone, Debug, Default)]
 pub struct ReferenceRowLengths {
     by_station: Vec<f32>,
     columns: usize,
+    neutral_offset_mm: f64,
 }
 
 impl ReferenceRowLengths {
     pub fn of_map(map: &ThicknessMap) -> ReferenceRowLengths {
         let grid = map.info.grid;
         let (stations, columns) = (grid.n_u, grid.n_v);
+        let neutral_offset_mm = map.info.neutral_offset_mm;
+        let normals = if neutral_offset_mm != 0.0 {
+            map.inner_normals()
+        } else {
+            Vec::new()
+        };
+        let measured_at = |i: usize, j: usize| {
+            let p = map.inner_at(i, j)?;
+            Some(match normals.get(grid.index(i, j)) {
+                Some(Some(n)) => p + n * neutral_offset_mm,
+                _ => p,
+            })
+        };
         let mut by_station: Vec<f32> = (0..stations * columns)
             .into_par_iter()
             .map(|k| {
                 let (i, j) = (k / columns, k % columns);
-                match (map.inner_at(i, j), map.inner_at((i + 1) % stations, j)) {
+                match (measured_at(i, j), measured_at((i + 1) % stations, j)) {
                     (Some(a), Some(b)) => (b - a).norm() as f32,
                     _ => f32::NAN,
                 }
@@ -105,6 +121,7 @@ impl ReferenceRowLengths {
         ReferenceRowLengths {
             by_station,
             columns,
+            neutral_offset_mm,
         }
     }
 
@@ -222,12 +239,16 @@ pub struct RowStrain {
     /// One column's measured nodes, for the columns that borrow their anchor.
     borrowing: BlockScratch,
     stretch: Vec<f64>,
+    /// The chart's nodes on the neutral surface, for a map whose arc lengths are measured
+    /// there.
+    neutral: Vec<Point>,
     positions: Vec<Point>,
     normals: Vec<Vector>,
 }
 
 /// What the first pass reads of the chart.
 struct ChartNodes<'a> {
+    /// Where the rows are measured: the nodes, or their points on the neutral surface.
     positions: &'a [Point],
     valid: &'a [bool],
     bridged: &'a [bool],
@@ -269,10 +290,26 @@ impl RowStrain {
             RowAnchor::Contact => contact_station(&chart.station_rho),
             RowAnchor::Ends => None,
         };
+        // The rows are measured on the surface the centreline's stretch was: with a map baked
+        // on the neutral surface, the inner surface's rows stretch where the carcass bends
+        // (by −c·Δκ) and the centreline's do not. Measured on the inner nodes against that
+        // stretch, the suv's shoulder rows at plate:40 were laid out ±0.8 mm along u.
+        let c = reference.neutral_offset_mm;
+        let measured_at = if c != 0.0 {
+            self.neutral.resize(n, Point::origin());
+            self.neutral
+                .par_iter_mut()
+                .zip(chart.positions.par_iter())
+                .zip(chart.normals.par_iter())
+                .for_each(|((q, p), normal)| *q = p + normal * c);
+            &self.neutral
+        } else {
+            &chart.positions
+        };
         // First pass, a block of columns at a time: where each measured node goes.
         self.sources.resize(n, RowSource::default());
         let nodes = ChartNodes {
-            positions: &chart.positions,
+            positions: measured_at,
             valid: &chart.valid,
             bridged: &chart.bridged,
             beyond_hole: &chart.beyond_hole,
@@ -744,6 +781,60 @@ fn contact_station(station_rho: &[f64]) -> Option<usize> {
 mod tests {
     use super::*;
 
+    /// A liner that is a torus (tube radius `LINER_MM` round a circle of radius `CENTRE_MM`)
+    /// under a ring 10 mm thick, baked with its arc lengths on the surface `NEUTRAL_MM`
+    /// outside: each row's reference lengths round the tyre add up to the neutral surface's
+    /// circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one. (Station by
+    /// station they do not: the mesh is a polyhedron of 1° facets, whose normals turn at the
+    /// facets' edges.)
+    #[test]
+    fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
+        use crate::bake::{BakeInput, BakeParams, bake};
+        use crate::chart::testkit::{circle_profile, revolve, ring_tags};
+        use std::f64::consts::{PI, TAU};
+        const CENTRE_MM: f64 = 300.0;
+        const LINER_MM: f64 = 120.0;
+        const NEUTRAL_MM: f64 = 3.0;
+        const RING_MM: f64 = 10.0;
+        let profile = circle_profile(CENTRE_MM, LINER_MM, 0.6 * PI, 240);
+        let inner = revolve(&profile, 360, 0.0, false, |_, _| 0.0);
+        let ring: Vec<_> = profile
+            .iter()
+            .filter(|p| p.arc.abs() <= LINER_MM * 0.5 * PI)
+            .copied()
+            .collect();
+        let outer = revolve(&ring, 360, 0.0, true, |_, _| RING_MM);
+        let tags = ring_tags(CENTRE_MM + LINER_MM, 48, 0.0, &[]);
+        let mut params = BakeParams::default();
+        params.chart.neutral_offset_mm = NEUTRAL_MM;
+        let input = BakeInput {
+            inner: &inner,
+            outer: &outer,
+            tags: &tags,
+        };
+        let map = bake(input, &params).expect("bake").map;
+        let rows = ReferenceRowLengths::of_map(&map);
+        let g = map.grid();
+        let (mut worst, mut checked) = (0.0f64, 0);
+        for j in 0..g.n_v {
+            // v is arc length on the neutral surface: ψ = v / (a + c).
+            let psi = g.v(j) / (LINER_MM + NEUTRAL_MM);
+            if psi.abs() > 0.5 * PI || (0..g.n_u).any(|i| map.inner_at(i, j).is_none()) {
+                continue;
+            }
+            let round: f64 = (0..g.n_u).map(|i| rows.at(i, j)).sum();
+            let neutral = TAU * (CENTRE_MM + (LINER_MM + NEUTRAL_MM) * psi.cos());
+            worst = worst.max((round - neutral).abs());
+            checked += 1;
+        }
+        assert!(checked > 300, "{checked} rows");
+        // The inner circle's is 2π·c·cos ψ ≥ 0 shorter: 18.8 mm on the crown.
+        assert!(
+            worst < 0.1,
+            "worst {worst} mm off the neutral surface's circle"
+        );
+    }
+
     /// One column's sources the obvious way: its measured nodes `node(r)`, their chord
     /// lengths summed, the model's steps `step(r)` summed from the first measured node.
     fn column_sources(
@@ -821,6 +912,7 @@ mod tests {
                 .map(|_| rng.random_range(0.8..1.2))
                 .collect(),
             columns,
+            neutral_offset_mm: 0.0,
         };
         let nodes = ChartNodes {
             positions: &positions,
@@ -940,6 +1032,7 @@ mod tests {
                 reference: ReferenceRowLengths {
                     by_station: vec![1.2; stations * columns],
                     columns,
+                    neutral_offset_mm: 0.0,
                 },
             }
         }

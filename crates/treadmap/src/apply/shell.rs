@@ -112,46 +112,6 @@ impl ByColumn {
     }
 }
 
-/// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
-/// u, one-sided at the ends of v and at holes). t_u spans the columns the bake's normals
-/// spanned ([`ChartGrid::u_tangent_reach`]): a height h over a normal tilted by the sections'
-/// noise would move a wall vertex along the wall by h times the tilt.
-fn grid_normals(map: &ThicknessMap) -> Vec<Option<Vector>> {
-    let grid = map.info.grid;
-    let reach = grid.u_tangent_reach(map.info.smoothing_mm);
-    (0..grid.len())
-        .into_par_iter()
-        .map(|k| {
-            let (i, j) = (k % grid.n_u, k / grid.n_u);
-            let here = map.inner_at(i, j)?;
-            let farthest = |forward: bool| {
-                (1..=reach)
-                    .map_while(|step| {
-                        let ii = if forward {
-                            (i + step) % grid.n_u
-                        } else {
-                            (i + grid.n_u - step % grid.n_u) % grid.n_u
-                        };
-                        map.inner_at(ii, j)
-                    })
-                    .last()
-            };
-            let (prev_i, next_i) = (farthest(false), farthest(true));
-            let prev_j = j.checked_sub(1).and_then(|j| map.inner_at(i, j));
-            let next_j = (j + 1 < grid.n_v).then(|| map.inner_at(i, j + 1)).flatten();
-            let diff = |a: Option<Point>, b: Option<Point>| match (a, b) {
-                (Some(a), Some(b)) => Some(b - a),
-                (Some(a), None) => Some(here - a),
-                (None, Some(b)) => Some(b - here),
-                (None, None) => None,
-            };
-            let n = diff(prev_i, next_i)?.cross(&diff(prev_j, next_j)?);
-            let len = n.norm();
-            (len > 0.0).then(|| n / len)
-        })
-        .collect()
-}
-
 /// Bilinear interpolation of four corner values (00, 10, 01, 11) at (s, t).
 #[inline]
 fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
@@ -304,7 +264,7 @@ impl ShellCoordinates {
             return Err(ShellError::NoFaces);
         }
         let grid = map.info.grid;
-        let normals = grid_normals(map);
+        let normals = map.inner_normals();
         let reference = Reference {
             map,
             normals: &normals,

@@ -2,6 +2,8 @@
 //! node is, so that `apply` can find the same nodes again.
 
 use crate::chart::{ChartGrid, NormalMode, SectionPole, TagChartPosition, nan_as_null};
+use crate::geometry::{Point, Vector};
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 /// Name written in every map's metadata; readers check it.
@@ -113,10 +115,53 @@ impl ThicknessMap {
     }
 
     /// The reference inner surface at column `i`, row `j` (wheel frame), if the chart has it.
-    pub fn inner_at(&self, i: usize, j: usize) -> Option<crate::geometry::Point> {
+    pub fn inner_at(&self, i: usize, j: usize) -> Option<Point> {
         let [x, y, z] = self.inner[self.info.grid.index(i, j)];
         x.is_finite()
-            .then(|| crate::geometry::Point::new(x as f64, y as f64, z as f64))
+            .then(|| Point::new(x as f64, y as f64, z as f64))
+    }
+
+    /// Unit normals of the reference node grid: t_u × t_v from central differences (periodic in
+    /// u, one-sided at the ends of v and at holes). t_u spans the columns the bake's normals
+    /// spanned ([`ChartGrid::u_tangent_reach`]): a height h over a normal tilted by the sections'
+    /// noise would move a wall vertex along the wall by h times the tilt. They point out of
+    /// the tyre, towards the tread (the side the map's thickness is measured on).
+    pub fn inner_normals(&self) -> Vec<Option<Vector>> {
+        let grid = self.info.grid;
+        let reach = grid.u_tangent_reach(self.info.smoothing_mm);
+        (0..grid.len())
+            .into_par_iter()
+            .map(|k| {
+                let (i, j) = (k % grid.n_u, k / grid.n_u);
+                let here = self.inner_at(i, j)?;
+                let farthest = |forward: bool| {
+                    (1..=reach)
+                        .map_while(|step| {
+                            let ii = if forward {
+                                (i + step) % grid.n_u
+                            } else {
+                                (i + grid.n_u - step % grid.n_u) % grid.n_u
+                            };
+                            self.inner_at(ii, j)
+                        })
+                        .last()
+                };
+                let (prev_i, next_i) = (farthest(false), farthest(true));
+                let prev_j = j.checked_sub(1).and_then(|j| self.inner_at(i, j));
+                let next_j = (j + 1 < grid.n_v)
+                    .then(|| self.inner_at(i, j + 1))
+                    .flatten();
+                let diff = |a: Option<Point>, b: Option<Point>| match (a, b) {
+                    (Some(a), Some(b)) => Some(b - a),
+                    (Some(a), None) => Some(here - a),
+                    (None, Some(b)) => Some(b - here),
+                    (None, None) => None,
+                };
+                let n = diff(prev_i, next_i)?.cross(&diff(prev_j, next_j)?);
+                let len = n.norm();
+                (len > 0.0).then(|| n / len)
+            })
+            .collect()
     }
 
     pub fn count(&self, status: CellStatus) -> usize {
