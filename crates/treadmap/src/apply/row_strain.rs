@@ -86,10 +86,12 @@ impl ReferenceRowLengths {
         };
         let measured_at = |i: usize, j: usize| {
             let p = map.inner_at(i, j)?;
-            Some(match normals.get(grid.index(i, j)) {
-                Some(Some(n)) => p + n * neutral_offset_mm,
-                _ => p,
-            })
+            if neutral_offset_mm == 0.0 {
+                return Some(p);
+            }
+            // A node without a normal has no point on the neutral surface: its two lengths
+            // take the column's mean, as a hole's do.
+            normals[grid.index(i, j)].map(|n| p + n * neutral_offset_mm)
         };
         let mut by_station: Vec<f32> = (0..stations * columns)
             .into_par_iter()
