@@ -75,10 +75,15 @@ fn bake_suite(dir: &Path, tags: &str, out: &str) {
 
 /// `treadmap apply` on the plate:30 case of [`suite`] into `out`, with `extra` options.
 fn apply_plate_30(dir: &Path, out: &str, extra: &[&str]) -> common::Output {
+    apply_plate_30_with_map(dir, "map.tif", out, extra)
+}
+
+/// [`apply_plate_30`] with the map `map`.
+fn apply_plate_30_with_map(dir: &Path, map: &str, out: &str, extra: &[&str]) -> common::Output {
     let mut args = vec![
         "apply",
         "--map",
-        "map.tif",
+        map,
         "--inner",
         "s/plate_30/inner.ply",
         "--tags",
@@ -166,6 +171,60 @@ fn plate_30_estimates_against_the_truth() {
     assert!(
         constant.2 > 3.0 * map.2,
         "constant {constant:?} vs map {map:?}"
+    );
+}
+
+#[test]
+fn a_map_baked_on_the_neutral_surface_is_applied_there() {
+    // The generator's neutral surface is 3 mm outside the agri's liner; the liner stretches
+    // where the carcass bends and it does not. With the map's arc lengths measured there,
+    // `apply` measures its sections and rows there too. Reached (map method): 0.630 mm RMS
+    // against 0.649 mm for the map without the offset; with the rows still measured on the
+    // liner (before stop 30) 0.662 mm, worse than no offset at all.
+    let dir = suite();
+    let run = treadmap(
+        &[
+            "bake",
+            "--inner",
+            "s/reference/inner.ply",
+            "--outer",
+            "s/reference/outer.ply",
+            "--tags",
+            "s/reference/tags.csv",
+            "--neutral-offset",
+            "3",
+            "--out",
+            "map_neutral.tif",
+        ],
+        dir,
+    );
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let mut scores = Vec::new();
+    for (map, out) in [
+        ("map.tif", "inner_rows.ply"),
+        ("map_neutral.tif", "neutral_rows.ply"),
+    ] {
+        let run = apply_plate_30_with_map(dir, map, out, &[]);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let json = against_truth(dir, out);
+        let (rms, within) = (
+            json["rms_mm"].as_f64().unwrap(),
+            json["fraction_within"].as_f64().unwrap(),
+        );
+        eprintln!(
+            "plate:30 map, {map}: RMS {rms:.3} mm, {:.2} % within 2.5 mm",
+            100.0 * within
+        );
+        scores.push((rms, within));
+    }
+    let (inner, neutral) = (scores[0], scores[1]);
+    assert!(
+        neutral.1 >= 0.98 && neutral.0 <= 0.75,
+        "neutral {neutral:?}"
+    );
+    assert!(
+        neutral.0 < inner.0,
+        "neutral {neutral:?} against the liner's {inner:?}"
     );
 }
 
