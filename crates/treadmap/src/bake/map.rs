@@ -125,7 +125,8 @@ impl ThicknessMap {
     /// u, one-sided at the ends of v and at holes). t_u spans the columns the bake's normals
     /// spanned ([`ChartGrid::u_tangent_reach`]): a height h over a normal tilted by the sections'
     /// noise would move a wall vertex along the wall by h times the tilt. They point out of
-    /// the tyre, towards the tread (the side the map's thickness is measured on).
+    /// the tyre, towards the tread (the side the map's thickness is measured on); one per node,
+    /// indexed as [`ChartGrid::index`].
     pub fn inner_normals(&self) -> Vec<Option<Vector>> {
         let grid = self.info.grid;
         let reach = grid.u_tangent_reach(self.info.smoothing_mm);
