@@ -48,28 +48,28 @@ fn suite() -> &'static Path {
             dir.path(),
         );
         assert_eq!(out.code, 0, "{}", out.stderr);
-        bake_suite(dir.path(), "s/reference/tags.csv", "map.tif");
+        bake_suite(dir.path(), "s/reference/tags.csv", "map.tif", &[]);
         dir
     })
     .path()
 }
 
-/// `treadmap bake` of the suite's reference scan with the tags in `tags` into `out`.
-fn bake_suite(dir: &Path, tags: &str, out: &str) {
-    let run = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "s/reference/inner.ply",
-            "--outer",
-            "s/reference/outer.ply",
-            "--tags",
-            tags,
-            "--out",
-            out,
-        ],
-        dir,
-    );
+/// `treadmap bake` of the suite's reference scan with the tags in `tags` into `out`, with
+/// `extra` options.
+fn bake_suite(dir: &Path, tags: &str, out: &str, extra: &[&str]) {
+    let mut args = vec![
+        "bake",
+        "--inner",
+        "s/reference/inner.ply",
+        "--outer",
+        "s/reference/outer.ply",
+        "--tags",
+        tags,
+        "--out",
+        out,
+    ];
+    args.extend_from_slice(extra);
+    let run = treadmap(&args, dir);
     assert_eq!(run.code, 0, "{}", run.stderr);
 }
 
@@ -182,23 +182,12 @@ fn a_map_baked_on_the_neutral_surface_is_applied_there() {
     // against 0.649 mm for the map without the offset; with the rows still measured on the
     // liner (before stop 30) 0.662 mm, worse than no offset at all.
     let dir = suite();
-    let run = treadmap(
-        &[
-            "bake",
-            "--inner",
-            "s/reference/inner.ply",
-            "--outer",
-            "s/reference/outer.ply",
-            "--tags",
-            "s/reference/tags.csv",
-            "--neutral-offset",
-            "3",
-            "--out",
-            "map_neutral.tif",
-        ],
+    bake_suite(
         dir,
+        "s/reference/tags.csv",
+        "map_neutral.tif",
+        &["--neutral-offset", "3"],
     );
-    assert_eq!(run.code, 0, "{}", run.stderr);
     let mut scores = Vec::new();
     for (map, out) in [
         ("map.tif", "inner_rows.ply"),
@@ -1211,7 +1200,7 @@ fn a_view_across_the_charts_seam_is_estimated_as_any_other() {
         count,
     );
     turn_tag_ids(dir, "s/plate_30/tags.csv", "seam_tags.csv", middle, count);
-    bake_suite(dir, "seam_reference_tags.csv", "seam_map.tif");
+    bake_suite(dir, "seam_reference_tags.csv", "seam_map.tif", &[]);
     for method in ["map", "shell"] {
         let mut rms = Vec::new();
         for (map, tags, out) in [

@@ -783,49 +783,35 @@ fn contact_station(station_rho: &[f64]) -> Option<usize> {
 mod tests {
     use super::*;
 
-    /// A liner that is a torus (tube radius `LINER_MM` round a circle of radius `CENTRE_MM`)
-    /// under a ring 10 mm thick, baked with its arc lengths on the surface `NEUTRAL_MM`
-    /// outside: each row's reference lengths round the tyre add up to the neutral surface's
-    /// circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one. (Station by
-    /// station they do not: the mesh is a polyhedron of 1° facets, whose normals turn at the
-    /// facets' edges.)
+    /// The bake tests' torus liner (tube radius `LINER_RADIUS` round a circle of radius
+    /// `CENTRE_RHO`) under a ring 10 mm thick, baked with its arc lengths on the surface
+    /// `NEUTRAL_MM` outside: each row's reference lengths round the tyre add up to the neutral
+    /// surface's circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one.
+    /// (Station by station they do not: the mesh is a polyhedron of 1° facets, whose normals
+    /// turn at the facets' edges.)
     #[test]
     fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
-        use crate::bake::{BakeInput, BakeParams, bake};
-        use crate::chart::testkit::{circle_profile, revolve, ring_tags};
+        use crate::bake::BakeParams;
+        use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS, torus_reference};
         use std::f64::consts::{PI, TAU};
-        const CENTRE_MM: f64 = 300.0;
-        const LINER_MM: f64 = 120.0;
         const NEUTRAL_MM: f64 = 3.0;
-        const RING_MM: f64 = 10.0;
-        let profile = circle_profile(CENTRE_MM, LINER_MM, 0.6 * PI, 240);
-        let inner = revolve(&profile, 360, 0.0, false, |_, _| 0.0);
-        let ring: Vec<_> = profile
-            .iter()
-            .filter(|p| p.arc.abs() <= LINER_MM * 0.5 * PI)
-            .copied()
-            .collect();
-        let outer = revolve(&ring, 360, 0.0, true, |_, _| RING_MM);
-        let tags = ring_tags(CENTRE_MM + LINER_MM, 48, 0.0, &[]);
         let mut params = BakeParams::default();
         params.chart.neutral_offset_mm = NEUTRAL_MM;
-        let input = BakeInput {
-            inner: &inner,
-            outer: &outer,
-            tags: &tags,
-        };
-        let map = bake(input, &params).expect("bake").map;
+        let map = torus_reference(360, 240)
+            .bake_with(&params)
+            .expect("bake")
+            .map;
         let rows = ReferenceRowLengths::of_map(&map);
         let g = map.grid();
         let (mut worst, mut checked) = (0.0f64, 0);
         for j in 0..g.n_v {
             // v is arc length on the neutral surface: ψ = v / (a + c).
-            let psi = g.v(j) / (LINER_MM + NEUTRAL_MM);
+            let psi = g.v(j) / (LINER_RADIUS + NEUTRAL_MM);
             if psi.abs() > 0.5 * PI || (0..g.n_u).any(|i| map.inner_at(i, j).is_none()) {
                 continue;
             }
             let round: f64 = (0..g.n_u).map(|i| rows.at(i, j)).sum();
-            let neutral = TAU * (CENTRE_MM + (LINER_MM + NEUTRAL_MM) * psi.cos());
+            let neutral = TAU * (CENTRE_RHO + (LINER_RADIUS + NEUTRAL_MM) * psi.cos());
             worst = worst.max((round - neutral).abs());
             checked += 1;
         }

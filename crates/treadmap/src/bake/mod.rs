@@ -8,7 +8,7 @@ mod map;
 pub mod raycast;
 mod scan_surface;
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;
 
 pub use baker::{
     BakeError, BakeInput, BakeInputRole, BakeParams, BakeResult, DEFAULT_MAX_THICKNESS_FRACTION,

@@ -7,15 +7,15 @@ use crate::geometry::{TagSet, TriangleMesh};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use std::f64::consts::{PI, TAU};
 
-const CENTRE_RHO: f64 = 300.0;
-const LINER_RADIUS: f64 = 120.0;
+pub(crate) const CENTRE_RHO: f64 = 300.0;
+pub(crate) const LINER_RADIUS: f64 = 120.0;
 const RING_THICKNESS: f64 = 10.0;
 /// The liner reaches ±0.6π about the profile centre, the outer ring only ±0.5π: the bead
 /// ends between are cut.
 const LINER_PSI: f64 = 0.6 * PI;
 const RING_PSI: f64 = 0.5 * PI;
 
-struct Reference {
+pub(crate) struct Reference {
     inner: TriangleMesh,
     outer: TriangleMesh,
     tags: TagSet,
@@ -35,19 +35,23 @@ impl Reference {
     }
 
     fn bake(&self) -> Result<BakeResult, BakeError> {
+        self.bake_with(&BakeParams::default())
+    }
+
+    pub(crate) fn bake_with(&self, params: &BakeParams) -> Result<BakeResult, BakeError> {
         bake(
             BakeInput {
                 inner: &self.inner,
                 outer: &self.outer,
                 tags: &self.tags,
             },
-            &BakeParams::default(),
+            params,
         )
     }
 }
 
 /// Liner and ring meshed on the same rows (ψ) and columns (θ), so their chord sags match.
-fn torus_reference(n_around: usize, rows: usize) -> Reference {
+pub(crate) fn torus_reference(n_around: usize, rows: usize) -> Reference {
     let profile = circle_profile(CENTRE_RHO, LINER_RADIUS, LINER_PSI, rows);
     let inner = revolve(&profile, n_around, 0.0, false, |_, _| 0.0);
     let ring: Vec<ProfilePoint> = profile
