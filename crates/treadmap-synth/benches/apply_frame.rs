@@ -3,7 +3,8 @@
 //! 300 000-point cloud (the coarse 5 mm reference keeps the setup short; the map grid is the
 //! default 1 mm × 1 mm either way). `map_300k_nodes_on_sections` is the chart without its
 //! row pass (`apply --nodes-on-sections`), for the pass's cost, and `map_300k_nodes_2mm` the
-//! default frame on a map baked with nodes 2 mm apart (`bake --du 2 --dv 2`).
+//! default frame on a map baked with nodes 2 mm apart (`bake --du 2 --dv 2`), and
+//! `map_300k_neutral` on a map baked on the neutral surface (`bake --neutral-offset 3`).
 //!
 //! `shell_frame` is the shell method's frame at full size: the `synth` default reference
 //! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
@@ -97,6 +98,21 @@ fn apply_frame(c: &mut Criterion) {
     bench_frames(
         &mut group,
         "map_300k_nodes_2mm",
+        estimator,
+        &cloud,
+        &case.tags,
+        false,
+    );
+    // The same frame on a map baked on the neutral surface (`bake --neutral-offset`, the
+    // generator's depth): the rows are measured there, one more pass over the nodes.
+    let mut neutral = BakeParams::default();
+    neutral.chart.neutral_offset_mm = TyreSpec::agri().thickness.neutral_depth_mm;
+    let neutral_map = bake_map(&reference, &neutral);
+    let estimator =
+        Estimator::new(&neutral_map, None, ApplySettings::default()).expect("estimator");
+    bench_frames(
+        &mut group,
+        "map_300k_neutral",
         estimator,
         &cloud,
         &case.tags,

@@ -241,22 +241,37 @@ pub struct RowStrain {
     /// One column's measured nodes, for the columns that borrow their anchor.
     borrowing: BlockScratch,
     stretch: Vec<f64>,
-    /// The chart's nodes on the neutral surface, for a map whose arc lengths are measured
-    /// there.
-    neutral: Vec<Point>,
     positions: Vec<Point>,
     normals: Vec<Vector>,
 }
 
 /// What the first pass reads of the chart.
 struct ChartNodes<'a> {
-    /// Where the rows are measured: the nodes, or their points on the neutral surface.
     positions: &'a [Point],
+    /// The nodes' normals, read only with a `neutral_offset_mm`.
+    normals: &'a [Vector],
+    /// Where the rows are measured: on the nodes (0), or this far along their normals, on the
+    /// neutral surface the map's arc lengths were measured on (mm).
+    neutral_offset_mm: f64,
     valid: &'a [bool],
     bridged: &'a [bool],
     beyond_hole: &'a [bool],
     station_index: &'a [usize],
     columns: usize,
+}
+
+impl ChartNodes<'_> {
+    /// Where node `k`'s row is measured. Computed as each valid node is read (once a
+    /// frame), not written out for every slot first: that pass cost about 2.5 % of a 1 mm
+    /// frame (BENCHMARKS.md, stop 31).
+    #[inline(always)]
+    fn measured_at(&self, k: usize) -> Point {
+        if self.neutral_offset_mm == 0.0 {
+            self.positions[k]
+        } else {
+            self.positions[k] + self.normals[k] * self.neutral_offset_mm
+        }
+    }
 }
 
 impl RowStrain {
@@ -292,26 +307,16 @@ impl RowStrain {
             RowAnchor::Contact => contact_station(&chart.station_rho),
             RowAnchor::Ends => None,
         };
-        // The rows are measured on the surface the centreline's stretch was: with a map baked
-        // on the neutral surface, the inner surface's rows stretch where the carcass bends
-        // (by −c·Δκ) and the centreline's do not. Measured on the inner nodes against that
+        // First pass, a block of columns at a time: where each measured node goes. The rows
+        // are measured on the surface the centreline's stretch was: with a map baked on the
+        // neutral surface, the inner surface's rows stretch where the carcass bends (by
+        // −c·Δκ) and the centreline's do not. Measured on the inner nodes against that
         // stretch, the suv's shoulder rows at plate:40 were laid out ±0.8 mm along u.
-        let c = reference.neutral_offset_mm;
-        let measured_at = if c != 0.0 {
-            self.neutral.resize(n, Point::origin());
-            self.neutral
-                .par_iter_mut()
-                .zip(chart.positions.par_iter())
-                .zip(chart.normals.par_iter())
-                .for_each(|((q, p), normal)| *q = p + normal * c);
-            &self.neutral
-        } else {
-            &chart.positions
-        };
-        // First pass, a block of columns at a time: where each measured node goes.
         self.sources.resize(n, RowSource::default());
         let nodes = ChartNodes {
-            positions: measured_at,
+            positions: &chart.positions,
+            normals: &chart.normals,
+            neutral_offset_mm: reference.neutral_offset_mm,
             valid: &chart.valid,
             bridged: &chart.bridged,
             beyond_hole: &chart.beyond_hole,
@@ -460,7 +465,7 @@ fn place_block(
             if !nodes.valid[row + b] {
                 continue;
             }
-            let p = nodes.positions[row + b];
+            let p = nodes.measured_at(row + b);
             if let Some(q) = previous[b] {
                 measured_so_far[b] += (p - q).norm();
             }
@@ -629,7 +634,7 @@ fn column_lengths(
         if !nodes.valid[k] {
             continue;
         }
-        let p = nodes.positions[k];
+        let p = nodes.measured_at(k);
         if let Some(q) = previous {
             measured_so_far += (p - q).norm();
         }
@@ -904,6 +909,8 @@ mod tests {
         };
         let nodes = ChartNodes {
             positions: &positions,
+            normals: &[],
+            neutral_offset_mm: 0.0,
             valid: &valid,
             bridged: &flags,
             beyond_hole: &flags,
@@ -1028,6 +1035,8 @@ mod tests {
         fn nodes(&self) -> ChartNodes<'_> {
             ChartNodes {
                 positions: &self.positions,
+                normals: &[],
+                neutral_offset_mm: 0.0,
                 valid: &self.valid,
                 bridged: &self.flags,
                 beyond_hole: &self.flags,
