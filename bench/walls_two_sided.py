@@ -18,6 +18,16 @@ face of the estimate's mesh laid out in the chart plane: where the estimate clai
 rim runs along a lug those walls are measured against the surface beyond the rim. Both need the
 two meshes' u on the same turn of the tyre (true of `synth` cases, whose u starts at the first
 tag). Needs numpy, scipy and plyfile (pip).
+
+`--inside` first takes each truth vertex's (u, v) into the estimate's chart: by the two charts'
+local difference (the truth's (u, v) at the nearest truth vertex to each estimate vertex, less
+the estimate's own, the median over the estimate's nearest vertices in its chart), read at the
+estimate vertices nearest the truth vertex. A map baked with `--neutral-offset` measures its
+arc lengths on the neutral surface, so its chart is not the generator's: on the suv at 2.5 mm,
+u by about 12 mm at the contact (the neutral circumference is longer) and v by up to ~1.7 mm at
+the shoulders. Without this, truth walls over the camera's holes read as inside (a false
+9.58 mm maximum at suv plate:40; 2.32 mm with it). Without an offset the difference is the
+estimate's own error (median 0.2 mm there) and the figures are as before within rounding.
 """
 import sys
 
@@ -31,6 +41,12 @@ WALL = 2
 CANDIDATE_FACES = 16
 # Slack of the point-in-triangle test (barycentric units), for vertices on a shared edge.
 INSIDE_SLACK = 1e-3
+# Estimate vertices, nearest in the estimate's chart, whose chart differences give the median
+# at each (the nearest truth vertex is up to half a truth mesh edge off: the median of a few
+# dozen takes that out and keeps the difference's slow change over the tread).
+CHART_NEIGHBOURS = 32
+# Estimate vertices, nearest in space, whose chart differences a truth vertex takes the mean of.
+SPACE_NEIGHBOURS = 8
 
 
 def xyz(vertices):
@@ -56,6 +72,20 @@ def inside_faces(points, corners, faces):
     return inside
 
 
+def chart_difference(estimate, truth):
+    """Per estimate vertex: the truth's chart less the estimate's there, (du, dv) in mm."""
+    _, nearest = cKDTree(xyz(truth)).query(xyz(estimate))
+    difference = uv(truth)[nearest] - uv(estimate)
+    _, near = cKDTree(uv(estimate)).query(uv(estimate), k=CHART_NEIGHBOURS)
+    return np.median(difference[near], axis=1)
+
+
+def in_estimate_chart(points, points_uv, estimate, difference):
+    """The (u, v) of truth vertices at `points` taken into the estimate's chart."""
+    _, near = cKDTree(xyz(estimate)).query(points, k=SPACE_NEIGHBOURS)
+    return points_uv - difference[near].mean(axis=1)
+
+
 def main(to_truth_path, to_estimate_path, covered_mm=None, inside=False):
     to_truth_ply = PlyData.read(to_truth_path)
     to_truth = to_truth_ply["vertex"]
@@ -67,7 +97,16 @@ def main(to_truth_path, to_estimate_path, covered_mm=None, inside=False):
         measured_wall &= gap <= covered_mm
     if inside:
         faces = np.vstack(to_truth_ply["face"]["vertex_indices"])
-        measured_wall[wall] = inside_faces(uv(to_estimate)[wall], uv(to_truth), faces)
+        difference = chart_difference(to_truth, to_estimate)
+        walls_uv = in_estimate_chart(
+            xyz(to_estimate)[wall], uv(to_estimate)[wall], to_truth, difference
+        )
+        measured_wall[wall] = inside_faces(walls_uv, uv(to_truth), faces)
+        shift = np.hypot(difference[:, 0], difference[:, 1])
+        print(
+            f"charts: truth less estimate, |(du, dv)| median {np.median(shift):.3f} mm, "
+            f"p99 {np.percentile(shift, 99):.3f}, max {shift.max():.3f}"
+        )
     _, nearest = cKDTree(xyz(to_estimate)).query(xyz(to_truth))
     forward = np.asarray(to_truth["signed_distance_mm"], float)[wall[nearest]]
     backward = np.asarray(to_estimate["signed_distance_mm"], float)[measured_wall]
