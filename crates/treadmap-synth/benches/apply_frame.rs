@@ -104,7 +104,8 @@ fn apply_frame(c: &mut Criterion) {
         false,
     );
     // The same frame on a map baked on the neutral surface (`bake --neutral-offset`, the
-    // generator's depth): the rows are measured there, one more pass over the nodes.
+    // generator's depth): the rows are measured there, each valid node moved along its normal
+    // as the row pass reads it, on a node grid about 4 % larger (the neutral surface is).
     let mut neutral = BakeParams::default();
     neutral.chart.neutral_offset_mm = TyreSpec::agri().thickness.neutral_depth_mm;
     let neutral_map = bake_map(&reference, &neutral);
