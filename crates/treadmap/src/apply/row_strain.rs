@@ -794,18 +794,23 @@ mod tests {
     /// surface's circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one.
     /// (Station by station they do not: the mesh is a polyhedron of 1° facets, whose normals
     /// turn at the facets' edges.)
-    #[test]
-    fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
-        use crate::bake::BakeParams;
-        use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS, torus_reference};
-        use std::f64::consts::{PI, TAU};
-        const NEUTRAL_MM: f64 = 3.0;
-        let mut params = BakeParams::default();
+    const NEUTRAL_MM: f64 = 3.0;
+
+    /// The bake tests' torus, baked with its arc lengths `NEUTRAL_MM` outside the liner.
+    fn neutral_torus_map() -> ThicknessMap {
+        let mut params = crate::bake::BakeParams::default();
         params.chart.neutral_offset_mm = NEUTRAL_MM;
-        let map = torus_reference(360, 240)
+        crate::bake::tests::torus_reference(360, 240)
             .bake_with(&params)
             .expect("bake")
-            .map;
+            .map
+    }
+
+    #[test]
+    fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
+        use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS};
+        use std::f64::consts::{PI, TAU};
+        let map = neutral_torus_map();
         let rows = ReferenceRowLengths::of_map(&map);
         let g = map.grid();
         let (mut worst, mut checked) = (0.0f64, 0);
@@ -826,6 +831,61 @@ mod tests {
             worst < 0.1,
             "worst {worst} mm off the neutral surface's circle"
         );
+    }
+
+    /// A frame that is the reference itself, of a map baked on the neutral surface, its rows
+    /// anchored at a contact in the middle: measured on the neutral surface, as the
+    /// reference's lengths were, every row keeps its nodes. Measured on the inner nodes (the
+    /// fault stop 30 found), the rows read up to 0.7 % shorter than the reference says, and
+    /// their nodes move along them away from the anchor (about 0.7 mm at 100 stations).
+    #[test]
+    fn an_unloaded_frame_of_a_neutral_map_keeps_its_nodes() {
+        /// Stations of the frame, from the map's first, and the contact's dip in their middle
+        /// (mm towards the axle: only the anchor reads it).
+        const STATIONS: usize = 200;
+        const DIP_MM: f64 = 5.0;
+        let map = neutral_torus_map();
+        let g = *map.grid();
+        let normals = map.inner_normals();
+        let mut chart = DeformedChart::default();
+        for i in 0..STATIONS {
+            for j in 0..g.n_v {
+                let node = map.inner_at(i, j).zip(normals[g.index(i, j)]);
+                let (p, n) = node.unwrap_or((Point::origin(), Vector::zeros()));
+                chart.positions.push(p);
+                chart.normals.push(n);
+                chart.valid.push(node.is_some());
+            }
+        }
+        let n = chart.positions.len();
+        chart.nodes_valid = chart.valid.iter().filter(|v| **v).count();
+        (chart.bridged, chart.beyond_hole) = (vec![false; n], vec![false; n]);
+        (chart.outer, chart.thickness) = (vec![Point::origin(); n], vec![0.0; n]);
+        chart.station_index = (0..STATIONS).collect();
+        chart.station_s = (0..STATIONS).map(|i| i as f64 * g.du).collect();
+        let middle = STATIONS / 2;
+        chart.station_rho = (0..STATIONS)
+            .map(|i| 1000.0 - DIP_MM * (1.0 - (i.abs_diff(middle) as f64 / 20.0)).max(0.0))
+            .collect();
+        let before = chart.positions.clone();
+        let moved = RowStrain::default().apply(
+            &mut chart,
+            &ReferenceRowLengths::of_map(&map),
+            g.du,
+            RowAnchor::Contact,
+        );
+        assert_eq!(moved.anchor_station, Some(middle));
+        assert!(
+            chart.nodes_valid > 100 * STATIONS,
+            "{} nodes",
+            chart.nodes_valid
+        );
+        let worst = (0..n)
+            .filter(|&k| chart.valid[k])
+            .map(|k| (chart.positions[k] - before[k]).norm())
+            .fold(0.0f64, f64::max);
+        assert!(worst < 1e-6, "a node moved {worst} mm");
+        assert_eq!(moved.dropped, 0);
     }
 
     /// One column's sources the obvious way: its measured nodes `node(r)`, their chord
