@@ -788,12 +788,6 @@ fn contact_station(station_rho: &[f64]) -> Option<usize> {
 mod tests {
     use super::*;
 
-    /// The bake tests' torus liner (tube radius `LINER_RADIUS` round a circle of radius
-    /// `CENTRE_RHO`) under a ring 10 mm thick, baked with its arc lengths on the surface
-    /// `NEUTRAL_MM` outside: each row's reference lengths round the tyre add up to the neutral
-    /// surface's circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one.
-    /// (Station by station they do not: the mesh is a polyhedron of 1° facets, whose normals
-    /// turn at the facets' edges.)
     const NEUTRAL_MM: f64 = 3.0;
 
     /// The bake tests' torus, baked with its arc lengths `NEUTRAL_MM` outside the liner.
@@ -806,6 +800,12 @@ mod tests {
             .map
     }
 
+    /// The bake tests' torus liner (tube radius `LINER_RADIUS` round a circle of radius
+    /// `CENTRE_RHO`) under a ring 10 mm thick, baked with its arc lengths on the surface
+    /// `NEUTRAL_MM` outside: each row's reference lengths round the tyre add up to the neutral
+    /// surface's circle at that v, 2π·c·cos ψ (up to 19 mm) longer than the inner one.
+    /// (Station by station they do not: the mesh is a polyhedron of 1° facets, whose normals
+    /// turn at the facets' edges.)
     #[test]
     fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
         use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS};
