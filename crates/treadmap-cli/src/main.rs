@@ -4,6 +4,7 @@
 mod commands;
 mod inputs;
 mod paths;
+mod report;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;

@@ -177,6 +177,44 @@ fn given_plane_in_either_orientation() {
 }
 
 #[test]
+fn json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, _) = tread(15.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let to_file = treadmap(
+        &["contact", "--estimate", "estimate.ply", "--json", "c.json"],
+        dir.path(),
+    );
+    assert_eq!(to_file.code, 0, "{}", to_file.stderr);
+    let piped = treadmap(
+        &["contact", "--estimate", "estimate.ply", "--json", "-"],
+        dir.path(),
+    );
+    assert_eq!(piped.code, 0, "{}", piped.stderr);
+    // Standard output is the JSON alone, the report the file got. (Not byte for byte: two
+    // runs differ in the last digit of a few parallel sums, such as the plane's inlier RMS.)
+    let from_stdout: Value = serde_json::from_str(&piped.stdout).expect("stdout is the JSON");
+    let from_file = read_json(dir.path(), "c.json");
+    let keys = |v: &Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
+    assert_eq!(keys(&from_stdout), keys(&from_file));
+    for area in [
+        "/net_area_mm2",
+        "/real_contact/net_area_mm2",
+        "/gross_area_mm2",
+    ] {
+        assert_eq!(from_stdout.pointer(area), from_file.pointer(area), "{area}");
+    }
+    // The lines a user reads went to standard error instead, and no file named `-` exists.
+    assert_eq!(
+        piped.stderr,
+        to_file
+            .stdout
+            .replace("wrote c.json", "wrote standard output")
+    );
+    assert!(!dir.path().join("-").exists());
+}
+
+#[test]
 fn point_cloud_estimate_is_triangulated() {
     let dir = tempfile::tempdir().unwrap();
     let tread = tread(15.0);

@@ -3,6 +3,7 @@
 
 use crate::inputs::{read_scan_mm, read_tags_mm};
 use crate::paths::{ensure_none_is_input, ensure_not_input};
+use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
@@ -127,7 +128,8 @@ pub struct ApplyArgs {
     /// no `obstacle` stand on this one.
     #[arg(long, allow_hyphen_values = true, value_parser = ObstacleArg::parse)]
     obstacle: Option<ObstacleArg>,
-    /// Also write the summary as JSON.
+    /// Also write the summary as JSON; `-` for standard output, the report lines then on
+    /// standard error.
     #[arg(long)]
     json: Option<PathBuf>,
     /// Units of the cloud, tags and reference outer (m, cm, mm, in); scaled to mm.
@@ -358,6 +360,7 @@ fn shared_inputs(args: &ApplyArgs) -> Vec<&Path> {
 }
 
 pub fn run(args: ApplyArgs) -> Result<()> {
+    report::route_for_json(args.json.as_deref());
     if args.method == MethodArg::Shell && args.reference_outer.is_none() {
         bail!(
             "--method shell needs --reference-outer (the reference outer surface the map was baked with)"
@@ -426,9 +429,9 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     };
     treadmap_io::write_scan(&args.out, &estimate.mesh, &write_options(&s.method))?;
     if let (Some(path), Some(json)) = (&args.json, json) {
-        treadmap_io::write_bytes_atomically(path, json.as_bytes())?;
+        report::write_json(path, json.as_bytes())?;
     }
-    println!(
+    report!(
         "wrote {}: {} vertices, {} faces (method {})",
         args.out.display(),
         estimate.mesh.vertices.len(),
@@ -436,13 +439,13 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
         s.method
     );
     for line in summary_lines(s) {
-        println!("  {line}");
+        report!("  {line}");
     }
     if let (Some(fit), Some(path)) = (&turn_fit, &args.fit_section_turn) {
         let within = TurnFitSettings::default().within_mm;
         let (best, meridian) = (&fit.best, &fit.meridian);
         if fit.decisive {
-            println!(
+            report!(
                 "  section turn fitted to {}: {} (RMS {:.3} mm against it after ICP, {:.1} % within {within} mm; the meridian sections {:.3} mm, {:.1} %), {} turns tried; give --section-turn {} for this tyre's other frames",
                 path.display(),
                 fit.section_turn,
@@ -454,7 +457,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
                 fit.section_turn.to_arg()
             );
         } else {
-            println!(
+            report!(
                 "  section turn: {} does not tell the turns apart (RMS {:.3} mm at the best, {}, against {:.3} mm with the meridian sections; {} turns tried), so the meridian sections are kept (turn 0)",
                 path.display(),
                 best.rms_mm,
@@ -465,7 +468,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
         }
     }
     if let Some(denoise) = estimator.shell_denoise() {
-        println!("  reference outer heights: {denoise}");
+        report!("  reference outer heights: {denoise}");
     }
     Ok(())
 }
@@ -617,12 +620,12 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     staged.finish()?;
     bar.finish_and_clear();
     let n = frames.len() as f64;
-    println!(
+    report!(
         "wrote {} estimates (method {method}) and {FRAME_TABLE} into {}",
         frames.len(),
         args.out.display()
     );
-    println!(
+    report!(
         "  {:.1} frames/s estimating ({:.2} ms a frame, then {:.2} ms meshing it), {:.1} frames/s with reading and writing",
         n / estimating.as_secs_f64().max(f64::MIN_POSITIVE),
         estimating.as_secs_f64() * 1e3 / n,

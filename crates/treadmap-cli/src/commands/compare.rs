@@ -4,6 +4,7 @@
 
 use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
+use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
 use nalgebra::Isometry3;
@@ -56,7 +57,8 @@ pub struct CompareArgs {
     /// The measured outside: a triangle mesh (PLY, OBJ, STL).
     #[arg(long)]
     measured: PathBuf,
-    /// Statistics, alignment and histogram as JSON.
+    /// Statistics, alignment and histogram as JSON; `-` for standard output, the report lines
+    /// then on standard error.
     #[arg(long)]
     json: PathBuf,
     /// Fine alignment before measuring.
@@ -237,6 +239,7 @@ struct Report<'a> {
 }
 
 pub fn run(args: CompareArgs) -> Result<()> {
+    report::route_for_json(Some(&args.json));
     let config = Config::from_args(args)?;
     let args = &config.args;
     let est_name = args.estimate.display().to_string();
@@ -413,7 +416,7 @@ revolution); the alignment along it is arbitrary"
     }
     let mut json = json;
     json.push(b'\n');
-    treadmap_io::write_bytes_atomically(&args.json, &json)?;
+    report::write_json(&args.json, &json)?;
 
     print_summary(args, &stats, report.icp.as_ref());
     for w in &warnings {
@@ -540,7 +543,7 @@ fn histogram_picture(
 
 fn print_summary(args: &CompareArgs, stats: &DistanceStats, icp: Option<&IcpReport>) {
     if let Some(icp) = icp {
-        println!(
+        report!(
             "icp: {} iterations{}, moved {:.3}° and {:.3} mm; RMS {:.3} mm, fitness {:.3} (from {:.3} mm, {:.3})",
             icp.iterations,
             if icp.converged {
@@ -556,7 +559,7 @@ fn print_summary(args: &CompareArgs, stats: &DistanceStats, icp: Option<&IcpRepo
             icp.initial_fitness
         );
     }
-    println!(
+    report!(
         "compared {} of {} points ({} beyond {} mm, {} closest to the mesh rim)",
         stats.n_compared,
         stats.n_points,
@@ -564,7 +567,7 @@ fn print_summary(args: &CompareArgs, stats: &DistanceStats, icp: Option<&IcpRepo
         args.max_dist,
         stats.excluded.on_mesh_boundary
     );
-    println!(
+    report!(
         "signed distance: mean {:+.3} mm, std {:.3} mm, RMS {:.3} mm, median |d| {:.3} mm, p95 |d| {:.3} mm, max |d| {:.3} mm",
         stats.mean_mm,
         stats.std_mm,
@@ -573,10 +576,10 @@ fn print_summary(args: &CompareArgs, stats: &DistanceStats, icp: Option<&IcpRepo
         stats.p95_abs_mm,
         stats.max_abs_mm
     );
-    println!(
+    report!(
         "within ±{} mm: {:.2} %; wrote {}",
         stats.within_mm,
         100.0 * stats.fraction_within,
-        args.json.display()
+        report::json_destination(&args.json)
     );
 }

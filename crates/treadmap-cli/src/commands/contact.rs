@@ -4,6 +4,7 @@
 //! scanned ink print.
 
 use crate::paths::ensure_not_input;
+use crate::report::{self, report};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use nalgebra::Vector3;
@@ -22,7 +23,8 @@ pub struct ContactArgs {
     /// The estimated outer tread (PLY/OBJ/STL mesh, or a point cloud in any scan format), mm.
     #[arg(long)]
     estimate: PathBuf,
-    /// Report to write (JSON).
+    /// Report to write (JSON); `-` for standard output, the report lines then on standard
+    /// error.
     #[arg(long)]
     json: PathBuf,
     /// The obstacle: `auto` (found in the estimate) or A,B,C,D for A·x + B·y + C·z + D = 0 in
@@ -327,6 +329,7 @@ struct LoadedPrint {
 }
 
 pub fn run(args: ContactArgs) -> Result<()> {
+    report::route_for_json(Some(&args.json));
     if let (PlaneArg::Given(_), Some(_)) = (&args.plane, &args.axle) {
         let mut command = ContactArgs::augment_args(clap::Command::new("treadmap contact"));
         command
@@ -437,7 +440,7 @@ pub fn run(args: ContactArgs) -> Result<()> {
     if let Some(path) = &args.out {
         write_annotated(path, &scan, &patch)?;
     }
-    treadmap_io::write_bytes_atomically(&args.json, json.as_bytes())?;
+    report::write_json(&args.json, json.as_bytes())?;
 
     print_summary(&args, &patch, &report);
     if let (Some(p), Some(c)) = (&print, &comparison) {
@@ -774,7 +777,7 @@ fn stacked(top: &RgbImage, bottom: &RgbImage) -> RgbImage {
 fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
     let fit = &patch.plane_fit;
     let [a, b, c, d] = fit.plane.coefficients();
-    println!(
+    report!(
         "plane ({}): {a:.6} x + {b:.6} y + {c:.6} z + {d:.3} = 0; {} vertices within {} mm (RMS {:.3} mm)",
         match (fit.fitted, fit.pressed_vertices > 0, args.axle.is_some()) {
             (true, true, _) => "found: the one the estimate was pressed onto",
@@ -787,12 +790,16 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
         fit.inlier_rms_mm
     );
     let line = |name: &str, f: &Footprint| {
-        println!(
+        report!(
             "{name}: net {:.0} mm², gross {:.0} mm², void ratio {:.3}, length {:.1} mm, width {:.1} mm",
-            f.net_area_mm2, f.gross_area_mm2, f.void_ratio, f.length_mm, f.width_mm
+            f.net_area_mm2,
+            f.gross_area_mm2,
+            f.void_ratio,
+            f.length_mm,
+            f.width_mm
         );
         if f.unmeasured_area_mm2 > 0.0 {
-            println!(
+            report!(
                 "  {:.0} mm² inside the outline has no surface (holes in the estimate); filled from their rims, net {:.0} mm²",
                 f.unmeasured_area_mm2,
                 f.net_area_mm2 + f.unmeasured_contact_mm2
@@ -820,30 +827,31 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
             ),
             real,
         ),
-        None => println!(
+        None => report!(
             "real contact (≤ {:.3} mm): none; the estimate nowhere reaches the plane that closely",
             u.band_mm
         ),
     }
     if let Some(t) = &patch.top_face {
-        println!(
+        report!(
             "  top face: within {:.3} mm of it; {:.0} mm² beyond the obstacle left out (rounded edges, wall tops, faces whose plane falls short of it)",
-            t.window_mm, t.fringe_area_mm2
+            t.window_mm,
+            t.fringe_area_mm2
         );
         if let Some(n) = t.compression_taken_back {
-            println!(
+            report!(
                 "  the estimate was pressed onto its obstacle: {n} vertices measured with their compression taken back out"
             );
         }
     }
     if let Some(l) = &patch.lift_off {
-        println!(
+        report!(
             "lift-off of the tread top inside the outline: {:.2} mm",
             l.max_mm
         );
     }
     if let Some(p) = &report.print {
-        println!(
+        report!(
             "print {}: {:.0} mm², IoU {:.3} with the real contact ({:.3} with the {} mm band), turned {:.1}°{}",
             p.file.display(),
             p.area_mm2,
@@ -854,21 +862,23 @@ fn print_summary(args: &ContactArgs, patch: &ContactPatch, report: &Report) {
             if p.mirrored { ", mirrored" } else { "" }
         );
         if p.stray_ink_regions > 0 {
-            println!(
+            report!(
                 "  left out: {} blob(s) of stray ink away from the footprint, {:.0} mm²",
-                p.stray_ink_regions, p.stray_ink_mm2
+                p.stray_ink_regions,
+                p.stray_ink_mm2
             );
         }
         if p.ink_without_estimate_mm2 > 0.0 {
-            println!(
+            report!(
                 "  {:.0} mm² of the print's ink lies where the estimate has no surface (IoU {:.3} without it)",
-                p.ink_without_estimate_mm2, p.iou_where_measured
+                p.ink_without_estimate_mm2,
+                p.iou_where_measured
             );
         }
     }
-    println!("wrote {}", args.json.display());
+    report!("wrote {}", report::json_destination(&args.json));
     for path in [&args.image, &args.out].into_iter().flatten() {
-        println!("wrote {}", path.display());
+        report!("wrote {}", path.display());
     }
 }
 
