@@ -44,12 +44,7 @@ where
             .write(true)
             .open(path)
             .map_err(|e| WriteErrorKind::Io(e).at(given))?;
-        let mut writer = BufWriter::with_capacity(WRITE_BUFFER_BYTES, &mut file);
-        write(&mut writer).map_err(|k| k.at(given))?;
-        writer
-            .flush()
-            .map_err(|e| WriteErrorKind::Io(e).at(given))?;
-        return Ok(());
+        return fill(&mut file, write, given);
     }
     let dir = match path.parent() {
         Some(p) if !p.as_os_str().is_empty() => p,
@@ -74,17 +69,21 @@ where
         .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(|e| WriteErrorKind::Io(e).at(given))?;
-    {
-        let mut writer = BufWriter::with_capacity(WRITE_BUFFER_BYTES, temp.as_file_mut());
-        write(&mut writer).map_err(|k| k.at(given))?;
-        writer
-            .flush()
-            .map_err(|e| WriteErrorKind::Io(e).at(given))?;
-    }
+    fill(temp.as_file_mut(), write, given)?;
     set_output_permissions(temp.path(), path).map_err(|e| WriteErrorKind::Io(e).at(given))?;
     temp.persist(path)
         .map_err(|e| WriteErrorKind::Io(e.error).at(given))?;
     Ok(())
+}
+
+/// Writes `file` through `write` and a buffer, flushed; errors name `given`.
+fn fill<F>(file: &mut File, write: F, given: &Path) -> Result<(), WriteError>
+where
+    F: FnOnce(&mut BufWriter<&mut File>) -> Result<(), WriteErrorKind>,
+{
+    let mut writer = BufWriter::with_capacity(WRITE_BUFFER_BYTES, file);
+    write(&mut writer).map_err(|k| k.at(given))?;
+    writer.flush().map_err(|e| WriteErrorKind::Io(e).at(given))
 }
 
 /// Temporary files are created private (0600); a finished output gets the permissions of the
