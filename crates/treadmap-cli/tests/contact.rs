@@ -192,7 +192,8 @@ fn json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
     );
     assert_eq!(piped.code, 0, "{}", piped.stderr);
     // Standard output is the JSON alone, the report the file got. (Not byte for byte: two
-    // runs differ in the last digit of a few parallel sums, such as the plane's inlier RMS.)
+    // runs differ in the last digit of a few parallel sums, such as the plane's inlier RMS
+    // and, now and then, the gross area: 45726.28124999999 against 45726.28125.)
     let from_stdout: Value = serde_json::from_str(&piped.stdout).expect("stdout is the JSON");
     let from_file = read_json(dir.path(), "c.json");
     let keys = |v: &Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
@@ -202,7 +203,12 @@ fn json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
         "/real_contact/net_area_mm2",
         "/gross_area_mm2",
     ] {
-        assert_eq!(from_stdout.pointer(area), from_file.pointer(area), "{area}");
+        let read = |v: &Value| v.pointer(area).and_then(Value::as_f64).expect(area);
+        let (piped, filed) = (read(&from_stdout), read(&from_file));
+        assert!(
+            relative(piped, filed).abs() < 1e-12,
+            "{area}: {piped} against {filed}"
+        );
     }
     // The lines a user reads went to standard error instead, and no file named `-` exists.
     assert_eq!(
