@@ -395,6 +395,36 @@ fn compare(dir: &Path, extra: &[&str]) -> common::Output {
 }
 
 #[test]
+fn the_report_is_the_same_to_the_bit_on_one_thread_or_three() {
+    // The ICP's normal equations and the statistics are summed chunk by chunk in a fixed
+    // order, so the report does not depend on which thread summed what.
+    let dir = tempfile::tempdir().unwrap();
+    small_case(dir.path());
+    let reports: Vec<String> = ["1", "3", "3"]
+        .iter()
+        .map(|threads| {
+            let out = common::treadmap_with_env(
+                &[
+                    "compare",
+                    "--estimate",
+                    "estimate.ply",
+                    "--measured",
+                    "measured.ply",
+                    "--json",
+                    "-",
+                ],
+                dir.path(),
+                &[("RAYON_NUM_THREADS", threads)],
+            );
+            assert_eq!(out.code, 0, "{}", out.stderr);
+            out.stdout
+        })
+        .collect();
+    assert_eq!(reports[0], reports[1]);
+    assert_eq!(reports[1], reports[2]);
+}
+
+#[test]
 fn empty_estimate_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     small_case(dir.path());

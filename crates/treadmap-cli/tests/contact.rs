@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, treadmap};
+use common::{assert_clean_failure, treadmap, treadmap_with_env};
 use nalgebra::{Isometry3, Vector3};
 use serde_json::Value;
 use std::path::Path;
@@ -191,25 +191,10 @@ fn json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
         dir.path(),
     );
     assert_eq!(piped.code, 0, "{}", piped.stderr);
-    // Standard output is the JSON alone, the report the file got. (Not byte for byte: two
-    // runs differ in the last digit of a few parallel sums, such as the plane's inlier RMS
-    // and, now and then, the gross area: 45726.28124999999 against 45726.28125.)
-    let from_stdout: Value = serde_json::from_str(&piped.stdout).expect("stdout is the JSON");
-    let from_file = read_json(dir.path(), "c.json");
-    let keys = |v: &Value| v.as_object().unwrap().keys().cloned().collect::<Vec<_>>();
-    assert_eq!(keys(&from_stdout), keys(&from_file));
-    for area in [
-        "/net_area_mm2",
-        "/real_contact/net_area_mm2",
-        "/gross_area_mm2",
-    ] {
-        let read = |v: &Value| v.pointer(area).and_then(Value::as_f64).expect(area);
-        let (piped, filed) = (read(&from_stdout), read(&from_file));
-        assert!(
-            relative(piped, filed).abs() < 1e-12,
-            "{area}: {piped} against {filed}"
-        );
-    }
+    // Standard output is the JSON alone, byte for byte the report the file got.
+    serde_json::from_str::<Value>(&piped.stdout).expect("stdout is the JSON");
+    let from_file = std::fs::read_to_string(dir.path().join("c.json")).unwrap();
+    assert_eq!(piped.stdout, from_file);
     // The lines a user reads went to standard error instead, and no file named `-` exists.
     assert_eq!(
         piped.stderr,
@@ -218,6 +203,30 @@ fn json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
             .replace("wrote c.json", "wrote standard output")
     );
     assert!(!dir.path().join("-").exists());
+}
+
+#[test]
+fn the_report_is_the_same_to_the_bit_on_one_thread_or_three() {
+    // Parallel sums (the plane's fit, the areas, the real-contact σ) are taken chunk by chunk
+    // in a fixed order: before, two runs differed in the last digits of a few figures, and
+    // one thread against three in most of them.
+    let dir = tempfile::tempdir().unwrap();
+    let (mesh, _) = tread(15.0).mesh_in(&camera_from_tread());
+    write_estimate(dir.path(), "estimate.ply", &mesh);
+    let reports: Vec<String> = ["1", "3", "3"]
+        .iter()
+        .map(|threads| {
+            let out = treadmap_with_env(
+                &["contact", "--estimate", "estimate.ply", "--json", "-"],
+                dir.path(),
+                &[("RAYON_NUM_THREADS", threads)],
+            );
+            assert_eq!(out.code, 0, "{}", out.stderr);
+            out.stdout
+        })
+        .collect();
+    assert_eq!(reports[0], reports[1]);
+    assert_eq!(reports[1], reports[2]);
 }
 
 #[test]

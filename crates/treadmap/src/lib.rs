@@ -14,6 +14,7 @@
 //! - [`compare`] — an estimate against a measured outside: ICP, signed distances, statistics.
 //! - [`contact`] — the contact patch of an estimate on a flat obstacle: plane, net and gross
 //!   area in a tolerance band and in the real-contact band, clearance, print comparison.
+//! - [`parallel`] — parallel sums that come out the same to the bit on every run.
 //! - [`section`] — the 2D method on cross-section curves: bake a thickness profile, apply it
 //!   to a deformed section, compare; curves from scanned section pictures.
 //!
@@ -26,6 +27,7 @@ pub mod compare;
 pub mod contact;
 pub mod frame;
 pub mod geometry;
+pub mod parallel;
 pub mod scan;
 pub mod section;
 pub mod spatial;

@@ -11,9 +11,15 @@ pub struct Output {
 }
 
 pub fn treadmap(args: &[&str], dir: &Path) -> Output {
+    treadmap_with_env(args, dir, &[])
+}
+
+/// [`treadmap`] with these environment variables set.
+pub fn treadmap_with_env(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Output {
     let out = Command::cargo_bin("treadmap")
         .expect("binary builds")
         .args(args)
+        .envs(env.iter().copied())
         .current_dir(dir)
         .output()
         .expect("binary runs");

@@ -9,6 +9,7 @@
 //! ([`super::bulge`]); the map method's nodes have no walls to move.
 
 use crate::geometry::{Plane, Point, TriangleMesh, Vector};
+use crate::parallel::{CHUNK, reduce_in_order};
 use crate::spatial::{MeshTopology, Ray, TriangleBvh};
 use rayon::prelude::*;
 use std::sync::Arc;
@@ -331,22 +332,30 @@ pub(crate) fn press_nodes(
             .zip(valid)
             .filter_map(|(p, &ok)| ok.then_some(p)),
     );
-    let tally = outer
-        .par_iter_mut()
-        .zip(compression.par_iter_mut())
+    // Tallied chunk by chunk and the chunks in order, so that the mean compression reported
+    // is the same to the bit on every run.
+    let partials = outer
+        .par_chunks_mut(CHUNK)
+        .zip(compression.par_chunks_mut(CHUNK))
         .enumerate()
-        .map(|(k, (outer, compression))| {
-            if !valid[k] {
-                return PressTally::default();
+        .map(|(chunk, (outer, compression))| {
+            let first = chunk * CHUNK;
+            let mut tally = PressTally::default();
+            for (i, (outer, compression)) in outer.iter_mut().zip(compression).enumerate() {
+                let k = first + i;
+                if !valid[k] {
+                    continue;
+                }
+                let pressed = oriented.press(&inner[k], &normals[k], thickness[k] as f64);
+                *compression = pressed.compression as f32;
+                if pressed.compression > 0.0 {
+                    *outer = inner[k] + normals[k] * pressed.height;
+                }
+                tally = tally.merge(PressTally::of(&pressed));
             }
-            let pressed = oriented.press(&inner[k], &normals[k], thickness[k] as f64);
-            *compression = pressed.compression as f32;
-            if pressed.compression > 0.0 {
-                *outer = inner[k] + normals[k] * pressed.height;
-            }
-            PressTally::of(&pressed)
-        })
-        .reduce(PressTally::default, PressTally::merge);
+            tally
+        });
+    let tally = reduce_in_order(partials, PressTally::default, PressTally::merge);
     tally.checked(valid.iter().filter(|&&v| v).count())
 }
 

@@ -11,6 +11,7 @@
 //! about the centroid of the points.
 
 use crate::geometry::{Point, Vector};
+use crate::parallel::fold_in_order;
 use crate::spatial::MeshSurface;
 use nalgebra::{Isometry3, Matrix6, Translation3, UnitQuaternion, Vector6};
 use rayon::prelude::*;
@@ -217,11 +218,15 @@ pub fn evaluate_registration(
         .map(|p| measured_from_estimate * p)
         .collect();
     let projections = surface.project_all(&moved, max_correspondence_mm);
-    let (n, sum_sq) = projections
-        .par_iter()
-        .filter_map(|p| p.filter(|p| !p.on_boundary))
-        .map(|p| (1usize, p.signed_distance * p.signed_distance))
-        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let (n, sum_sq) = fold_in_order(
+        &projections,
+        || (0usize, 0.0),
+        |(n, s), p| match p.filter(|p| !p.on_boundary) {
+            Some(p) => (n + 1, s + p.signed_distance * p.signed_distance),
+            None => (n, s),
+        },
+        |a, b| (a.0 + b.0, a.1 + b.1),
+    );
     evaluation(n, sum_sq, points.len())
 }
 
@@ -450,28 +455,24 @@ fn normal_equations(
     kernel: RobustKernel,
     k: f64,
 ) -> (Matrix6<f64>, Vector6<f64>) {
-    pairs
-        .par_iter()
-        .fold(
-            || (Matrix6::zeros(), Vector6::zeros()),
-            |(mut a, mut b), p| {
-                let n = p.normal;
-                let r = n.dot(&(p.source - p.target));
-                let w = kernel.weight(r, k);
-                if w > 0.0 {
-                    let arm = p.source.coords - centroid;
-                    let c = arm.cross(&n);
-                    let j = Vector6::new(c.x, c.y, c.z, n.x, n.y, n.z);
-                    a += j * j.transpose() * w;
-                    b -= j * (w * r);
-                }
-                (a, b)
-            },
-        )
-        .reduce(
-            || (Matrix6::zeros(), Vector6::zeros()),
-            |x, y| (x.0 + y.0, x.1 + y.1),
-        )
+    fold_in_order(
+        pairs,
+        || (Matrix6::zeros(), Vector6::zeros()),
+        |(mut a, mut b), p| {
+            let n = p.normal;
+            let r = n.dot(&(p.source - p.target));
+            let w = kernel.weight(r, k);
+            if w > 0.0 {
+                let arm = p.source.coords - centroid;
+                let c = arm.cross(&n);
+                let j = Vector6::new(c.x, c.y, c.z, n.x, n.y, n.z);
+                a += j * j.transpose() * w;
+                b -= j * (w * r);
+            }
+            (a, b)
+        },
+        |x, y| (x.0 + y.0, x.1 + y.1),
+    )
 }
 
 /// `a` with a tiny ridge on the diagonal of each block (relative to the block's mean

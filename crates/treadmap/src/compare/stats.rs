@@ -1,6 +1,7 @@
 //! Summary statistics of signed distances, with the field names of SPEC §5.
 
 use super::distances::{DistanceSample, ExclusionCounts};
+use crate::parallel::{fold_in_order, sum_in_order};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -42,40 +43,32 @@ impl DistanceStats {
             return None;
         }
         let nf = n as f64;
-        let (sum, sum_sq, sum_abs, min, max, inside) = values
-            .par_iter()
-            .fold(
-                || (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY, 0usize),
-                |(s, s2, sa, lo, hi, w), &d| {
-                    (
-                        s + d,
-                        s2 + d * d,
-                        sa + d.abs(),
-                        lo.min(d),
-                        hi.max(d),
-                        w + (d.abs() <= within_mm) as usize,
-                    )
-                },
-            )
-            .reduce(
-                || (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY, 0usize),
-                |a, b| {
-                    (
-                        a.0 + b.0,
-                        a.1 + b.1,
-                        a.2 + b.2,
-                        a.3.min(b.3),
-                        a.4.max(b.4),
-                        a.5 + b.5,
-                    )
-                },
-            );
+        let (sum, sum_sq, sum_abs, min, max, inside) = fold_in_order(
+            &values,
+            || (0.0, 0.0, 0.0, f64::INFINITY, f64::NEG_INFINITY, 0usize),
+            |(s, s2, sa, lo, hi, w), &d| {
+                (
+                    s + d,
+                    s2 + d * d,
+                    sa + d.abs(),
+                    lo.min(d),
+                    hi.max(d),
+                    w + (d.abs() <= within_mm) as usize,
+                )
+            },
+            |a, b| {
+                (
+                    a.0 + b.0,
+                    a.1 + b.1,
+                    a.2 + b.2,
+                    a.3.min(b.3),
+                    a.4.max(b.4),
+                    a.5 + b.5,
+                )
+            },
+        );
         let mean = sum / nf;
-        let variance = values
-            .par_iter()
-            .map(|d| (d - mean) * (d - mean))
-            .sum::<f64>()
-            / nf;
+        let variance = sum_in_order(&values, |d| (d - mean) * (d - mean)) / nf;
         let mut abs: Vec<f64> = values.par_iter().map(|d| d.abs()).collect();
         abs.par_sort_unstable_by(f64::total_cmp);
         let excluded = ExclusionCounts::of(samples);

@@ -4,6 +4,7 @@
 
 use super::error::ContactError;
 use crate::geometry::{Point, TriangleMesh, Vector, plane_basis};
+use crate::parallel::fold_in_order;
 use nalgebra::{Matrix3, SymmetricEigen};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -71,18 +72,17 @@ impl Moments {
     /// Moments of the points `keep` selects, in parallel.
     fn of_selected(points: &[Point], keep: impl Fn(&Point) -> bool + Sync) -> Moments {
         let origin = points.first().map_or(Vector::zeros(), |p| p.coords);
-        points
-            .par_iter()
-            .fold(
-                || Moments::empty(origin),
-                |mut m, p| {
-                    if keep(p) {
-                        m.add(p);
-                    }
-                    m
-                },
-            )
-            .reduce(|| Moments::empty(origin), Moments::merge)
+        fold_in_order(
+            points,
+            || Moments::empty(origin),
+            |mut m, p| {
+                if keep(p) {
+                    m.add(p);
+                }
+                m
+            },
+            Moments::merge,
+        )
     }
 
     fn centroid(&self) -> Vector {
@@ -286,12 +286,7 @@ fn fit_summary(
     fitted: bool,
     iterations: usize,
 ) -> PlaneFit {
-    let (count, sum_sq) = positions
-        .par_iter()
-        .map(|p| plane.signed_distance(p))
-        .filter(|c| c.abs() <= tolerance)
-        .fold(|| (0usize, 0.0), |(n, s), c| (n + 1, s + c * c))
-        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let (count, sum_sq) = squares_within(positions, &plane, |c| c.abs() <= tolerance);
     PlaneFit {
         plane,
         fitted,
@@ -789,9 +784,10 @@ fn weighted_sums(
     offset: f64,
     keep: impl Fn(f64) -> bool + Sync,
 ) -> WeightedSums {
-    heights
-        .par_iter()
-        .fold(WeightedSums::default, |mut s, &(h, w)| {
+    fold_in_order(
+        heights,
+        WeightedSums::default,
+        |mut s, &(h, w)| {
             let c = h + offset;
             if keep(c) {
                 s.weight += w;
@@ -799,12 +795,30 @@ fn weighted_sums(
                 s.weighted_square += w * c * c;
             }
             s
-        })
-        .reduce(WeightedSums::default, |a, b| WeightedSums {
+        },
+        |a, b| WeightedSums {
             weight: a.weight + b.weight,
             weighted_clearance: a.weighted_clearance + b.weighted_clearance,
             weighted_square: a.weighted_square + b.weighted_square,
-        })
+        },
+    )
+}
+
+/// How many of the points' clearances `keep` selects, and the sum of their squares.
+fn squares_within(
+    positions: &[Point],
+    plane: &Plane,
+    keep: impl Fn(f64) -> bool + Sync + Send,
+) -> (usize, f64) {
+    fold_in_order(
+        positions,
+        || (0usize, 0.0),
+        |(n, s), p| {
+            let c = plane.signed_distance(p);
+            if keep(c) { (n + 1, s + c * c) } else { (n, s) }
+        },
+        |a, b| (a.0 + b.0, a.1 + b.1),
+    )
 }
 
 /// The spread of the estimate below the plane within the tolerance.
@@ -819,12 +833,7 @@ pub struct Penetration {
 /// RMS of the clearances just below the plane: for an estimate pressed on a rigid obstacle
 /// this is the half-normal spread of its error at the contact.
 pub fn penetration_rms(positions: &[Point], plane: &Plane, tolerance: f64) -> Penetration {
-    let (count, sum_sq) = positions
-        .par_iter()
-        .map(|p| plane.signed_distance(p))
-        .filter(|&c| (-tolerance..0.0).contains(&c))
-        .fold(|| (0usize, 0.0), |(n, s), c| (n + 1, s + c * c))
-        .reduce(|| (0, 0.0), |a, b| (a.0 + b.0, a.1 + b.1));
+    let (count, sum_sq) = squares_within(positions, plane, |c| (-tolerance..0.0).contains(&c));
     Penetration {
         count,
         rms_mm: if count > 0 {

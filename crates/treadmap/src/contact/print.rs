@@ -8,6 +8,7 @@
 use super::error::PrintError;
 use super::footprint::{convex_hull, inside_convex, label_regions};
 use super::raster::{ClearanceRaster, Rect, cell_index};
+use crate::parallel::sum_in_order;
 use rayon::prelude::*;
 
 /// Ink and paper must differ by at least this much of the grey scale for an image to hold a
@@ -455,12 +456,13 @@ impl<'a> Ink<'a> {
     /// Area (mm²) of `samples` on ink, placed.
     fn overlap(&self, samples: &Samples, placement: &Placement) -> f64 {
         let to_print = placement.print_from_plane(self.pivot);
-        samples
-            .points
-            .par_iter()
-            .filter(|(p, _)| self.is_ink(to_print.apply(*p)))
-            .map(|(_, a)| a)
-            .sum()
+        sum_in_order(&samples.points, |&(p, a)| {
+            if self.is_ink(to_print.apply(p)) {
+                a
+            } else {
+                0.0
+            }
+        })
     }
 
     fn iou(&self, samples: &Samples, placement: &Placement) -> f64 {

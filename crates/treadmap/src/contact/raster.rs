@@ -13,6 +13,7 @@
 
 use super::frame::PlaneFrame;
 use crate::geometry::TriangleMesh;
+use crate::parallel::sum_in_order;
 use rayon::prelude::*;
 
 /// Rows rasterised by one task.
@@ -306,35 +307,32 @@ pub fn clipped_projected_area(
     frame: &PlaneFrame,
     band: f64,
 ) -> f64 {
-    mesh.faces
-        .par_iter()
-        .map(|face| {
-            let ids = face.map(|i| i as usize);
-            let pts = ids.map(|i| frame.plane_coordinates(&mesh.positions()[i]));
-            let cl = ids.map(|i| clearance[i]);
-            // Sutherland–Hodgman against c ≤ band.
-            let mut clipped: Vec<([f64; 2], f64)> = Vec::with_capacity(4);
-            for k in 0..3 {
-                let (p, cp) = (pts[k], cl[k]);
-                let (q, cq) = (pts[(k + 1) % 3], cl[(k + 1) % 3]);
-                if cp <= band {
-                    clipped.push((p, cp));
-                }
-                if (cp <= band) != (cq <= band) {
-                    let t = (band - cp) / (cq - cp);
-                    clipped.push(([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])], band));
-                }
+    sum_in_order(&mesh.faces, |face| {
+        let ids = face.map(|i| i as usize);
+        let pts = ids.map(|i| frame.plane_coordinates(&mesh.positions()[i]));
+        let cl = ids.map(|i| clearance[i]);
+        // Sutherland–Hodgman against c ≤ band.
+        let mut clipped: Vec<([f64; 2], f64)> = Vec::with_capacity(4);
+        for k in 0..3 {
+            let (p, cp) = (pts[k], cl[k]);
+            let (q, cq) = (pts[(k + 1) % 3], cl[(k + 1) % 3]);
+            if cp <= band {
+                clipped.push((p, cp));
             }
-            let n = clipped.len();
-            let twice: f64 = (0..n)
-                .map(|k| {
-                    let (a, b) = (clipped[k].0, clipped[(k + 1) % n].0);
-                    a[0] * b[1] - b[0] * a[1]
-                })
-                .sum();
-            0.5 * twice.abs()
-        })
-        .sum()
+            if (cp <= band) != (cq <= band) {
+                let t = (band - cp) / (cq - cp);
+                clipped.push(([p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])], band));
+            }
+        }
+        let n = clipped.len();
+        let twice: f64 = (0..n)
+            .map(|k| {
+                let (a, b) = (clipped[k].0, clipped[(k + 1) % n].0);
+                a[0] * b[1] - b[0] * a[1]
+            })
+            .sum();
+        0.5 * twice.abs()
+    })
 }
 
 #[cfg(test)]
