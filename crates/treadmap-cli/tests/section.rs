@@ -106,6 +106,63 @@ fn ring_thickness_is_exact() {
 }
 
 #[test]
+fn apply_json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let pair = pressed();
+    write_pair(d, &pair);
+    bake(
+        d,
+        "ref_inner.csv",
+        "ref_outer.csv",
+        pair.reference.origin,
+        "profile.csv",
+        &[],
+    );
+    let origin = origin_arg(pair.deformed.origin);
+    let run = |json: &str, out: &str| {
+        let run = treadmap(
+            &[
+                "section",
+                "apply",
+                "--profile",
+                "profile.csv",
+                "--inner",
+                "def_inner.csv",
+                &origin,
+                "--out",
+                out,
+                "--measured",
+                "def_outer.csv",
+                "--json",
+                json,
+            ],
+            d,
+        );
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        run
+    };
+    let to_file = run("err.json", "pred.csv");
+    let piped = run("-", "pred_piped.csv");
+    // Standard output is the JSON alone, the report the file got; the lines a user reads
+    // went to standard error instead, and no file named `-` was written.
+    assert_eq!(
+        piped.stdout,
+        std::fs::read_to_string(d.join("err.json")).unwrap()
+    );
+    assert!(
+        piped.stderr.contains("error against def_outer.csv"),
+        "{}",
+        piped.stderr
+    );
+    assert_eq!(
+        piped.stderr,
+        to_file.stdout.replace("pred.csv", "pred_piped.csv")
+    );
+    assert!(!d.join("-").exists());
+}
+
+#[test]
 fn pressed_section_is_predicted_within_the_target() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();

@@ -3,6 +3,7 @@
 
 use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
+use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, Subcommand, ValueEnum};
 use nalgebra::Point2;
@@ -99,7 +100,8 @@ struct ApplyArgs {
     /// Measured outer curve of the deformed section (CSV `x,y`), to report the error against.
     #[arg(long)]
     measured: Option<PathBuf>,
-    /// Error report to write (JSON).
+    /// Error report to write (JSON); `-` for standard output, the report lines then on
+    /// standard error.
     #[arg(long)]
     json: Option<PathBuf>,
     /// Figure to write (.svg or .png).
@@ -309,6 +311,7 @@ struct NodeReport {
 }
 
 fn apply(args: ApplyArgs) -> Result<()> {
+    report::route_for_json(args.json.as_deref());
     let mut inputs: Vec<&Path> = vec![&args.profile, &args.inner];
     if let Some(m) = &args.measured {
         inputs.push(m);
@@ -361,7 +364,7 @@ fn apply(args: ApplyArgs) -> Result<()> {
     if let Some(json) = &args.json {
         let report = report(&args, &prediction, comparison.as_ref(), &lengths, &profile);
         let text = serde_json::to_string_pretty(&report).context("JSON encoding")?;
-        treadmap_io::write_bytes_atomically(json, text.as_bytes())?;
+        report::write_json(json, text.as_bytes())?;
     }
     if let Some(plot) = &args.plot {
         let figure = figure(
@@ -406,20 +409,20 @@ fn print_apply_summary(
         &prediction.nodes[0],
         &prediction.nodes[prediction.nodes.len() - 1],
     );
-    println!(
+    report!(
         "wrote {}: {written} predicted outer points (s {:.1} to {:.1} mm)",
         args.out.display(),
         first.s,
         last.s
     );
     if prediction.reversed {
-        println!(
+        report!(
             "  the points of {} run the other way from the reference's: read in reverse",
             args.inner.display()
         );
     }
     if prediction.dropped > 0 {
-        println!(
+        report!(
             "  dropped {} repeated point{} from {}",
             prediction.dropped,
             if prediction.dropped == 1 { "" } else { "s" },
@@ -428,7 +431,7 @@ fn print_apply_summary(
     }
     let without = prediction.nodes.len() - written;
     if without + prediction.outside_range > 0 {
-        println!(
+        report!(
             "  not predicted: {} profile nodes beyond the deformed curve's ends, {without} without \
 a thickness",
             prediction.outside_range
@@ -436,7 +439,7 @@ a thickness",
     }
     if let (Some(c), Some(m)) = (comparison, &args.measured) {
         let s = &c.stats;
-        println!(
+        report!(
             "  error against {}: mean |e| {:.3} mm, rms {:.3} mm, max |e| {:.3} mm, mean {:+.3} mm \
 ({} nodes, {} beyond the measured curve)",
             m.display(),
@@ -448,16 +451,21 @@ a thickness",
             s.n_excluded
         );
         if let Some(cov) = &c.coverage {
-            println!(
+            report!(
                 "  measured points to the predicted polyline: mean {:.3} mm, rms {:.3} mm, max \
 {:.3} mm ({} points)",
-                cov.mean_abs_mm, cov.rms_mm, cov.max_abs_mm, cov.n
+                cov.mean_abs_mm,
+                cov.rms_mm,
+                cov.max_abs_mm,
+                cov.n
             );
         }
     }
-    println!(
+    report!(
         "  inner length: reference {:.2} mm, deformed {:.2} mm ({:+.3} %)",
-        lengths.total.reference_mm, lengths.total.deformed_mm, lengths.total.change_percent
+        lengths.total.reference_mm,
+        lengths.total.deformed_mm,
+        lengths.total.change_percent
     );
 }
 
