@@ -350,8 +350,14 @@ impl ShellCoordinates {
                 })
                 .collect();
             let mut heights: Vec<f64> = h.iter().map(|&x| x as f64).collect();
-            let summary =
-                denoise_scattered(&chart, &mut heights, d.radius_mm, Some(grid.circumference))?;
+            let areas = chart_areas(&chart, &faces, grid.circumference);
+            let summary = denoise_scattered(
+                &chart,
+                &mut heights,
+                Some(&areas),
+                d.radius_mm,
+                Some(grid.circumference),
+            )?;
             for (out, new) in h.iter_mut().zip(&heights) {
                 *out = *new as f32;
             }
@@ -576,6 +582,26 @@ impl ShellCoordinates {
         mesh.vertices.normals = Some(mesh.vertex_normals_from_faces());
         (mesh, oriented.map(|_| tally.summary()))
     }
+}
+
+/// A third of the chart area (mm²) of every triangle round each vertex: the share of the
+/// chart the vertex stands for. `u` is periodic with `circumference`, so a triangle across
+/// the seam has its true area.
+fn chart_areas(chart: &[[f64; 2]], faces: &[[u32; 3]], circumference: f64) -> Vec<f64> {
+    let wrapped = |d: f64| d - circumference * (d / circumference).round();
+    let mut areas = vec![0.0; chart.len()];
+    for face in faces {
+        let [a, b, c] = face.map(|v| chart[v as usize]);
+        let (ab, ac) = (
+            [wrapped(b[0] - a[0]), b[1] - a[1]],
+            [wrapped(c[0] - a[0]), c[1] - a[1]],
+        );
+        let third = (ab[0] * ac[1] - ab[1] * ac[0]).abs() / 6.0;
+        for v in face {
+            areas[*v as usize] += third;
+        }
+    }
+    areas
 }
 
 #[cfg(test)]

@@ -59,6 +59,12 @@ const NOISE_MIN_WINDOW_SHARE: f64 = 0.75;
 /// its 0.2 mm scan noise read 0.56 mm; the suv's 0.26, the agri's 0.23. With this quantile
 /// all three read 0.21.
 const SMOOTH_WINDOW_COUNT_QUANTILE: f64 = 0.25;
+/// Share of the usual chart area from which a scattered point's fits weight its neighbours by
+/// theirs (see [`denoise_scattered`]); below it the point is on a wall. On the suites' plate:20
+/// shells, 0.5 and 0.75 gave the same RMS and contact areas (0.95 the same RMS and 0.8 % less
+/// suv contact); weighting the walls' own fits too made them worse (suv plate:20, estimate
+/// vertices nearest a truth wall: 0.317 → 0.321 mm RMS).
+const FLAT_SHARE: f64 = 0.5;
 /// Coefficients of a quadratic in two variables.
 const QUADRATIC_TERMS: usize = 6;
 /// The plane-against-quadratic statistic (χ² with 3 degrees of freedom on flat tread) up to
@@ -185,7 +191,7 @@ fn weighted_level(samples: &[Sample]) -> Option<(f64, Vector6, f64)> {
     let mut normal = Matrix6::zeros();
     let mut rhs = Vector6::zeros();
     let mut total = 0.0;
-    for (row, z, w) in samples {
+    for (row, z, w, _) in samples {
         if *w > 0.0 {
             normal.syger(*w, row, row, 1.0);
             rhs.axpy(w * z, row, 1.0);
@@ -223,14 +229,14 @@ fn plane_against_quadratic(
 ) -> Option<(f64, f64)> {
     let mut normal = nalgebra::Matrix3::<f64>::zeros();
     let mut rhs = nalgebra::Vector3::<f64>::zeros();
-    for (row, z, w) in samples {
+    for (row, z, w, _) in samples {
         let r3 = row.fixed_rows::<3>(0);
         normal.syger(*w, &r3, &r3, 1.0);
         rhs.axpy(w * z, &r3, 1.0);
     }
     let plane = normal.cholesky()?.solve(&rhs);
     let (mut rss_plane, mut rss_quadratic) = (0.0, 0.0);
-    for (row, z, w) in samples {
+    for (row, z, w, _) in samples {
         rss_plane += w * (z - row.fixed_rows::<3>(0).dot(&plane)).powi(2);
         rss_quadratic += w * (z - row.dot(quadratic)).powi(2);
     }
@@ -262,28 +268,31 @@ enum NodeFit {
     Kept,
 }
 
-/// A measured neighbour in a fit: design row, value relative to the node's own, and whether
-/// it is inside the quadratic fits' radius.
+/// A measured neighbour in a fit: design row, value relative to the node's own, whether it
+/// is inside the quadratic fits' radius, and the share of the chart it stands for (1 on a
+/// grid; see [`denoise_scattered`]).
 #[derive(Clone, Copy, Debug)]
 struct Neighbour {
     row: Vector6,
     value: f64,
     narrow: bool,
+    weight: f64,
 }
 
-/// Weighted fit sample: design row, value, weight.
-type Sample = (Vector6, f64, f64);
+/// Fit sample: design row, value, working weight, and the sample's own weight (its share of
+/// the chart) that the working weight is a part of.
+type Sample = (Vector6, f64, f64, f64);
 
 /// Robust quadratic through `samples` (weights overwritten): a start without the values
 /// beyond [`START_SIGMAS`] of the node's own, then Tukey reweighting on the residuals.
 fn robust_quadratic(samples: &mut [Sample], sigma: f64) -> Option<(f64, Vector6, f64)> {
     for s in samples.iter_mut() {
-        s.2 = tukey(s.1, START_SIGMAS * sigma);
+        s.2 = s.3 * tukey(s.1, START_SIGMAS * sigma);
     }
     let mut fit = weighted_level(samples)?;
     for _ in 0..IRLS_ROUNDS {
         for s in samples.iter_mut() {
-            s.2 = tukey(s.1 - s.0.dot(&fit.1), TUKEY_C * sigma);
+            s.2 = s.3 * tukey(s.1 - s.0.dot(&fit.1), TUKEY_C * sigma);
         }
         fit = weighted_level(samples)?;
     }
@@ -308,6 +317,7 @@ impl NodeField<'_> {
                     row: o.row,
                     value: self.values[k] - centre,
                     narrow: o.narrow,
+                    weight: 1.0,
                 });
             }
         }
@@ -343,11 +353,11 @@ fn estimate_noise(field: &NodeField, offsets: &[Offset]) -> Option<f64> {
 /// A plain quadratic's residual RMS over one window (`RSS / (N − 6)`), scaled so that its
 /// [`NOISE_QUANTILE`] quantile over many windows of noise σ is σ.
 fn window_spread(near: &[Neighbour]) -> Option<f64> {
-    let samples: Vec<Sample> = near.iter().map(|n| (n.row, n.value, 1.0)).collect();
+    let samples: Vec<Sample> = near.iter().map(|n| (n.row, n.value, 1.0, 1.0)).collect();
     let (_, quadratic, _) = weighted_level(&samples)?;
     let rss: f64 = samples
         .iter()
-        .map(|(row, z, _)| (z - row.dot(&quadratic)).powi(2))
+        .map(|(row, z, _, _)| (z - row.dot(&quadratic)).powi(2))
         .sum();
     let dof = (samples.len() - QUADRATIC_TERMS) as f64;
     Some((rss / dof).sqrt() / chi_quantile_share(dof, NOISE_QUANTILE_Z))
@@ -380,7 +390,7 @@ struct FitScratch {
 fn refit(near: &[Neighbour], sigma: f64, scratch: &mut FitScratch) -> (f64, NodeFit) {
     let FitScratch { wide, narrow, .. } = scratch;
     wide.clear();
-    wide.extend(near.iter().map(|n| (n.row, n.value, 1.0)));
+    wide.extend(near.iter().map(|n| (n.row, n.value, n.weight, n.weight)));
     let Some((wide_level, quadratic, trust)) = robust_quadratic(wide, sigma) else {
         return (0.0, NodeFit::Kept);
     };
@@ -397,7 +407,7 @@ fn refit(near: &[Neighbour], sigma: f64, scratch: &mut FitScratch) -> (f64, Node
         narrow.extend(
             near.iter()
                 .filter(|n| n.narrow)
-                .map(|n| (n.row, n.value, 1.0)),
+                .map(|n| (n.row, n.value, n.weight, n.weight)),
         );
         let level = robust_quadratic(narrow, sigma)
             .map_or(wide_level, |(level, _, narrow_trust)| {
@@ -507,15 +517,26 @@ pub fn denoise_map(field: &mut NodeField, radius_mm: f64) -> Option<DenoiseSumma
 /// node grid, with fits of `radius_mm`. With `period_x` the first coordinate wraps (the chart's
 /// u around the tyre), so a point by the seam is fitted with its neighbours across it. `None`
 /// with too few points to tell the noise from.
+///
+/// `chart_areas`, one per value, is the share of the chart each point stands for (a third of
+/// its mesh triangles' areas in the chart, say), and weights its fits. A mesh of a 3D surface
+/// is not a height field: down a steep wall its vertices crowd into a strip of the chart a
+/// fraction of a mm wide, and unweighted they outnumbered the top face in every window by an
+/// edge, so the fits bent the face down there (suv reference, 0.2 mm scan noise: the top
+/// within 2 mm of an edge 0.12 mm low on average). A point on the wall itself is still fitted
+/// with every neighbour counting one (see [`FLAT_SHARE`]). Without areas every point counts
+/// as one.
 pub fn denoise_scattered(
     positions: &[[f64; 2]],
     values: &mut [f64],
+    chart_areas: Option<&[f64]>,
     radius_mm: f64,
     period_x: Option<f64>,
 ) -> Option<DenoiseSummary> {
     let usable: Vec<usize> = (0..values.len())
         .filter(|&k| values[k].is_finite() && positions[k].iter().all(|c| c.is_finite()))
         .collect();
+    let weight_of = sample_weights(chart_areas, &usable, values.len());
     // The tree holds every usable point and, with a period, the images across the seam of
     // those within a radius of it; `owner` names the point each entry stands for.
     let period_x = period_x.filter(|p| p.is_finite() && *p > 2.0 * radius_mm);
@@ -544,6 +565,9 @@ pub fn denoise_scattered(
     let neighbours = |k: usize, out: &mut Vec<Neighbour>| {
         out.clear();
         let [x, y] = wrapped(k);
+        // A point standing for little of the chart lies on a wall, where its neighbours in the
+        // chart are the wall's own crowded points: those count one each, as without areas.
+        let by_area = weight_of[k] >= FLAT_SHARE;
         let found = tree
             .query(&[x, y])
             .within::<SquaredEuclidean<f64>>(radius_mm * radius_mm)
@@ -552,10 +576,12 @@ pub fn denoise_scattered(
         out.extend(found.iter().map(|n| {
             let [ox, oy] = entries[n.item as usize];
             let (dx, dy) = (ox - x, oy - y);
+            let other = owner[n.item as usize];
             Neighbour {
                 row: design_row(dx / radius_mm, dy / radius_mm),
-                value: reader[owner[n.item as usize]] - reader[k],
+                value: reader[other] - reader[k],
                 narrow: dx * dx + dy * dy <= narrow_radius * narrow_radius,
+                weight: if by_area { weight_of[other] } else { 1.0 },
             }
         }));
     };
@@ -606,6 +632,38 @@ pub fn denoise_scattered(
         sigma,
         radius_mm,
     ))
+}
+
+/// Each point's fit weight: its chart area over the median of the usable points', at most one
+/// (so that a point of the mesh's usual spacing weighs one, as a grid node does, a fit's trust
+/// still counts nodes, and a point standing alone for more of the chart does not outweigh the
+/// rest with its own noise), or one for all without areas. A point without a finite, positive
+/// area weighs nothing.
+fn sample_weights(chart_areas: Option<&[f64]>, usable: &[usize], n: usize) -> Vec<f64> {
+    let Some(areas) = chart_areas else {
+        return vec![1.0; n];
+    };
+    assert_eq!(areas.len(), n, "one chart area per value");
+    let mut positive: Vec<f64> = usable
+        .iter()
+        .map(|&k| areas[k])
+        .filter(|a| a.is_finite() && *a > 0.0)
+        .collect();
+    if positive.is_empty() {
+        return vec![1.0; n];
+    }
+    let mid = positive.len() / 2;
+    let median = *positive.select_nth_unstable_by(mid, f64::total_cmp).1;
+    areas
+        .iter()
+        .map(|&a| {
+            if a.is_finite() && a > 0.0 {
+                (a / median).min(1.0)
+            } else {
+                0.0
+            }
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -781,7 +839,8 @@ mod tests {
         }
         let mut values: Vec<f64> = truth.iter().map(|t| t + noise.sample(&mut rng)).collect();
         let before = values.clone();
-        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM, None).unwrap();
+        let summary =
+            denoise_scattered(&positions, &mut values, None, DENOISE_RADIUS_MM, None).unwrap();
         assert!((summary.noise_mm - 0.12).abs() < 0.03, "{summary:?}");
         let inside = |k: usize| {
             let [x, y] = positions[k];
@@ -863,8 +922,84 @@ mod tests {
                 }
             }
         }
-        let summary = denoise_scattered(&positions, &mut values, DENOISE_RADIUS_MM, None).unwrap();
+        let summary =
+            denoise_scattered(&positions, &mut values, None, DENOISE_RADIUS_MM, None).unwrap();
         assert!((summary.noise_mm - 0.12).abs() < 0.03, "{summary:?}");
+    }
+
+    #[test]
+    fn a_face_by_a_crowded_wall_is_not_bent_down_when_points_are_weighted_by_chart_area() {
+        // Blocks 12 mm wide at 20 mm pitch, 8 mm high, their walls 0.6 mm wide in the chart
+        // with five extra points down each (a 3D mesh's vertices on a steep wall), jittered
+        // mesh vertices elsewhere, 0.12 mm of noise. Weighted by the chart area each point
+        // stands for, the top face next to an edge keeps its level; counted one each, the
+        // wall's points pull it down.
+        const PITCH: f64 = 20.0;
+        const TOP: f64 = 12.0;
+        const HEIGHT: f64 = 8.0;
+        const WALL_MM: f64 = 0.6;
+        const WALL_POINTS: usize = 5;
+        const LATTICE_AREA: f64 = 1.1 * 1.1;
+        let surface = |x: f64| {
+            let d = x.rem_euclid(PITCH);
+            if d < TOP {
+                HEIGHT
+            } else if d < TOP + WALL_MM {
+                HEIGHT * (1.0 - (d - TOP) / WALL_MM)
+            } else if d > PITCH - WALL_MM {
+                HEIGHT * (d - (PITCH - WALL_MM)) / WALL_MM
+            } else {
+                0.0
+            }
+        };
+        for seed in [41, 42, 43] {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let noise = Normal::new(0.0, 0.12).unwrap();
+            let (mut positions, mut values) = jittered(&mut rng, 73, 40, &noise, |x, _| surface(x));
+            let mut truth: Vec<f64> = positions.iter().map(|p| surface(p[0])).collect();
+            let mut areas = vec![LATTICE_AREA; positions.len()];
+            for j in 0..40 {
+                for pitch in 0..4 {
+                    for start in [TOP, PITCH - WALL_MM] {
+                        for k in 0..WALL_POINTS {
+                            let x = pitch as f64 * PITCH
+                                + start
+                                + (k as f64 + 0.5) / WALL_POINTS as f64 * WALL_MM;
+                            positions.push([x, j as f64 * 1.1 + rng.random::<f64>() * 0.8]);
+                            truth.push(surface(x));
+                            values.push(surface(x) + noise.sample(&mut rng));
+                            areas.push(WALL_MM / WALL_POINTS as f64 * 1.1);
+                        }
+                    }
+                }
+            }
+            // Top points within 1.5 mm of an edge, away from the patch's own borders.
+            let by_edge = |k: usize| {
+                let [x, y] = positions[k];
+                let d = x.rem_euclid(PITCH);
+                (5.0..39.0).contains(&y)
+                    && (5.0..75.0).contains(&x)
+                    && (d < 1.5 || (TOP - 1.5..TOP).contains(&d))
+            };
+            let bias = |areas: Option<&[f64]>| {
+                let mut out = values.clone();
+                denoise_scattered(&positions, &mut out, areas, DENOISE_RADIUS_MM, None).unwrap();
+                let (s, n) = (0..out.len())
+                    .filter(|&k| by_edge(k))
+                    .fold((0.0, 0), |(s, n), k| (s + out[k] - truth[k], n + 1));
+                s / n as f64
+            };
+            let counted = bias(None);
+            let weighted = bias(Some(&areas));
+            assert!(
+                weighted.abs() < 0.04,
+                "seed {seed}, weighted: {weighted} mm"
+            );
+            assert!(
+                counted < -0.05,
+                "seed {seed}, counted one each: {counted} mm"
+            );
+        }
     }
 
     #[test]
@@ -883,7 +1018,7 @@ mod tests {
             .collect();
         let denoised = |positions: &[[f64; 2]], period: Option<f64>| {
             let mut out = values.clone();
-            denoise_scattered(positions, &mut out, DENOISE_RADIUS_MM, period).unwrap();
+            denoise_scattered(positions, &mut out, None, DENOISE_RADIUS_MM, period).unwrap();
             out
         };
         let at_seam = denoised(&positions, Some(PERIOD));
