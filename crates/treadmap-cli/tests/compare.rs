@@ -379,17 +379,22 @@ fn compare_fails(dir: &Path, extra: &[&str], file: &str, needle: &str) {
     assert_eq!(files_in(dir), before, "no output is left behind");
 }
 
-/// Runs `compare` on `estimate.ply` and `measured.ply` in `dir`, reporting to `r.json`.
-fn compare(dir: &Path, extra: &[&str]) -> common::Output {
-    let mut args = vec![
+/// `compare` of `estimate.ply` with `measured.ply`, reporting to `json`.
+fn compare_args(json: &str) -> Vec<&str> {
+    vec![
         "compare",
         "--estimate",
         "estimate.ply",
         "--measured",
         "measured.ply",
         "--json",
-        "r.json",
-    ];
+        json,
+    ]
+}
+
+/// Runs `compare` on `estimate.ply` and `measured.ply` in `dir`, reporting to `r.json`.
+fn compare(dir: &Path, extra: &[&str]) -> common::Output {
+    let mut args = compare_args("r.json");
     args.extend_from_slice(extra);
     treadmap(&args, dir)
 }
@@ -400,26 +405,7 @@ fn the_report_is_the_same_to_the_bit_on_one_thread_or_three() {
     // order, so the report does not depend on which thread summed what.
     let dir = tempfile::tempdir().unwrap();
     small_case(dir.path());
-    let reports: Vec<String> = ["1", "3", "3"]
-        .iter()
-        .map(|threads| {
-            let out = common::treadmap_with_env(
-                &[
-                    "compare",
-                    "--estimate",
-                    "estimate.ply",
-                    "--measured",
-                    "measured.ply",
-                    "--json",
-                    "-",
-                ],
-                dir.path(),
-                &[("RAYON_NUM_THREADS", threads)],
-            );
-            assert_eq!(out.code, 0, "{}", out.stderr);
-            out.stdout
-        })
-        .collect();
+    let reports = common::stdout_on_threads(&compare_args("-"), dir.path(), &["1", "3", "3"]);
     assert_eq!(reports[0], reports[1]);
     assert_eq!(reports[1], reports[2]);
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{assert_clean_failure, treadmap, treadmap_with_env};
+use common::{assert_clean_failure, stdout_on_threads, treadmap};
 use nalgebra::{Isometry3, Vector3};
 use serde_json::Value;
 use std::path::Path;
@@ -213,18 +213,11 @@ fn the_report_is_the_same_to_the_bit_on_one_thread_or_three() {
     let dir = tempfile::tempdir().unwrap();
     let (mesh, _) = tread(15.0).mesh_in(&camera_from_tread());
     write_estimate(dir.path(), "estimate.ply", &mesh);
-    let reports: Vec<String> = ["1", "3", "3"]
-        .iter()
-        .map(|threads| {
-            let out = treadmap_with_env(
-                &["contact", "--estimate", "estimate.ply", "--json", "-"],
-                dir.path(),
-                &[("RAYON_NUM_THREADS", threads)],
-            );
-            assert_eq!(out.code, 0, "{}", out.stderr);
-            out.stdout
-        })
-        .collect();
+    let reports = stdout_on_threads(
+        &["contact", "--estimate", "estimate.ply", "--json", "-"],
+        dir.path(),
+        &["1", "3", "3"],
+    );
     assert_eq!(reports[0], reports[1]);
     assert_eq!(reports[1], reports[2]);
 }

@@ -51,31 +51,42 @@ fn bake(d: &Path, inner: &str, outer: &str, origin: Point2<f64>, out: &str, extr
     assert_eq!(run.code, 0, "{}", run.stderr);
 }
 
+/// `section apply` of `profile.csv` to `inner` against `def_outer.csv`, writing `out` and the
+/// report `json`, with more arguments after; asserts it succeeded.
+fn apply_against_measured(
+    d: &Path,
+    inner: &str,
+    origin: Point2<f64>,
+    out: &str,
+    json: &str,
+    extra: &[&str],
+) -> common::Output {
+    let origin = origin_arg(origin);
+    let mut args = vec![
+        "section",
+        "apply",
+        "--profile",
+        "profile.csv",
+        "--inner",
+        inner,
+        &origin,
+        "--out",
+        out,
+        "--measured",
+        "def_outer.csv",
+        "--json",
+        json,
+    ];
+    args.extend_from_slice(extra);
+    let run = treadmap(&args, d);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    run
+}
+
 /// `section apply` of `profile.csv` to `inner` against `def_outer.csv`, writing `pred.csv`,
 /// `err.json` and the figure `plot`; returns the report.
 fn apply_measured(d: &Path, inner: &str, origin: Point2<f64>, plot: &str) -> serde_json::Value {
-    let origin = origin_arg(origin);
-    let run = treadmap(
-        &[
-            "section",
-            "apply",
-            "--profile",
-            "profile.csv",
-            "--inner",
-            inner,
-            &origin,
-            "--out",
-            "pred.csv",
-            "--measured",
-            "def_outer.csv",
-            "--json",
-            "err.json",
-            "--plot",
-            plot,
-        ],
-        d,
-    );
-    assert_eq!(run.code, 0, "{}", run.stderr);
+    apply_against_measured(d, inner, origin, "pred.csv", "err.json", &["--plot", plot]);
     json(d, "err.json")
 }
 
@@ -119,28 +130,8 @@ fn apply_json_dash_writes_the_report_to_stdout_and_the_lines_to_stderr() {
         "profile.csv",
         &[],
     );
-    let origin = origin_arg(pair.deformed.origin);
     let run = |json: &str, out: &str| {
-        let run = treadmap(
-            &[
-                "section",
-                "apply",
-                "--profile",
-                "profile.csv",
-                "--inner",
-                "def_inner.csv",
-                &origin,
-                "--out",
-                out,
-                "--measured",
-                "def_outer.csv",
-                "--json",
-                json,
-            ],
-            d,
-        );
-        assert_eq!(run.code, 0, "{}", run.stderr);
-        run
+        apply_against_measured(d, "def_inner.csv", pair.deformed.origin, out, json, &[])
     };
     let to_file = run("err.json", "pred.csv");
     let piped = run("-", "pred_piped.csv");
@@ -577,28 +568,14 @@ fn noisy_hand_sampled_curves_need_smoothing_for_a_neutral_offset() {
         "profile.csv",
         &extra,
     );
-    let origin = origin_arg(pair.deformed.origin);
-    let run = treadmap(
-        &[
-            "section",
-            "apply",
-            "--profile",
-            "profile.csv",
-            "--inner",
-            "def_inner.csv",
-            &origin,
-            "--out",
-            "pred.csv",
-            "--measured",
-            "def_outer.csv",
-            "--json",
-            "err.json",
-            "--smooth",
-            "4",
-        ],
+    apply_against_measured(
         d,
+        "def_inner.csv",
+        pair.deformed.origin,
+        "pred.csv",
+        "err.json",
+        &["--smooth", "4"],
     );
-    assert_eq!(run.code, 0, "{}", run.stderr);
     let m = json(d, "err.json")["mean_abs_mm"].as_f64().unwrap();
     assert!(m < 0.3, "mean |error| {m}");
 }

@@ -30,6 +30,19 @@ pub fn treadmap_with_env(args: &[&str], dir: &Path, env: &[(&str, &str)]) -> Out
     }
 }
 
+/// The standard output of one run of `args` per entry of `threads` (each its
+/// `RAYON_NUM_THREADS`), every run asserted to succeed.
+pub fn stdout_on_threads(args: &[&str], dir: &Path, threads: &[&str]) -> Vec<String> {
+    threads
+        .iter()
+        .map(|n| {
+            let out = treadmap_with_env(args, dir, &[("RAYON_NUM_THREADS", n)]);
+            assert_eq!(out.code, 0, "{}", out.stderr);
+            out.stdout
+        })
+        .collect()
+}
+
 /// Asserts the command failed the way bad input must fail: exit 1, one `error: FILE: …` line
 /// containing `needle`, no panic.
 pub fn assert_clean_failure(out: &Output, file: &str, needle: &str) {
