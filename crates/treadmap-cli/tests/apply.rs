@@ -174,6 +174,65 @@ fn plate_30_estimates_against_the_truth() {
     );
 }
 
+/// The suite's 1 mm map has its chart found at 2 mm by default and carried to its nodes; at
+/// its own nodes (`--chart-spacing 0`) the estimate is as close to the truth, the JSON says
+/// which ran, and a negative spacing is a usage error.
+#[test]
+fn the_chart_is_found_at_the_cloud_s_resolution_and_carried_to_the_map_s_nodes() {
+    let dir = suite();
+    let mut scores = Vec::new();
+    for (spacing, out) in [
+        (None, "chart_default.ply"),
+        (Some("0"), "chart_at_nodes.ply"),
+    ] {
+        let json = format!("{out}.apply.json");
+        let mut extra = vec!["--json", json.as_str()];
+        if let Some(s) = spacing {
+            extra.extend(["--chart-spacing", s]);
+        }
+        let run = apply_plate_30(dir, out, &extra);
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        let chart = &read_json(dir, &json)["summary"]["chart_spacing_mm"];
+        match spacing {
+            None => {
+                let [du, dv] = [0, 1].map(|k| chart[k].as_f64().unwrap());
+                assert!(
+                    (1.9..=2.0).contains(&du) && (1.9..=2.0).contains(&dv),
+                    "{chart}"
+                );
+                assert!(
+                    run.stdout.contains("chart: found at nodes 2.00 mm"),
+                    "{}",
+                    run.stdout
+                );
+            }
+            Some(_) => {
+                assert!(chart.is_null(), "{chart}");
+                assert!(!run.stdout.contains("chart: found at"), "{}", run.stdout);
+            }
+        }
+        let truth = against_truth(dir, out);
+        scores.push((
+            truth["rms_mm"].as_f64().unwrap(),
+            truth["fraction_within"].as_f64().unwrap(),
+        ));
+    }
+    let (carried, at_nodes) = (scores[0], scores[1]);
+    eprintln!("chart carried from 2 mm {carried:?}, at the map's nodes {at_nodes:?}");
+    assert!(
+        carried.0 < at_nodes.0 + 0.02,
+        "{carried:?} against {at_nodes:?}"
+    );
+    assert!(
+        carried.1 > at_nodes.1 - 0.002,
+        "{carried:?} against {at_nodes:?}"
+    );
+    let bad = apply_plate_30(dir, "never.ply", &["--chart-spacing", "-1"]);
+    assert_eq!(bad.code, 2, "{}", bad.stderr);
+    assert!(bad.stderr.contains("--chart-spacing"), "{}", bad.stderr);
+    assert!(!dir.join("never.ply").exists());
+}
+
 #[test]
 fn a_map_baked_on_the_neutral_surface_is_applied_there() {
     // The generator's neutral surface is 3 mm outside the agri's liner; the liner stretches

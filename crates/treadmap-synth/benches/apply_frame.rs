@@ -74,13 +74,32 @@ fn apply_frame(c: &mut Criterion) {
 
     let mut group = c.benchmark_group("apply_frame");
     group.sample_size(20);
-    for (name, refine, row_strain) in [
-        ("map_300k", true, true),
-        ("map_300k_no_refine", false, true),
-        ("map_300k_nodes_on_sections", true, false),
+    // `map_300k_chart_at_map_nodes`: the chart found at the map's 1 mm nodes themselves, as
+    // before the chart was found at the cloud's 2 mm and carried to them (`fine_nodes`).
+    for (name, refine, row_strain, chart_spacing_mm) in [
+        (
+            "map_300k",
+            true,
+            true,
+            ApplySettings::default().chart_spacing_mm,
+        ),
+        ("map_300k_chart_at_map_nodes", true, true, 0.0),
+        (
+            "map_300k_no_refine",
+            false,
+            true,
+            ApplySettings::default().chart_spacing_mm,
+        ),
+        (
+            "map_300k_nodes_on_sections",
+            true,
+            false,
+            ApplySettings::default().chart_spacing_mm,
+        ),
     ] {
         let mut settings = ApplySettings {
             row_strain,
+            chart_spacing_mm,
             ..ApplySettings::default()
         };
         if !refine {

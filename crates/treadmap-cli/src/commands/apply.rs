@@ -94,6 +94,12 @@ pub struct ApplyArgs {
     /// pressed out of their tops (rubber keeps its volume).
     #[arg(long)]
     no_bulge: bool,
+    /// Spacing (mm) the deformed inner surface is found at when the map's nodes are finer:
+    /// by default the cloud's own resolution (its 2 mm grid), the chart then carried to the
+    /// map's nodes, each offset by its own thickness (a 1 mm map's frame in about half the
+    /// time; see BENCHMARKS.md, "The chart at the cloud's resolution"). 0: at the map's nodes.
+    #[arg(long, allow_hyphen_values = true, value_parser = non_negative_mm)]
+    chart_spacing: Option<f64>,
     /// Keep the frame's smoothed surface as smoothed. By default its rounding of bends is
     /// taken out again by twicing (2·S − S∘S): of the positions (map and constant methods)
     /// and, where it stands far above its noise, of the normals (every method). See
@@ -240,6 +246,14 @@ fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
     }
 }
 
+/// A spacing of 0 mm or more.
+fn non_negative_mm(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("must be a number of mm, 0 or more, not {text}")),
+    }
+}
+
 /// A section turn between −1 and 1, or one for each side of the centreline.
 fn section_turn(text: &str) -> Result<SectionTurn, String> {
     let turns: Vec<Option<f64>> = text
@@ -283,6 +297,9 @@ fn settings(args: &ApplyArgs) -> Result<ApplySettings> {
     }
     if let Some(s) = smoothing {
         settings.surface.smoothing_mm = s;
+    }
+    if let Some(spacing) = args.chart_spacing {
+        settings.chart_spacing_mm = spacing;
     }
     settings.section_turn = args.section_turn;
     settings.row_strain = !args.nodes_on_sections;
@@ -690,6 +707,11 @@ pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
         s.points_used,
         s.points
     )];
+    if let Some([du, dv]) = s.chart_spacing_mm {
+        lines.push(format!(
+            "chart: found at nodes {du:.2} mm × {dv:.2} mm apart (the cloud's resolution) and carried to the map's"
+        ));
+    }
     if s.rig_pose_given {
         lines.push(format!(
             "pose: rig pose given; {} tags anchored u",

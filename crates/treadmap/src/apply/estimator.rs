@@ -10,6 +10,7 @@ use super::centreline_shift::{CentrelineShift, TagShift};
 use super::deformed_chart::{
     ChartError, DeformedChart, NodeGrid, NodeOffset, SectionTurn, TagAnchor,
 };
+use super::fine_nodes::FineNodes;
 use super::obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
@@ -20,7 +21,7 @@ use super::row_strain::{ReferenceRowLengths, RowAnchor, RowStrain};
 use super::shell::{ShellCoordinates, ShellError};
 use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
 use crate::bake::{CellStatus, ThicknessMap};
-use crate::chart::Interp1;
+use crate::chart::{ChartGrid, Interp1};
 use crate::geometry::{
     Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
 };
@@ -83,6 +84,11 @@ pub struct ApplySettings {
     /// the volume the obstacle took (see [`super::bulge`]; the default). `false` leaves them
     /// where the unloaded tread has them.
     pub bulge: bool,
+    /// Spacing (mm) the deformed chart is found at when the map's nodes are finer: the
+    /// cloud's own resolution, its grid's cells (`surface.cell_mm`) by default. The map's
+    /// nodes then take the chart carried to them ([`super::fine_nodes`]), each offset by its
+    /// own thickness. 0 finds the chart at the map's nodes themselves.
+    pub chart_spacing_mm: f64,
 }
 
 impl Default for ApplySettings {
@@ -98,6 +104,7 @@ impl Default for ApplySettings {
             row_anchor: RowAnchor::default(),
             rim_normals: true,
             bulge: true,
+            chart_spacing_mm: SurfaceGridSettings::default().cell_mm,
         }
     }
 }
@@ -167,6 +174,10 @@ pub struct EstimateSummary {
     /// Nodes at the rim of a hole whose normal came from their neighbours' positions
     /// ([`super::rim_normals`]).
     pub nodes_rim_normals: usize,
+    /// Spacing (u, v; mm) of the coarser nodes the deformed chart was found at and carried
+    /// from to the map's ([`ApplySettings::chart_spacing_mm`]; `nodes_off_rows` and
+    /// `nodes_rim_normals` count those), `None` when it was found at the map's own nodes.
+    pub chart_spacing_mm: Option<[f64; 2]>,
     pub points: usize,
     pub points_used: usize,
     pub points_rejected: usize,
@@ -231,7 +242,12 @@ pub struct FrameEstimate {
 pub struct Estimator {
     settings: ApplySettings,
     map: ThicknessMap,
+    /// The map's nodes, which the frame's estimate has.
     nodes: NodeGrid,
+    /// The nodes the deformed chart is found at: the map's, or coarser ones
+    /// ([`ApplySettings::chart_spacing_mm`]) carried to the map's by `fine_nodes`.
+    chart_nodes: NodeGrid,
+    fine_nodes: Option<FineNodes>,
     profile: PolarProfile,
     reference_tags: TagSet,
     tag_u: Vec<(u32, f64)>,
@@ -375,7 +391,7 @@ impl Estimator {
             }
             _ => None,
         };
-        let nodes = NodeGrid {
+        let node_grid = |grid: ChartGrid| NodeGrid {
             du: grid.du,
             dv: grid.dv,
             stations: grid.n_u,
@@ -384,16 +400,21 @@ impl Estimator {
             circumference: grid.circumference,
             neutral_offset: map.info.neutral_offset_mm,
         };
+        let nodes = node_grid(grid);
+        let chart_grid = grid.coarsened(settings.chart_spacing_mm);
+        let chart_nodes = node_grid(chart_grid.unwrap_or(grid));
         // Only a chart whose rows follow the centreline needs the reference rows' lengths.
-        let reference_rows = if settings.row_strain {
-            ReferenceRowLengths::of_map(map)
-        } else {
-            ReferenceRowLengths::default()
+        let reference_rows = match (settings.row_strain, chart_grid) {
+            (false, _) => ReferenceRowLengths::default(),
+            (true, None) => ReferenceRowLengths::of_map(map),
+            (true, Some(coarse)) => ReferenceRowLengths::of_map(&map.resampled(coarse)),
         };
         Ok(Estimator {
             settings,
             map: map.clone(),
             nodes,
+            chart_nodes,
+            fine_nodes: chart_grid.map(|_| FineNodes::default()),
             profile,
             reference_tags,
             tag_u,
@@ -481,6 +502,10 @@ impl Estimator {
         }
         let mut summary = EstimateSummary {
             method: self.settings.method.name().into(),
+            chart_spacing_mm: self
+                .fine_nodes
+                .as_ref()
+                .map(|_| [self.chart_nodes.du, self.chart_nodes.dv]),
             points: cloud.len(),
             tags_seen: tags.len(),
             constant_thickness_mm: self.constant,
@@ -579,6 +604,18 @@ impl Estimator {
             }
         }
         let shift = CentrelineShift::of_tags(&self.tag_shifts, self.nodes.circumference);
+        // Found at coarser nodes, the chart carries only the inner surface: each of the map's
+        // nodes is offset by its own thickness once it is carried there.
+        let chart_offset = match self.fine_nodes {
+            Some(_) => NodeOffset {
+                by_station: &[],
+                constant: Some(0.0),
+            },
+            None => NodeOffset {
+                by_station: &self.thickness_by_station,
+                constant: self.constant.map(|c| c as f32),
+            },
+        };
         let heights = &self.heights;
         self.chart.section_turn = self.settings.section_turn;
         self.chart.outer_by_rows = self.settings.row_strain;
@@ -586,26 +623,23 @@ impl Estimator {
         self.chart.fit(
             &self.grid,
             &self.profile,
-            &self.nodes,
+            &self.chart_nodes,
             &self.anchors,
             &|u| heights.eval(u) + shift.at(u),
-            NodeOffset {
-                by_station: &self.thickness_by_station,
-                constant: self.constant.map(|c| c as f32),
-            },
+            chart_offset,
         )?;
         summary.anchors = self.chart.anchors_used;
         if self.settings.row_strain {
             let moved = self.row_strain.apply(
                 &mut self.chart,
                 &self.reference_rows,
-                self.nodes.du,
+                self.chart_nodes.du,
                 self.settings.row_anchor,
             );
             summary.nodes_off_rows = moved.dropped;
             summary.rows_anchored_at_u = moved
                 .anchor_station
-                .map(|r| self.chart.station_index[r] as f64 * self.nodes.du);
+                .map(|r| self.chart.station_index[r] as f64 * self.chart_nodes.du);
         }
         if self.settings.rim_normals {
             summary.nodes_rim_normals = self.rim_normals.apply(RimNodes {
@@ -615,32 +649,48 @@ impl Estimator {
                 thickness: &self.chart.thickness,
                 valid: &self.chart.valid,
                 stations: self.chart.station_index.len(),
-                columns: self.nodes.columns,
+                columns: self.chart_nodes.columns,
             });
         }
 
-        // 5. The chart wrote its nodes, offset by the thickness, in the camera frame; its
-        // buffers become the frame's (swapped, not copied: the next frame's chart refills
-        // the frame's old ones).
-        std::mem::swap(&mut out.inner, &mut self.chart.positions);
-        std::mem::swap(&mut out.normals, &mut self.chart.normals);
-        std::mem::swap(&mut out.valid, &mut self.chart.valid);
-        std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
-        std::mem::swap(&mut out.beyond_hole, &mut self.chart.beyond_hole);
-        std::mem::swap(&mut out.quality, &mut self.chart.quality);
-        std::mem::swap(&mut out.outer, &mut self.chart.outer);
-        std::mem::swap(&mut out.thickness, &mut self.chart.thickness);
+        // 5. The chart wrote its nodes in the camera frame. At the map's own nodes, offset by
+        // the thickness, its buffers become the frame's (swapped, not copied: the next frame's
+        // chart refills the frame's old ones); at coarser nodes it is carried to the map's.
+        let (valid, bridged, beyond_holes) = match &mut self.fine_nodes {
+            Some(fine) => {
+                let offset = NodeOffset {
+                    by_station: &self.thickness_by_station,
+                    constant: self.constant.map(|c| c as f32),
+                };
+                let counts = fine.carry(&self.chart, &self.chart_nodes, &self.nodes, offset, out);
+                (counts.valid, counts.bridged, counts.beyond_hole)
+            }
+            None => {
+                std::mem::swap(&mut out.inner, &mut self.chart.positions);
+                std::mem::swap(&mut out.normals, &mut self.chart.normals);
+                std::mem::swap(&mut out.valid, &mut self.chart.valid);
+                std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
+                std::mem::swap(&mut out.beyond_hole, &mut self.chart.beyond_hole);
+                std::mem::swap(&mut out.quality, &mut self.chart.quality);
+                std::mem::swap(&mut out.outer, &mut self.chart.outer);
+                std::mem::swap(&mut out.thickness, &mut self.chart.thickness);
+                out.stations.clear();
+                out.stations.extend_from_slice(&self.chart.station_index);
+                out.columns = self.nodes.columns;
+                (
+                    self.chart.nodes_valid,
+                    self.chart.nodes_bridged,
+                    self.chart.nodes_beyond_holes,
+                )
+            }
+        };
         let n = out.inner.len();
         out.wheel_from_camera = wheel_from_camera;
-        out.stations.clear();
-        out.stations.extend_from_slice(&self.chart.station_index);
-        out.columns = self.nodes.columns;
-        let (valid, bridged) = (self.chart.nodes_valid, self.chart.nodes_bridged);
         let holes = n - valid;
         summary.nodes = n;
         summary.nodes_valid = valid;
         summary.nodes_bridged = bridged;
-        summary.nodes_beyond_holes = self.chart.nodes_beyond_holes;
+        summary.nodes_beyond_holes = beyond_holes;
         summary.nodes_holes = holes;
         summary.vertices = valid;
 

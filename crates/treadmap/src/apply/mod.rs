@@ -7,7 +7,7 @@
 //! find the map's nodes again on it ([`deformed_chart`], its centreline where the tags moved
 //! along the axle: [`centreline_shift`]), move them along their rows as the
 //! centreline stretched ([`row_strain`]), mend the normals at the rims of holes
-//! ([`rim_normals`]) and offset them, or carry the reference outer mesh
+//! ([`rim_normals`]), carry them to a finer map's nodes ([`fine_nodes`]) and offset them, or carry the reference outer mesh
 //! through the deformation ([`shell`]); a given rigid obstacle stops the rubber
 //! ([`obstacle`]) and, for the shell, the lug walls beside it bulge ([`bulge`]).
 
@@ -16,6 +16,7 @@ pub mod centreline_shift;
 pub mod deformed_chart;
 mod estimator;
 pub mod fast_math;
+pub mod fine_nodes;
 pub mod obstacle;
 pub mod polar_profile;
 pub mod register;

@@ -808,10 +808,19 @@ mod tests {
     /// turn at the facets' edges.)
     #[test]
     fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
+        let map = neutral_torus_map();
+        rows_are_measured_on_the_neutral_surface(&map);
+        // So are those of the map resampled at the spacing apply finds its chart at (every
+        // 2 mm, not on the map's nodes round the tyre).
+        let coarse = map.grid().coarsened(2.0).expect("a 1 mm map");
+        assert!(coarse.du > 1.9 && coarse.dv > 1.9, "{coarse:?}");
+        rows_are_measured_on_the_neutral_surface(&map.resampled(coarse));
+    }
+
+    fn rows_are_measured_on_the_neutral_surface(map: &ThicknessMap) {
         use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS};
         use std::f64::consts::{PI, TAU};
-        let map = neutral_torus_map();
-        let rows = ReferenceRowLengths::of_map(&map);
+        let rows = ReferenceRowLengths::of_map(map);
         let g = map.grid();
         let (mut worst, mut checked) = (0.0f64, 0);
         for j in 0..g.n_v {
@@ -825,7 +834,7 @@ mod tests {
             worst = worst.max((round - neutral).abs());
             checked += 1;
         }
-        assert!(checked > 300, "{checked} rows");
+        assert!(checked > g.n_v / 2, "{checked} rows of {}", g.n_v);
         // The inner circle's is 2π·c·cos ψ ≥ 0 shorter: 18.8 mm on the crown.
         assert!(
             worst < 0.1,

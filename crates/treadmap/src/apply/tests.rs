@@ -362,11 +362,13 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
     );
 }
 
+/// Depth and width of the dent of [`dented_torus_cloud`].
+const DENT_MM: f64 = 15.0;
+const DENT_WIDTH_RAD: f64 = 0.2;
+
 /// A torus whose section centre is pushed in by a smooth bump round θ = 0 (a loaded patch):
 /// its centreline turns against the reference circle, so the sections' turn matters.
 fn dented_torus_cloud(n: usize, seed: u64) -> Vec<Point> {
-    const DENT_MM: f64 = 15.0;
-    const DENT_WIDTH_RAD: f64 = 0.2;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|_| {
@@ -528,5 +530,85 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
     assert!(
         rim_median < 1.6 && rim_p95 < 4.5,
         "normals at the rim: median {rim_median:.2}°, p95 {rim_p95:.2}°"
+    );
+}
+
+/// The dented torus of [`dented_torus_cloud`] as `F(p) = 0` (F a distance near the surface).
+fn dented_torus_level(p: &Point) -> f64 {
+    let theta = p.y.atan2(p.x);
+    let centre = SECTION_CENTRE - DENT_MM * (-(theta / DENT_WIDTH_RAD).powi(2)).exp();
+    (p.x.hypot(p.y) - centre).hypot(p.z) - SECTION_RADIUS
+}
+
+/// How far `p` is off the dented torus (mm) and how far `normal` is from its normal there
+/// (rad).
+fn off_dented_torus(p: &Point, normal: &crate::geometry::Vector) -> (f64, f64) {
+    const STEP_MM: f64 = 1e-3;
+    let d = dented_torus_level(p);
+    let gradient = crate::geometry::Vector::from_fn(|axis, _| {
+        let mut step = crate::geometry::Vector::zeros();
+        step[axis] = STEP_MM;
+        (dented_torus_level(&(p + step)) - dented_torus_level(&(p - step))) / (2.0 * STEP_MM)
+    });
+    (d / gradient.norm(), normal.angle(&gradient))
+}
+
+/// The chart found at 2 mm and carried to 1 mm nodes ([`super::fine_nodes`]) against the
+/// chart found at the 1 mm nodes themselves, both against the dented torus they were found
+/// on (a 15 mm dent, its bends down to ~60 mm radius across θ): as close to the surface and
+/// its normals, and all but the nodes within a chart spacing of the view's edge.
+#[test]
+fn a_chart_carried_to_finer_nodes_is_as_good_as_the_chart_found_at_them() {
+    use super::FrameEstimate;
+    use super::fine_nodes::FineNodes;
+    let profile = profile();
+    let points = dented_torus_cloud(200_000, 5);
+    let grid = smoothed_surface(&points, &profile);
+    let fine = nodes();
+    let stations = (fine.circumference / 2.0).ceil() as usize;
+    let coarse = NodeGrid {
+        du: fine.circumference / stations as f64,
+        dv: 2.0,
+        stations,
+        columns: (fine.columns - 1) / 2 + 1,
+        ..fine
+    };
+    let chart_at = |nodes: &NodeGrid| {
+        let mut chart = DeformedChart::default();
+        chart
+            .fit(&grid, &profile, nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
+            .unwrap();
+        chart
+    };
+    let at_fine = chart_at(&fine);
+    let mut carried = FrameEstimate::default();
+    let counts =
+        FineNodes::default().carry(&chart_at(&coarse), &coarse, &fine, NO_OFFSET, &mut carried);
+    assert_eq!(counts.valid, carried.valid.iter().filter(|v| **v).count());
+    // RMS distance off the surface and RMS normal error, over the valid nodes.
+    let score = |positions: &[Point], normals: &[crate::geometry::Vector], valid: &[bool]| {
+        let (mut d2, mut a2, mut n) = (0.0, 0.0, 0usize);
+        for k in (0..valid.len()).filter(|&k| valid[k]) {
+            let (d, a) = off_dented_torus(&positions[k], &normals[k]);
+            d2 += d * d;
+            a2 += a * a;
+            n += 1;
+        }
+        ((d2 / n as f64).sqrt(), (a2 / n as f64).sqrt(), n)
+    };
+    let (fine_mm, fine_rad, found) = score(&at_fine.positions, &at_fine.normals, &at_fine.valid);
+    let (carried_mm, carried_rad, kept) = score(&carried.inner, &carried.normals, &carried.valid);
+    eprintln!(
+        "found at 1 mm: {found} nodes, {fine_mm:.4} mm, {fine_rad:.2e} rad; \
+         carried from 2 mm: {kept} nodes, {carried_mm:.4} mm, {carried_rad:.2e} rad"
+    );
+    assert!(kept > 98 * found / 100, "{kept} of {found} nodes carried");
+    assert!(
+        carried_mm < 1.1 * fine_mm + 0.002,
+        "{carried_mm} against {fine_mm} mm"
+    );
+    assert!(
+        carried_rad < 1.1 * fine_rad + 1e-4,
+        "{carried_rad} against {fine_rad} rad"
     );
 }

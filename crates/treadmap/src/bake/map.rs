@@ -168,4 +168,59 @@ impl ThicknessMap {
     pub fn count(&self, status: CellStatus) -> usize {
         self.status.iter().filter(|&&s| s == status).count()
     }
+
+    /// The same chart on a coarser `grid` (same circumference and v range): the reference
+    /// inner surface and the thickness interpolated bilinearly between this map's nodes
+    /// (periodic in u; NaN where a node used is NaN), the status of the nearest node.
+    /// `apply` finds the deformed chart on such a grid when the map is finer than the cloud
+    /// resolves ([`crate::apply::ApplySettings::chart_spacing_mm`]).
+    pub fn resampled(&self, grid: ChartGrid) -> ThicknessMap {
+        let fine = self.info.grid;
+        let last_row = fine.n_v.saturating_sub(1);
+        let n = grid.len();
+        let mut thickness = Vec::with_capacity(n);
+        let mut status = Vec::with_capacity(n);
+        let mut inner = Vec::with_capacity(n);
+        for j in 0..grid.n_v {
+            let y = ((grid.v(j) - fine.v_first) / fine.dv).clamp(0.0, last_row as f64);
+            let j0 = (y.floor() as usize).min(last_row.saturating_sub(1));
+            let j1 = (j0 + 1).min(last_row);
+            let ty = y - j0 as f64;
+            for i in 0..grid.n_u {
+                let x = grid.u(i) / fine.du;
+                let i0 = x.floor() as usize % fine.n_u;
+                let i1 = (i0 + 1) % fine.n_u;
+                let tx = x - x.floor();
+                let corners = [(i0, j0), (i1, j0), (i0, j1), (i1, j1)];
+                let weights = [
+                    (1.0 - tx) * (1.0 - ty),
+                    tx * (1.0 - ty),
+                    (1.0 - tx) * ty,
+                    tx * ty,
+                ];
+                let blend = |value: &dyn Fn(usize) -> f64| -> f64 {
+                    corners
+                        .iter()
+                        .zip(weights)
+                        .map(|(&(a, b), w)| w * value(fine.index(a, b)))
+                        .sum()
+                };
+                thickness.push(blend(&|k| self.thickness[k] as f64) as f32);
+                inner.push([0, 1, 2].map(|c| blend(&|k| self.inner[k][c] as f64) as f32));
+                let nearest = (
+                    if tx < 0.5 { i0 } else { i1 },
+                    if ty < 0.5 { j0 } else { j1 },
+                );
+                status.push(self.status[fine.index(nearest.0, nearest.1)]);
+            }
+        }
+        let mut info = self.info.clone();
+        info.grid = grid;
+        ThicknessMap {
+            info,
+            thickness,
+            status,
+            inner,
+        }
+    }
 }

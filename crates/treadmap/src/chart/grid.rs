@@ -62,6 +62,38 @@ impl ChartGrid {
         self.len() == 0
     }
 
+    /// The same chart (circumference, v range) with its spacing raised to at most
+    /// `spacing_mm` but no finer, in u and in v: `None` when the grid is that coarse already
+    /// (within a per mille) or `spacing_mm` is not positive.
+    pub fn coarsened(&self, spacing_mm: f64) -> Option<ChartGrid> {
+        /// Spacings this close to the one asked for count as it.
+        const SAME_SPACING: f64 = 1e-3;
+        let finer = |d: f64| d < spacing_mm * (1.0 - SAME_SPACING);
+        let positive = spacing_mm.is_finite() && spacing_mm > 0.0;
+        if !positive || !(finer(self.du) || finer(self.dv)) || self.n_v < 2 {
+            return None;
+        }
+        let n_u = if finer(self.du) {
+            ((self.circumference / spacing_mm).ceil() as usize).max(3)
+        } else {
+            self.n_u
+        };
+        let span = (self.n_v - 1) as f64 * self.dv;
+        let n_v = if finer(self.dv) {
+            ((span / spacing_mm).ceil() as usize + 1).max(2)
+        } else {
+            self.n_v
+        };
+        Some(ChartGrid {
+            du: self.circumference / n_u as f64,
+            dv: span / (n_v - 1) as f64,
+            n_u,
+            n_v,
+            v_first: self.v_first,
+            circumference: self.circumference,
+        })
+    }
+
     /// Extent of the grid in v (first and last row, mm).
     pub fn v_range(&self) -> (f64, f64) {
         (self.v_first, self.v(self.n_v.saturating_sub(1)))
@@ -258,4 +290,31 @@ pub struct Chart {
     pub params: ChartParams,
     /// Angle about the axle of each column's meridian section (rad).
     pub station_angles: Vec<f64>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_grid_coarsened_keeps_its_circumference_and_v_range() {
+        let fine = ChartGrid {
+            du: 2513.3 / 2513.0,
+            dv: 1.0,
+            n_u: 2513,
+            n_v: 301,
+            v_first: -150.0,
+            circumference: 2513.3,
+        };
+        let coarse = fine.coarsened(2.0).expect("coarser");
+        assert_eq!((coarse.n_u, coarse.n_v), (1257, 151));
+        assert!((coarse.du * coarse.n_u as f64 - fine.circumference).abs() < 1e-9);
+        assert!(coarse.du <= 2.0 && coarse.dv <= 2.0);
+        assert_eq!(coarse.v_range(), fine.v_range());
+        // Already that coarse, or no spacing asked for: nothing to do.
+        assert_eq!(coarse.coarsened(2.0), None);
+        assert_eq!(fine.coarsened(0.0), None);
+        assert_eq!(fine.coarsened(f64::NAN), None);
+        assert_eq!(fine.coarsened(1.0005), None);
+    }
 }
