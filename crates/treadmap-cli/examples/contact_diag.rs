@@ -153,6 +153,7 @@ fn main() -> Result<()> {
     d.areas(truth_area);
     d.disagreement(truth_area);
     d.against_unloaded(&args[4])?;
+    d.edge_profile();
     d.overlay(&args[4])?;
     d.oracle(&true_plane, &centre);
     if args.iter().any(|a| a == "--variants") {
@@ -362,6 +363,73 @@ impl<'a> Diagnosis<'a> {
         );
         write_png(Path::new(&format!("{prefix}_diff.png")), &image)?;
         Ok(())
+    }
+
+    /// Across the truth contact's outline, away from the contact's ends (where the face itself
+    /// lifts off): per 0.25 mm of distance from the outline (negative inside), the estimate's
+    /// and the unloaded surface's height above their faces (pressed clearance) and share in
+    /// contact, and the estimate less the unloaded clearance.
+    fn edge_profile(&self) {
+        const BIN_MM: f64 = 0.25;
+        const BINS: usize = 24;
+        let er = self.raster();
+        let ur = &self.unloaded.raster;
+        let t = &self.truth_mask;
+        let extent = Extent::of(er, t);
+        let (ep, up) = (
+            self.est.pressed_clearance.as_ref(),
+            self.unloaded.pressed_clearance.as_ref(),
+        );
+        let (Some(ep), Some(up)) = (ep, up) else {
+            return;
+        };
+        // n, est contact, unloaded contact, est height, unloaded height, est − unloaded.
+        let mut bins = [[0.0f64; 6]; BINS];
+        for i in 0..t.len() {
+            if extent.region(er, i) == "ends" {
+                continue;
+            }
+            let Some(j) = lookup(er, ur, i) else { continue };
+            let (a, b) = (er.clearance[i], ur.clearance[j]);
+            if a.is_nan() || b.is_nan() || ep[i].is_nan() || up[j].is_nan() {
+                continue;
+            }
+            let d = self.outline_distance[i] as f64 * er.resolution_mm;
+            let signed = if t[i] {
+                -d - 0.5 * er.resolution_mm
+            } else {
+                d + 0.5 * er.resolution_mm
+            };
+            let k = ((signed + 0.5 * BINS as f64 * BIN_MM) / BIN_MM).floor();
+            if k < 0.0 || k >= BINS as f64 {
+                continue;
+            }
+            let bin = &mut bins[k as usize];
+            bin[0] += 1.0;
+            bin[1] += f64::from(u8::from(self.est.real_contact_mask[i]));
+            bin[2] += f64::from(u8::from(self.unloaded.real_contact_mask[j]));
+            bin[3] += f64::from(ep[i]);
+            bin[4] += f64::from(up[j]);
+            bin[5] += f64::from(a - b);
+        }
+        println!("edge profile (sides and middle; d from the truth outline, − inside):");
+        println!("   d mm    cells  est-in  unl-in  est-h   unl-h   est-unl");
+        for (k, b) in bins.iter().enumerate() {
+            if b[0] == 0.0 {
+                continue;
+            }
+            let d = (k as f64 + 0.5) * BIN_MM - 0.5 * BINS as f64 * BIN_MM;
+            println!(
+                "   {:+5.2} {:8} {:6.2} {:7.2} {:7.3} {:7.3} {:+8.3}",
+                d,
+                b[0],
+                b[1] / b[0],
+                b[2] / b[0],
+                b[3] / b[0],
+                b[4] / b[0],
+                b[5] / b[0]
+            );
+        }
     }
 
     fn overlay(&self, prefix: &str) -> Result<()> {
