@@ -4,7 +4,9 @@
 //! default 1 mm × 1 mm either way). `map_300k_nodes_on_sections` is the chart without its
 //! row pass (`apply --nodes-on-sections`), for the pass's cost, and `map_300k_nodes_2mm` the
 //! default frame on a map baked with nodes 2 mm apart (`bake --du 2 --dv 2`), and
-//! `map_300k_neutral` on a map baked on the neutral surface (`bake --neutral-offset 3`).
+//! `map_300k_neutral` on a map baked on the neutral surface (`bake --neutral-offset 3`);
+//! the `_chart_at_map_nodes` rows find the chart at the map's 1 mm nodes (`apply
+//! --chart-spacing 0`) instead of at 2 mm carried to them (the default).
 //!
 //! `shell_frame` is the shell method's frame at full size: the `synth` default reference
 //! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
@@ -193,9 +195,18 @@ fn shell_frame(c: &mut Criterion) {
     };
     let mut group = c.benchmark_group("shell_frame");
     group.sample_size(10);
-    for (name, obstacle) in [
-        ("shell_300k", None),
-        ("shell_300k_plate_plane", Some(Obstacle::Plane(plate))),
+    let chart_at_map_nodes = ApplySettings {
+        chart_spacing_mm: 0.0,
+        ..settings.clone()
+    };
+    for (name, obstacle, settings) in [
+        ("shell_300k", None, &settings),
+        ("shell_300k_chart_at_map_nodes", None, &chart_at_map_nodes),
+        (
+            "shell_300k_plate_plane",
+            Some(Obstacle::Plane(plate)),
+            &settings,
+        ),
     ] {
         let mut estimator =
             Estimator::new(&map, Some(&reference.outer), settings.clone()).expect("estimator");
