@@ -407,6 +407,8 @@ const MIN_PLANE_INLIERS: usize = 10;
 const MIN_PLANE_INLIER_FRACTION: f64 = 0.001;
 /// Refinement onto the contact level: least squares on the points within this many σ.
 const MODE_WINDOW_SIGMAS: f64 = 3.0;
+/// The second start's tolerance, as a share of the first refinement's window.
+const THIN_START_SHARE: f64 = 0.25;
 const MAX_REFINEMENT_ITERATIONS: usize = 20;
 /// The refinement stops when the plane moves less than this (mm).
 const REFINEMENT_CONVERGED_MM: f64 = 1e-5;
@@ -486,9 +488,66 @@ pub fn fit_contact_plane(
     })
     .plane_parallel_to(axle)
     .map_or(ransac_plane, |p| p.facing(&ransac_plane.normal));
-    let (plane, iterations) =
+    let (from_band, band_iterations) =
         refine_to_contact_level(positions, band_plane, tolerance, min_band_mm, axle);
+    // The refinement can settle on more than one level. From the band's plane, rubber lifting
+    // off unevenly inside the window (slowly along a lug's flank, steeply at its ends) can
+    // hold it tilted across a patch that is itself flat (a pressed surface: a scan of the
+    // loaded outside, the truth); the patch then reads as "below" it, and that σ keeps the
+    // window wide. Two more starts, refined the same way: that plane moved out until it
+    // supports the surface (its first window is then thin), and the supporting plane with the
+    // most of the surface within a quarter of its window (found as the first, over the
+    // outermost part). On a flat patch one of them settles on the patch; on a noisy estimate
+    // they settle where the first did, or nowhere denser. The level kept is the one with the
+    // most of the surface within the thinnest of their windows (the densest: the mode).
+    let window = |plane: &Plane| {
+        (MODE_WINDOW_SIGMAS * penetration_rms(positions, plane, tolerance).rms_mm)
+            .clamp(min_band_mm, tolerance)
+    };
+    let thin = (THIN_START_SHARE * window(&from_band)).max(min_band_mm);
+    let starts = [
+        Some(moved_to_support(positions, &from_band)),
+        ransac_from_outside(&sample, &-from_band.normal, thin, axle, &mut rng).map(|(_, p)| p),
+    ];
+    let mut levels = vec![from_band];
+    let mut iterations = band_iterations;
+    for start in starts.into_iter().flatten() {
+        let (level, more) = refine_to_contact_level(positions, start, tolerance, min_band_mm, axle);
+        levels.push(level);
+        iterations += more;
+    }
+    let thinnest = levels.iter().map(window).fold(tolerance, f64::min);
+    let within = |plane: &Plane| {
+        positions
+            .par_iter()
+            .filter(|p| plane.signed_distance(p).abs() <= thinnest)
+            .count()
+    };
+    // The first level wins ties: another is kept only when it is denser.
+    let mut plane = from_band;
+    let mut most = within(&from_band);
+    for level in &levels[1..] {
+        let n = within(level);
+        if n > most {
+            (plane, most) = (*level, n);
+        }
+    }
     supporting_fit(positions, plane, tolerance, true, iterations)
+}
+
+/// `plane` moved along its normal until all but [`MAX_BEYOND_FRACTION`] of `positions` lie
+/// on its positive side.
+fn moved_to_support(positions: &[Point], plane: &Plane) -> Plane {
+    let mut clearances: Vec<f64> = positions
+        .par_iter()
+        .map(|p| plane.signed_distance(p))
+        .collect();
+    let k = ((MAX_BEYOND_FRACTION * clearances.len() as f64) as usize).min(clearances.len() - 1);
+    let (_, lowest, _) = clearances.select_nth_unstable_by(k, f64::total_cmp);
+    Plane {
+        normal: plane.normal,
+        offset: plane.offset - *lowest,
+    }
 }
 
 /// Per vertex of a mesh, a third of the area vectors (area × unit normal) of the triangles
@@ -1043,6 +1102,33 @@ mod tests {
             "{}",
             origin_gap(&refined)
         );
+    }
+
+    /// A pressed patch, flat on the plate at z = 0, whose rubber lifts off slowly on one side
+    /// and steeply on the others (a lug's long flank against its ends, the chevron's
+    /// asymmetry): least squares over any window wider than the flat patch's own noise tilts
+    /// towards the slow side. The level is found on the patch itself.
+    #[test]
+    fn a_flat_patch_lifting_off_unevenly_is_found_exactly() {
+        let height = |x: f64, y: f64| {
+            let along = if x > 10.0 {
+                (x - 10.0).powi(2) / 60.0
+            } else if x < -25.0 {
+                (x + 25.0).powi(2) / 1200.0
+            } else {
+                0.0
+            };
+            let across = (y.abs() - 15.0).max(0.0).powi(2) / 100.0;
+            along + across
+        };
+        let points = grid(240, 0.5, height);
+        let fit = fit_contact_plane(&points, None, 2.0, 0.01, None).unwrap();
+        let angle = fit.plane.normal.dot(&Vector::z()).clamp(-1.0, 1.0).acos();
+        // The rubber within the thin window of the patch's edges (under 0.01 mm above it)
+        // tilts it by 5e-5 rad (0.01 mm over 200 mm); the band's level was tilted 9e-3 rad.
+        assert!(angle < 1e-4, "normal off by {angle} rad");
+        let gap = fit.plane.signed_distance(&Point::origin());
+        assert!(gap.abs() < 0.005, "level off by {gap} mm");
     }
 
     #[test]
