@@ -407,7 +407,7 @@ const MIN_PLANE_INLIERS: usize = 10;
 const MIN_PLANE_INLIER_FRACTION: f64 = 0.001;
 /// Refinement onto the contact level: least squares on the points within this many σ.
 const MODE_WINDOW_SIGMAS: f64 = 3.0;
-/// The second start's tolerance, as a share of the first refinement's window.
+/// The thin start's RANSAC tolerance, as a share of the first refinement's window.
 const THIN_START_SHARE: f64 = 0.25;
 const MAX_REFINEMENT_ITERATIONS: usize = 20;
 /// The refinement stops when the plane moves less than this (mm).
@@ -523,12 +523,13 @@ pub fn fit_contact_plane(
             .filter(|p| plane.signed_distance(p).abs() <= thinnest)
             .count()
     };
-    // The first level wins ties: another is kept only when it is denser.
+    // The first level wins ties: another is kept only when it is denser and still supports
+    // the surface (so the choice never turns a plane that was found into one refused).
     let mut plane = from_band;
     let mut most = within(&from_band);
     for level in &levels[1..] {
         let n = within(level);
-        if n > most {
+        if n > most && SideCounts::of(positions, level, tolerance).is_supporting_at_contact() {
             (plane, most) = (*level, n);
         }
     }
@@ -1109,7 +1110,7 @@ mod tests {
     /// asymmetry): least squares over any window wider than the flat patch's own noise tilts
     /// towards the slow side. The level is found on the patch itself.
     #[test]
-    fn a_flat_patch_lifting_off_unevenly_is_found_exactly() {
+    fn a_flat_patch_lifting_off_unevenly_is_found_on_itself() {
         let height = |x: f64, y: f64| {
             let along = if x > 10.0 {
                 (x - 10.0).powi(2) / 60.0
