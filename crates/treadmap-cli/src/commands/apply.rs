@@ -98,7 +98,7 @@ pub struct ApplyArgs {
     /// by default the cloud's own resolution (its 2 mm grid), the chart then carried to the
     /// map's nodes, each offset by its own thickness (a 1 mm map's frame in about half the
     /// time; see BENCHMARKS.md, "The chart at the cloud's resolution"). 0: at the map's nodes.
-    #[arg(long, allow_hyphen_values = true, value_parser = non_negative_mm)]
+    #[arg(long, allow_hyphen_values = true, value_parser = super::non_negative)]
     chart_spacing: Option<f64>,
     /// Keep the frame's smoothed surface as smoothed. By default its rounding of bends is
     /// taken out again by twicing (2·S − S∘S): of the positions (map and constant methods)
@@ -243,14 +243,6 @@ fn positive(name: &str, value: Option<f64>) -> Result<Option<f64>> {
             bail!("--{name} must be a positive number of mm, not {v}")
         }
         other => Ok(other),
-    }
-}
-
-/// A spacing of 0 mm or more.
-fn non_negative_mm(text: &str) -> Result<f64, String> {
-    match text.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("must be a number of mm, 0 or more, not {text}")),
     }
 }
 

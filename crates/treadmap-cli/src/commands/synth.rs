@@ -1,6 +1,7 @@
 //! `treadmap synth`: a synthetic tyre, its reference scan and loaded cases with exact truth,
 //! in the SPEC §5 layout.
 
+use super::{non_negative, positive};
 use anyhow::{Context, Result};
 use clap::{Args, ValueEnum};
 use std::path::PathBuf;
@@ -91,33 +92,6 @@ pub(crate) fn parse_scenarios(s: &str) -> Result<ScenarioList, String> {
     Scenario::parse_list(s)
         .map(ScenarioList)
         .map_err(|e| e.to_string())
-}
-
-fn number(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` is not finite"))
-    }
-}
-
-fn positive(s: &str) -> Result<f64, String> {
-    let v = number(s)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` must be more than 0"))
-    }
-}
-
-fn non_negative(s: &str) -> Result<f64, String> {
-    let v = number(s)?;
-    if v >= 0.0 {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` must not be negative"))
-    }
 }
 
 /// A tyre described in JSON (see [`TyreSpec`]); unknown fields are refused, so that a

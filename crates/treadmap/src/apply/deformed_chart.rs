@@ -54,6 +54,17 @@ pub struct NodeOffset<'a> {
     pub constant: Option<f32>,
 }
 
+impl<'a> NodeOffset<'a> {
+    /// Map station `station`'s row of `columns` nodes.
+    pub(super) fn row(&self, station: usize, columns: usize) -> RowOffset<'a> {
+        let first = station * columns;
+        RowOffset {
+            thickness: self.by_station.get(first..first + columns).unwrap_or(&[]),
+            constant: self.constant,
+        }
+    }
+}
+
 /// A tag seen in this frame: its map coordinate `u` and polar angle in the view frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TagAnchor {
@@ -567,14 +578,7 @@ impl DeformedChart {
                             to_output: &to_output,
                             write_outer: !outer_by_rows,
                         };
-                        let map_row = station_index[station] * columns;
-                        let offset = RowOffset {
-                            thickness: offset
-                                .by_station
-                                .get(map_row..map_row + columns)
-                                .unwrap_or(&[]),
-                            constant: offset.constant,
-                        };
+                        let offset = offset.row(station_index[station], columns);
                         counts += section.fit(
                             nodes,
                             &mut scratch,
@@ -1107,11 +1111,11 @@ struct SurfaceRun {
 }
 
 /// Nodes of a row (or a frame): valid, and of those bridged and beyond a hole.
-#[derive(Clone, Copy, Debug, Default)]
-struct NodeCounts {
-    valid: usize,
-    bridged: usize,
-    beyond_hole: usize,
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NodeCounts {
+    pub valid: usize,
+    pub bridged: usize,
+    pub beyond_hole: usize,
 }
 
 impl std::ops::AddAssign for NodeCounts {
@@ -1133,7 +1137,7 @@ const MAX_SECTION_HOLE_MM: f64 = 40.0;
 const STATIONS_PER_TASK: usize = 8;
 
 /// One station's row of [`NodeOffset`].
-struct RowOffset<'a> {
+pub(super) struct RowOffset<'a> {
     /// The map's thickness at the row's nodes (empty: none).
     thickness: &'a [f32],
     constant: Option<f32>,
@@ -1142,7 +1146,7 @@ struct RowOffset<'a> {
 impl RowOffset<'_> {
     /// The finite thickness at node `j`, if any.
     #[inline(always)]
-    fn at(&self, j: usize) -> Option<f32> {
+    pub(super) fn at(&self, j: usize) -> Option<f32> {
         let t = self.constant.or_else(|| self.thickness.get(j).copied())?;
         t.is_finite().then_some(t)
     }

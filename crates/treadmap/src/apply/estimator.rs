@@ -604,6 +604,10 @@ impl Estimator {
             }
         }
         let shift = CentrelineShift::of_tags(&self.tag_shifts, self.nodes.circumference);
+        let map_offset = NodeOffset {
+            by_station: &self.thickness_by_station,
+            constant: self.constant.map(|c| c as f32),
+        };
         // Found at coarser nodes, the chart carries only the inner surface: each of the map's
         // nodes is offset by its own thickness once it is carried there.
         let chart_offset = match self.fine_nodes {
@@ -611,10 +615,7 @@ impl Estimator {
                 by_station: &[],
                 constant: Some(0.0),
             },
-            None => NodeOffset {
-                by_station: &self.thickness_by_station,
-                constant: self.constant.map(|c| c as f32),
-            },
+            None => map_offset,
         };
         let heights = &self.heights;
         self.chart.section_turn = self.settings.section_turn;
@@ -658,11 +659,8 @@ impl Estimator {
         // chart refills the frame's old ones); at coarser nodes it is carried to the map's.
         let (valid, bridged, beyond_holes) = match &mut self.fine_nodes {
             Some(fine) => {
-                let offset = NodeOffset {
-                    by_station: &self.thickness_by_station,
-                    constant: self.constant.map(|c| c as f32),
-                };
-                let counts = fine.carry(&self.chart, &self.chart_nodes, &self.nodes, offset, out);
+                let counts =
+                    fine.carry(&self.chart, &self.chart_nodes, &self.nodes, map_offset, out);
                 (counts.valid, counts.bridged, counts.beyond_hole)
             }
             None => {

@@ -17,7 +17,7 @@
 //! to one chart spacing less of the map's nodes) and a thickness of its own; its flags and
 //! fit residual are those of the nearest chart node.
 
-use super::deformed_chart::{DeformedChart, NodeGrid, NodeOffset};
+use super::deformed_chart::{DeformedChart, NodeCounts, NodeGrid, NodeOffset};
 use super::estimator::FrameEstimate;
 use crate::geometry::{Point, Vector};
 use rayon::prelude::*;
@@ -84,14 +84,6 @@ fn carry(a: &Carried, b: &Carried, t: f64) -> Carried {
     }
 }
 
-/// Counts of the fine nodes of one frame.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct FineNodeCounts {
-    pub valid: usize,
-    pub bridged: usize,
-    pub beyond_hole: usize,
-}
-
 /// Scratch for carrying a chart to a finer grid, reused frame after frame.
 #[derive(Clone, Debug, Default)]
 pub struct FineNodes {
@@ -113,7 +105,7 @@ impl FineNodes {
         fine: &NodeGrid,
         offset: NodeOffset,
         out: &mut FrameEstimate,
-    ) -> FineNodeCounts {
+    ) -> NodeCounts {
         let (chart_rows, chart_columns) = (chart.station_index.len(), coarse.columns);
         let columns = fine.columns;
         out.columns = columns;
@@ -146,7 +138,7 @@ impl FineNodes {
         out.quality.resize(n, f32::NAN);
         out.thickness.resize(n, f32::NAN);
         if n == 0 {
-            return FineNodeCounts::default();
+            return NodeCounts::default();
         }
 
         self.columns.clear();
@@ -196,15 +188,11 @@ impl FineNodes {
                         &along_v[(b.first + 1) * columns..(b.first + 2) * columns],
                     );
                     let nearest_row = b.nearest() * chart_columns;
-                    let map_row = station * columns;
-                    let row_thickness = offset.by_station.get(map_row..map_row + columns);
-                    let mut counts = FineNodeCounts::default();
+                    let row_offset = offset.row(station, columns);
+                    let mut counts = NodeCounts::default();
                     for j in 0..columns {
                         let carried = carry(&below[j], &above[j], b.t);
-                        let t = offset
-                            .constant
-                            .or_else(|| row_thickness.map(|row| row[j]))
-                            .filter(|t| t.is_finite());
+                        let t = row_offset.at(j);
                         let normal = carried.normal.try_normalize(0.0);
                         let (Some(t), Some(normal), true) = (t, normal, carried.valid) else {
                             valid[j] = false;
@@ -227,10 +215,9 @@ impl FineNodes {
                     counts
                 },
             )
-            .reduce(FineNodeCounts::default, |a, b| FineNodeCounts {
-                valid: a.valid + b.valid,
-                bridged: a.bridged + b.bridged,
-                beyond_hole: a.beyond_hole + b.beyond_hole,
+            .reduce(NodeCounts::default, |mut a, b| {
+                a += b;
+                a
             })
     }
 }

@@ -11,7 +11,7 @@ use super::estimator::FrameEstimate;
 use super::obstacle::{COMPRESSION_FIELD, Obstacle, Oriented, PressSummary, PressTally};
 use crate::bake::{DenoiseSummary, ThicknessMap, denoise_scattered};
 use crate::chart::ChartGrid;
-use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector};
+use crate::geometry::{Point, PointCloud, ScalarField, ScalarType, TriangleMesh, Vector, bilinear};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Isometry3, Matrix3};
 use rayon::prelude::*;
@@ -110,18 +110,6 @@ impl ByColumn {
         }
         ids
     }
-}
-
-/// Bilinear interpolation of four corner values (00, 10, 01, 11) at (s, t).
-#[inline]
-fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
-where
-    T: std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T> + Copy,
-{
-    c[0] * ((1.0 - s) * (1.0 - t))
-        + c[1] * (s * (1.0 - t))
-        + c[2] * ((1.0 - s) * t)
-        + c[3] * (s * t)
 }
 
 struct Reference<'a> {

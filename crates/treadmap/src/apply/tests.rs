@@ -95,6 +95,22 @@ const NO_OFFSET: NodeOffset = NodeOffset {
     constant: Some(0.0),
 };
 
+/// The chart of `grid` at `nodes` with the sections turned by `turn`: anchored at the tags
+/// over ±35°, the centreline at height 0, the nodes on the liner.
+fn chart_of(
+    grid: &SurfaceGrid,
+    profile: &PolarProfile,
+    nodes: &NodeGrid,
+    turn: super::SectionTurn,
+) -> DeformedChart {
+    let mut chart = DeformedChart::default();
+    chart.section_turn = turn;
+    chart
+        .fit(grid, profile, nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
+        .unwrap();
+    chart
+}
+
 #[test]
 fn undeformed_torus_nodes_are_found() {
     let profile = profile();
@@ -102,11 +118,8 @@ fn undeformed_torus_nodes_are_found() {
     let mut grid = SurfaceGrid::default();
     let settings = SurfaceGridSettings::default();
     grid.fit(&points, &Isometry3::identity(), &profile, &settings);
-    let mut chart = DeformedChart::default();
     let nodes = nodes();
-    chart
-        .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
-        .unwrap();
+    let chart = chart_of(&grid, &profile, &nodes, Default::default());
     let mut worst: f64 = 0.0;
     let mut worst_normal: f64 = 0.0;
     let mut sum_sq = 0.0;
@@ -271,11 +284,7 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
     let fit = |points: &[Point]| {
         let mut grid = SurfaceGrid::default();
         grid.fit(points, &Isometry3::identity(), &profile, &settings);
-        let mut chart = DeformedChart::default();
-        chart
-            .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
-            .unwrap();
-        chart
+        chart_of(&grid, &profile, &nodes, Default::default())
     };
     let (with, without) = (fit(&holed), fit(&full));
     assert_eq!(with.station_index, without.station_index);
@@ -392,14 +401,7 @@ fn each_side_of_the_centreline_turns_by_its_own_section_turn() {
     let points = dented_torus_cloud(200_000, 3);
     let grid = smoothed_surface(&points, &profile);
     let nodes = nodes();
-    let chart_at = |turn: SectionTurn| {
-        let mut chart = DeformedChart::default();
-        chart.section_turn = turn;
-        chart
-            .fit(&grid, &profile, &nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
-            .unwrap();
-        chart
-    };
+    let chart_at = |turn: SectionTurn| chart_of(&grid, &profile, &nodes, turn);
     let turned = chart_at(SectionTurn::uniform(0.6));
     let meridian = chart_at(SectionTurn::default());
     let sides = chart_at(SectionTurn {
@@ -472,17 +474,7 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
         .collect();
     let profile = profile();
     let grid = smoothed_surface(&points, &profile);
-    let mut chart = DeformedChart::default();
-    chart
-        .fit(
-            &grid,
-            &profile,
-            &nodes(),
-            &anchors(35.0),
-            &|_| 0.0,
-            NO_OFFSET,
-        )
-        .unwrap();
+    let chart = chart_of(&grid, &profile, &nodes(), Default::default());
     const STEP_RAD: f64 = 1e-5;
     let (mut rim_angles, mut other_angles) = (Vec::new(), Vec::new());
     for (k, p) in chart.positions.iter().enumerate() {
@@ -573,13 +565,7 @@ fn a_chart_carried_to_finer_nodes_is_as_good_as_the_chart_found_at_them() {
         columns: (fine.columns - 1) / 2 + 1,
         ..fine
     };
-    let chart_at = |nodes: &NodeGrid| {
-        let mut chart = DeformedChart::default();
-        chart
-            .fit(&grid, &profile, nodes, &anchors(35.0), &|_| 0.0, NO_OFFSET)
-            .unwrap();
-        chart
-    };
+    let chart_at = |nodes: &NodeGrid| chart_of(&grid, &profile, nodes, Default::default());
     let at_fine = chart_at(&fine);
     let mut carried = FrameEstimate::default();
     let counts =

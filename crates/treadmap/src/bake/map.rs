@@ -2,7 +2,7 @@
 //! node is, so that `apply` can find the same nodes again.
 
 use crate::chart::{ChartGrid, NormalMode, SectionPole, TagChartPosition, nan_as_null};
-use crate::geometry::{Point, Vector};
+use crate::geometry::{Point, Vector, bilinear};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -191,22 +191,15 @@ impl ThicknessMap {
                 let i0 = x.floor() as usize % fine.n_u;
                 let i1 = (i0 + 1) % fine.n_u;
                 let tx = x - x.floor();
-                let corners = [(i0, j0), (i1, j0), (i0, j1), (i1, j1)];
-                let weights = [
-                    (1.0 - tx) * (1.0 - ty),
-                    tx * (1.0 - ty),
-                    (1.0 - tx) * ty,
-                    tx * ty,
-                ];
-                let blend = |value: &dyn Fn(usize) -> f64| -> f64 {
-                    corners
-                        .iter()
-                        .zip(weights)
-                        .map(|(&(a, b), w)| w * value(fine.index(a, b)))
-                        .sum()
-                };
-                thickness.push(blend(&|k| self.thickness[k] as f64) as f32);
-                inner.push([0, 1, 2].map(|c| blend(&|k| self.inner[k][c] as f64) as f32));
+                let corners =
+                    [(i0, j0), (i1, j0), (i0, j1), (i1, j1)].map(|(a, b)| fine.index(a, b));
+                thickness.push(bilinear(corners.map(|k| self.thickness[k] as f64), tx, ty) as f32);
+                let p = bilinear(
+                    corners.map(|k| Vector::from(self.inner[k].map(f64::from))),
+                    tx,
+                    ty,
+                );
+                inner.push([p.x as f32, p.y as f32, p.z as f32]);
                 let nearest = (
                     if tx < 0.5 { i0 } else { i1 },
                     if ty < 0.5 { j0 } else { j1 },

@@ -501,8 +501,11 @@ pub fn fit_contact_plane(
     // they settle where the first did, or nowhere denser. The level kept is the one with the
     // most of the surface within the thinnest of their windows (the densest: the mode).
     let window = |plane: &Plane| {
-        (MODE_WINDOW_SIGMAS * penetration_rms(positions, plane, tolerance).rms_mm)
-            .clamp(min_band_mm, tolerance)
+        mode_window(
+            penetration_rms(positions, plane, tolerance).rms_mm,
+            tolerance,
+            min_band_mm,
+        )
     };
     let thin = (THIN_START_SHARE * window(&from_band)).max(min_band_mm);
     let starts = [
@@ -517,12 +520,7 @@ pub fn fit_contact_plane(
         iterations += more;
     }
     let thinnest = levels.iter().map(window).fold(tolerance, f64::min);
-    let within = |plane: &Plane| {
-        positions
-            .par_iter()
-            .filter(|p| plane.signed_distance(p).abs() <= thinnest)
-            .count()
-    };
+    let within = |plane: &Plane| squares_within(positions, plane, |c| c.abs() <= thinnest).0;
     // The first level wins ties: another is kept only when it is denser and still supports
     // the surface (so the choice never turns a plane that was found into one refused).
     let mut plane = from_band;
@@ -729,6 +727,12 @@ fn refine_to_contact_level(
     )
 }
 
+/// The window of the trimmed mode for a spread `sigma` below the plane: `MODE_WINDOW_SIGMAS`
+/// σ, clamped to `min_band_mm`…`tolerance`.
+fn mode_window(sigma: f64, tolerance: f64, min_band_mm: f64) -> f64 {
+    (MODE_WINDOW_SIGMAS * sigma).clamp(min_band_mm, tolerance)
+}
+
 /// The trimmed estimate of the contact level both refinements make: σ from what lies just
 /// below the plane, the plane refitted (`refit`) to what lies within `MODE_WINDOW_SIGMAS` σ of
 /// it (the window clamped to `min_band_mm`…`tolerance`), until it stops moving. `refit`
@@ -742,7 +746,7 @@ fn trimmed_mode(
 ) -> (Plane, usize) {
     let mut plane = start;
     for iteration in 1..=MAX_REFINEMENT_ITERATIONS {
-        let window = (MODE_WINDOW_SIGMAS * sigma_below(&plane)).clamp(min_band_mm, tolerance);
+        let window = mode_window(sigma_below(&plane), tolerance, min_band_mm);
         let Some(next) = refit(&plane, window) else {
             return (plane, iteration - 1);
         };

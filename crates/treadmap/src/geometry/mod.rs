@@ -30,6 +30,18 @@ pub type Point = nalgebra::Point3<f64>;
 /// A direction or displacement in millimetres.
 pub type Vector = nalgebra::Vector3<f64>;
 
+/// Bilinear interpolation of four corner values (00, 10, 01, 11) at (s, t).
+#[inline]
+pub fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
+where
+    T: std::ops::Mul<f64, Output = T> + std::ops::Add<Output = T> + Copy,
+{
+    c[0] * ((1.0 - s) * (1.0 - t))
+        + c[1] * (s * (1.0 - t))
+        + c[2] * ((1.0 - s) * t)
+        + c[3] * (s * t)
+}
+
 /// A right-handed basis (x, y) of the plane with unit normal `n` (x × y = n), for work where
 /// the axes' direction in the plane does not matter.
 pub fn plane_basis(n: &Vector) -> (Vector, Vector) {
