@@ -175,7 +175,7 @@ fn bench_frames(
             if meshed {
                 black_box(estimator.mesh_of(&frame).mesh.vertices.len())
             } else {
-                black_box(frame.outer.len())
+                black_box(frame.nodes.outer.len())
             }
         })
     });

@@ -7,6 +7,7 @@
 //! the nodes, which are written straight into the output frame
 //! ([`DeformedChart::output_from_view`]): the per-frame hot path then touches each node once.
 
+use super::node_buffers::{NodeBuffers, NodeSlices};
 use crate::apply::polar_profile::PolarProfile;
 use crate::apply::surface_grid::{
     GridColumn, SurfaceGrid, catmull_rom_derivative_weights, catmull_rom_weights, weighted_sum,
@@ -97,25 +98,9 @@ pub struct DeformedChart {
     /// Arc length of each station's centreline point along the deformed centreline (mm,
     /// from the start of the run; on the neutral surface when the map has one).
     pub station_s: Vec<f64>,
-    /// Node positions, `station_index.len() × columns`, row-major (output frame, mm). Only
+    /// The nodes, `station_index.len() × columns`, row-major, in the output frame. Only
     /// valid nodes are written: the others keep whatever an earlier frame left there.
-    pub positions: Vec<Point>,
-    /// Unit surface normals at the nodes (the u × v direction of the grid), inner → outer,
-    /// in the output frame (valid nodes only).
-    pub normals: Vec<Vector>,
-    /// Whether the node lies on measured (or bridged) surface.
-    pub valid: Vec<bool>,
-    /// Whether a valid node's grid cell had no points (a bridged gap).
-    pub bridged: Vec<bool>,
-    /// Whether a valid node lies beyond a hole its section was carried over (its arc length
-    /// from the centreline rests on the bridge across the hole).
-    pub beyond_hole: Vec<bool>,
-    /// RMS residual of the cloud in a valid node's grid cell (mm; NaN where bridged).
-    pub quality: Vec<f32>,
-    /// A valid node offset along its normal by its thickness (output frame).
-    pub outer: Vec<Point>,
-    /// The thickness applied at each node (mm; NaN where the node is not valid).
-    pub thickness: Vec<f32>,
+    pub nodes: NodeBuffers,
     /// Valid nodes, and of those the bridged ones and the ones beyond a hole, in the last
     /// fit.
     pub nodes_valid: usize,
@@ -518,14 +503,7 @@ impl DeformedChart {
         // Resized, not cleared: each section marks its own row invalid before filling it, and
         // clearing 236 000 nodes of 85 bytes every frame was a tenth of the frame.
         let n = rows * columns;
-        self.positions.resize(n, Point::origin());
-        self.normals.resize(n, Vector::zeros());
-        self.valid.resize(n, false);
-        self.bridged.resize(n, false);
-        self.beyond_hole.resize(n, false);
-        self.quality.resize(n, f32::NAN);
-        self.outer.resize(n, Point::origin());
-        self.thickness.resize(n, f32::NAN);
+        self.nodes.resize(n);
         let thetas = &self.station_theta;
         let heights = &self.station_height;
         let tilts = &self.station_tilt;
@@ -540,67 +518,38 @@ impl DeformedChart {
         let pool = Mutex::new(std::mem::take(&mut self.scratch));
         let chunk = STATIONS_PER_TASK * columns;
         let counts = self
-            .positions
+            .nodes
             .par_chunks_mut(chunk)
-            .zip(self.normals.par_chunks_mut(chunk))
-            .zip(self.valid.par_chunks_mut(chunk))
-            .zip(self.bridged.par_chunks_mut(chunk))
-            .zip(self.beyond_hole.par_chunks_mut(chunk))
-            .zip(self.quality.par_chunks_mut(chunk))
-            .zip(self.outer.par_chunks_mut(chunk))
-            .zip(self.thickness.par_chunks_mut(chunk))
             .enumerate()
-            .map(
-                |(
-                    task,
-                    (
-                        ((((((positions, normals), valid), bridged), beyond_hole), quality), outer),
-                        thickness,
-                    ),
-                )| {
-                    let mut scratch = pool
-                        .lock()
-                        .unwrap_or_else(|poisoned| poisoned.into_inner())
-                        .pop()
-                        .unwrap_or_default();
-                    let mut counts = NodeCounts::default();
-                    for k in 0..positions.len() / columns {
-                        let range = k * columns..(k + 1) * columns;
-                        let station = task * STATIONS_PER_TASK + k;
-                        let section = Section {
-                            grid,
-                            profile,
-                            phi_samples,
-                            theta: thetas[station],
-                            height: heights[station],
-                            tilt: SideTilt::of(tilts[station], section_turn),
-                            centre_rho: station_rhos[station],
-                            to_output: &to_output,
-                            write_outer: !outer_by_rows,
-                        };
-                        let offset = offset.row(station_index[station], columns);
-                        counts += section.fit(
-                            nodes,
-                            &mut scratch,
-                            &offset,
-                            SectionOut {
-                                positions: &mut positions[range.clone()],
-                                normals: &mut normals[range.clone()],
-                                valid: &mut valid[range.clone()],
-                                bridged: &mut bridged[range.clone()],
-                                beyond_hole: &mut beyond_hole[range.clone()],
-                                quality: &mut quality[range.clone()],
-                                outer: &mut outer[range.clone()],
-                                thickness: &mut thickness[range],
-                            },
-                        );
-                    }
-                    pool.lock()
-                        .unwrap_or_else(|poisoned| poisoned.into_inner())
-                        .push(scratch);
-                    counts
-                },
-            )
+            .map(|(task, mut run)| {
+                let mut scratch = pool
+                    .lock()
+                    .unwrap_or_else(|poisoned| poisoned.into_inner())
+                    .pop()
+                    .unwrap_or_default();
+                let mut counts = NodeCounts::default();
+                for k in 0..run.len() / columns {
+                    let range = k * columns..(k + 1) * columns;
+                    let station = task * STATIONS_PER_TASK + k;
+                    let section = Section {
+                        grid,
+                        profile,
+                        phi_samples,
+                        theta: thetas[station],
+                        height: heights[station],
+                        tilt: SideTilt::of(tilts[station], section_turn),
+                        centre_rho: station_rhos[station],
+                        to_output: &to_output,
+                        write_outer: !outer_by_rows,
+                    };
+                    let offset = offset.row(station_index[station], columns);
+                    counts += section.fit(nodes, &mut scratch, &offset, run.range(range));
+                }
+                pool.lock()
+                    .unwrap_or_else(|poisoned| poisoned.into_inner())
+                    .push(scratch);
+                counts
+            })
             .reduce(NodeCounts::default, |mut a, b| {
                 a += b;
                 a
@@ -896,7 +845,7 @@ impl Section<'_> {
         nodes: &NodeGrid,
         scratch: &mut SectionScratch,
         offset: &RowOffset,
-        out: SectionOut,
+        out: NodeSlices,
     ) -> NodeCounts {
         out.valid.fill(false);
         out.thickness.fill(f32::NAN);
@@ -1081,7 +1030,7 @@ impl Section<'_> {
                     self.to_output.point(&position),
                     self.to_output.vector(&(n * len.recip())),
                 );
-                out.positions[j] = inner;
+                out.inner[j] = inner;
                 out.normals[j] = normal;
                 if self.write_outer {
                     out.outer[j] = inner + normal * t as f64;
@@ -1150,16 +1099,4 @@ impl RowOffset<'_> {
         let t = self.constant.or_else(|| self.thickness.get(j).copied())?;
         t.is_finite().then_some(t)
     }
-}
-
-/// The node rows of one section, written by [`Section::fit`].
-struct SectionOut<'a> {
-    positions: &'a mut [Point],
-    normals: &'a mut [Vector],
-    valid: &'a mut [bool],
-    bridged: &'a mut [bool],
-    beyond_hole: &'a mut [bool],
-    quality: &'a mut [f32],
-    outer: &'a mut [Point],
-    thickness: &'a mut [f32],
 }

@@ -11,6 +11,7 @@ use super::deformed_chart::{
     ChartError, DeformedChart, NodeGrid, NodeOffset, SectionTurn, TagAnchor,
 };
 use super::fine_nodes::FineNodes;
+use super::node_buffers::NodeBuffers;
 use super::obstacle::{COMPRESSION_FIELD, Obstacle, ObstacleCutsLiner, PressSummary, press_nodes};
 use super::polar_profile::{PolarProfile, PolarProfileError};
 use super::register::{
@@ -214,24 +215,9 @@ pub struct FrameEstimate {
     pub stations: Vec<usize>,
     /// Nodes per station (the map's rows, v).
     pub columns: usize,
-    /// Inner surface nodes in the camera frame (mm). Like every per-node field but
-    /// `valid` and `thickness`, only meaningful where `valid`: the frame loop does not spend
-    /// time clearing the rest, which hold whatever an earlier frame left.
-    pub inner: Vec<Point>,
-    /// Outer surface at each node in the camera frame (map or constant; mm).
-    pub outer: Vec<Point>,
-    /// Unit normals in the camera frame.
-    pub normals: Vec<Vector>,
-    /// Thickness applied at each node (mm; NaN where none).
-    pub thickness: Vec<f32>,
-    /// Whether the node is part of the estimate.
-    pub valid: Vec<bool>,
-    /// Bridged gap (no points in the node's cell).
-    pub bridged: Vec<bool>,
-    /// Beyond a hole the node's section was carried over.
-    pub beyond_hole: Vec<bool>,
-    /// RMS residual of the cloud around the node (mm; NaN in bridged gaps).
-    pub quality: Vec<f32>,
+    /// The nodes in the camera frame: the inner surface, offset by the map or constant
+    /// thickness to the outer, with their normals, flags and fit residuals.
+    pub nodes: NodeBuffers,
     /// How much a given obstacle compressed the node's rubber (mm; 0 where it is not
     /// reached). Empty without an obstacle.
     pub compression: Vec<f32>,
@@ -644,11 +630,11 @@ impl Estimator {
         }
         if self.settings.rim_normals {
             summary.nodes_rim_normals = self.rim_normals.apply(RimNodes {
-                positions: &self.chart.positions,
-                normals: &mut self.chart.normals,
-                outer: &mut self.chart.outer,
-                thickness: &self.chart.thickness,
-                valid: &self.chart.valid,
+                positions: &self.chart.nodes.inner,
+                normals: &mut self.chart.nodes.normals,
+                outer: &mut self.chart.nodes.outer,
+                thickness: &self.chart.nodes.thickness,
+                valid: &self.chart.nodes.valid,
                 stations: self.chart.station_index.len(),
                 columns: self.chart_nodes.columns,
             });
@@ -664,14 +650,7 @@ impl Estimator {
                 (counts.valid, counts.bridged, counts.beyond_hole)
             }
             None => {
-                std::mem::swap(&mut out.inner, &mut self.chart.positions);
-                std::mem::swap(&mut out.normals, &mut self.chart.normals);
-                std::mem::swap(&mut out.valid, &mut self.chart.valid);
-                std::mem::swap(&mut out.bridged, &mut self.chart.bridged);
-                std::mem::swap(&mut out.beyond_hole, &mut self.chart.beyond_hole);
-                std::mem::swap(&mut out.quality, &mut self.chart.quality);
-                std::mem::swap(&mut out.outer, &mut self.chart.outer);
-                std::mem::swap(&mut out.thickness, &mut self.chart.thickness);
+                std::mem::swap(&mut out.nodes, &mut self.chart.nodes);
                 out.stations.clear();
                 out.stations.extend_from_slice(&self.chart.station_index);
                 out.columns = self.nodes.columns;
@@ -682,7 +661,7 @@ impl Estimator {
                 )
             }
         };
-        let n = out.inner.len();
+        let n = out.nodes.inner.len();
         out.wheel_from_camera = wheel_from_camera;
         let holes = n - valid;
         summary.nodes = n;
@@ -698,11 +677,11 @@ impl Estimator {
             out.compression.resize(n, f32::NAN);
             summary.obstacle = Some(press_nodes(
                 obstacle,
-                &out.inner,
-                &out.normals,
-                &out.thickness,
-                &out.valid,
-                &mut out.outer,
+                &out.nodes.inner,
+                &out.nodes.normals,
+                &out.nodes.thickness,
+                &out.nodes.valid,
+                &mut out.nodes.outer,
                 &mut out.compression,
             )?);
         }
@@ -766,7 +745,7 @@ pub struct Estimate {
 /// carries its `compression` too.
 pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> TriangleMesh {
     let columns = frame.columns;
-    let n = frame.valid.len();
+    let n = frame.nodes.valid.len();
     let mut index = vec![u32::MAX; n];
     let mut positions = Vec::with_capacity(n);
     let mut normals = Vec::with_capacity(n);
@@ -781,19 +760,19 @@ pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> Trian
     let pressed = frame.compression.len() == n;
     let mut compression = Vec::new();
     for (k, slot) in index.iter_mut().enumerate() {
-        if !frame.valid[k] {
+        if !frame.nodes.valid[k] {
             continue;
         }
         *slot = positions.len() as u32;
-        positions.push(frame.outer[k]);
-        normals.push(frame.normals[k]);
+        positions.push(frame.nodes.outer[k]);
+        normals.push(frame.nodes.normals[k]);
         let (r, j) = (k / columns, k % columns);
         u.push(grid.u(frame.stations[r]));
         v.push(grid.v(j));
-        thickness.push(frame.thickness[k] as f64);
-        quality.push(frame.quality[k] as f64);
-        bridged.push(if frame.bridged[k] { 1.0 } else { 0.0 });
-        beyond_hole.push(if frame.beyond_hole[k] { 1.0 } else { 0.0 });
+        thickness.push(frame.nodes.thickness[k] as f64);
+        quality.push(frame.nodes.quality[k] as f64);
+        bridged.push(if frame.nodes.bridged[k] { 1.0 } else { 0.0 });
+        beyond_hole.push(if frame.nodes.beyond_hole[k] { 1.0 } else { 0.0 });
         if pressed {
             compression.push(frame.compression[k] as f64);
         }

@@ -128,15 +128,7 @@ impl FineNodes {
         }
         out.stations.extend(self.stations.iter().map(|s| s.0));
         let n = self.stations.len() * columns;
-        for v in [&mut out.inner, &mut out.outer] {
-            v.resize(n, Point::origin());
-        }
-        out.normals.resize(n, Vector::zeros());
-        for v in [&mut out.valid, &mut out.bridged, &mut out.beyond_hole] {
-            v.resize(n, false);
-        }
-        out.quality.resize(n, f32::NAN);
-        out.thickness.resize(n, f32::NAN);
+        out.nodes.resize(n);
         if n == 0 {
             return NodeCounts::default();
         }
@@ -150,9 +142,9 @@ impl FineNodes {
         self.along_v
             .resize(chart_rows * columns, Carried::default());
         let node = |k: usize| Carried {
-            position: chart.positions[k],
-            normal: chart.normals[k],
-            valid: chart.valid[k],
+            position: chart.nodes.inner[k],
+            normal: chart.nodes.normals[k],
+            valid: chart.nodes.valid[k],
         };
         let between_columns = &self.columns;
         self.along_v
@@ -167,54 +159,42 @@ impl FineNodes {
         // Along u, at each fine station, then offset.
         let along_v = &self.along_v;
         let stations = &self.stations;
-        out.inner
+        out.nodes
             .par_chunks_mut(columns)
-            .zip(out.normals.par_chunks_mut(columns))
-            .zip(out.outer.par_chunks_mut(columns))
-            .zip(out.thickness.par_chunks_mut(columns))
-            .zip(out.valid.par_chunks_mut(columns))
-            .zip(out.bridged.par_chunks_mut(columns))
-            .zip(out.beyond_hole.par_chunks_mut(columns))
-            .zip(out.quality.par_chunks_mut(columns))
             .enumerate()
-            .map(
-                |(
-                    f,
-                    (((((((inner, normals), outer), thickness), valid), bridged), beyond), quality),
-                )| {
-                    let (station, b) = stations[f];
-                    let (below, above) = (
-                        &along_v[b.first * columns..(b.first + 1) * columns],
-                        &along_v[(b.first + 1) * columns..(b.first + 2) * columns],
-                    );
-                    let nearest_row = b.nearest() * chart_columns;
-                    let row_offset = offset.row(station, columns);
-                    let mut counts = NodeCounts::default();
-                    for j in 0..columns {
-                        let carried = carry(&below[j], &above[j], b.t);
-                        let t = row_offset.at(j);
-                        let normal = carried.normal.try_normalize(0.0);
-                        let (Some(t), Some(normal), true) = (t, normal, carried.valid) else {
-                            valid[j] = false;
-                            thickness[j] = f32::NAN;
-                            continue;
-                        };
-                        valid[j] = true;
-                        thickness[j] = t;
-                        inner[j] = carried.position;
-                        normals[j] = normal;
-                        outer[j] = carried.position + normal * t as f64;
-                        let k = nearest_row + between_columns[j].nearest();
-                        bridged[j] = chart.bridged[k];
-                        beyond[j] = chart.beyond_hole[k];
-                        quality[j] = chart.quality[k];
-                        counts.valid += 1;
-                        counts.bridged += usize::from(bridged[j]);
-                        counts.beyond_hole += usize::from(beyond[j]);
-                    }
-                    counts
-                },
-            )
+            .map(|(f, row)| {
+                let (station, b) = stations[f];
+                let (below, above) = (
+                    &along_v[b.first * columns..(b.first + 1) * columns],
+                    &along_v[(b.first + 1) * columns..(b.first + 2) * columns],
+                );
+                let nearest_row = b.nearest() * chart_columns;
+                let row_offset = offset.row(station, columns);
+                let mut counts = NodeCounts::default();
+                for j in 0..columns {
+                    let carried = carry(&below[j], &above[j], b.t);
+                    let t = row_offset.at(j);
+                    let normal = carried.normal.try_normalize(0.0);
+                    let (Some(t), Some(normal), true) = (t, normal, carried.valid) else {
+                        row.valid[j] = false;
+                        row.thickness[j] = f32::NAN;
+                        continue;
+                    };
+                    row.valid[j] = true;
+                    row.thickness[j] = t;
+                    row.inner[j] = carried.position;
+                    row.normals[j] = normal;
+                    row.outer[j] = carried.position + normal * t as f64;
+                    let k = nearest_row + between_columns[j].nearest();
+                    row.bridged[j] = chart.nodes.bridged[k];
+                    row.beyond_hole[j] = chart.nodes.beyond_hole[k];
+                    row.quality[j] = chart.nodes.quality[k];
+                    counts.valid += 1;
+                    counts.bridged += usize::from(row.bridged[j]);
+                    counts.beyond_hole += usize::from(row.beyond_hole[j]);
+                }
+                counts
+            })
             .reduce(NodeCounts::default, |mut a, b| {
                 a += b;
                 a

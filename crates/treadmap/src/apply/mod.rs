@@ -17,6 +17,7 @@ pub mod deformed_chart;
 mod estimator;
 pub mod fast_math;
 pub mod fine_nodes;
+pub mod node_buffers;
 pub mod obstacle;
 pub mod polar_profile;
 pub mod register;

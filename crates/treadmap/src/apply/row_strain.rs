@@ -289,11 +289,12 @@ impl RowStrain {
         let stations = chart.station_index.len();
         let columns = reference.columns;
         let n = stations * columns;
-        if chart.positions.len() != n {
+        if chart.nodes.inner.len() != n {
             // Not this map's chart: nothing moves, but the nodes still get their offset.
-            for (k, outer) in chart.outer.iter_mut().enumerate() {
-                if chart.valid[k] {
-                    *outer = chart.positions[k] + chart.normals[k] * chart.thickness[k] as f64;
+            for (k, outer) in chart.nodes.outer.iter_mut().enumerate() {
+                if chart.nodes.valid[k] {
+                    *outer = chart.nodes.inner[k]
+                        + chart.nodes.normals[k] * chart.nodes.thickness[k] as f64;
                 }
             }
             return RowsMoved::default();
@@ -314,12 +315,12 @@ impl RowStrain {
         // stretch, the suv's shoulder rows at plate:40 were laid out ±0.8 mm along u.
         self.sources.resize(n, RowSource::default());
         let nodes = ChartNodes {
-            positions: &chart.positions,
-            normals: &chart.normals,
+            positions: &chart.nodes.inner,
+            normals: &chart.nodes.normals,
             neutral_offset_mm: reference.neutral_offset_mm,
-            valid: &chart.valid,
-            bridged: &chart.bridged,
-            beyond_hole: &chart.beyond_hole,
+            valid: &chart.nodes.valid,
+            bridged: &chart.nodes.bridged,
+            beyond_hole: &chart.nodes.beyond_hole,
             station_index: &chart.station_index,
             columns,
         };
@@ -363,14 +364,14 @@ impl RowStrain {
         self.positions.resize(n, Point::origin());
         self.normals.resize(n, Vector::zeros());
         let sources = &self.sources;
-        let (old_positions, old_normals) = (&chart.positions, &chart.normals);
+        let (old_positions, old_normals) = (&chart.nodes.inner, &chart.nodes.normals);
         let chunk = STATIONS_PER_TASK * columns;
         self.positions
             .par_chunks_mut(chunk)
             .zip(self.normals.par_chunks_mut(chunk))
-            .zip(chart.valid.par_chunks_mut(chunk))
-            .zip(chart.outer.par_chunks_mut(chunk))
-            .zip(chart.thickness.par_chunks(chunk))
+            .zip(chart.nodes.valid.par_chunks_mut(chunk))
+            .zip(chart.nodes.outer.par_chunks_mut(chunk))
+            .zip(chart.nodes.thickness.par_chunks(chunk))
             .enumerate()
             .for_each(
                 |(task, ((((positions, normals), valid), outer), thickness))| {
@@ -411,8 +412,8 @@ impl RowStrain {
                     }
                 },
             );
-        std::mem::swap(&mut chart.positions, &mut self.positions);
-        std::mem::swap(&mut chart.normals, &mut self.normals);
+        std::mem::swap(&mut chart.nodes.inner, &mut self.positions);
+        std::mem::swap(&mut chart.nodes.normals, &mut self.normals);
         chart.nodes_valid -= lost.nodes;
         chart.nodes_bridged -= lost.bridged;
         chart.nodes_beyond_holes -= lost.beyond_hole;
@@ -861,22 +862,22 @@ mod tests {
             for j in 0..g.n_v {
                 let node = map.inner_at(i, j).zip(normals[g.index(i, j)]);
                 let (p, n) = node.unwrap_or((Point::origin(), Vector::zeros()));
-                chart.positions.push(p);
-                chart.normals.push(n);
-                chart.valid.push(node.is_some());
+                chart.nodes.inner.push(p);
+                chart.nodes.normals.push(n);
+                chart.nodes.valid.push(node.is_some());
             }
         }
-        let n = chart.positions.len();
-        chart.nodes_valid = chart.valid.iter().filter(|v| **v).count();
-        (chart.bridged, chart.beyond_hole) = (vec![false; n], vec![false; n]);
-        (chart.outer, chart.thickness) = (vec![Point::origin(); n], vec![0.0; n]);
+        let n = chart.nodes.inner.len();
+        chart.nodes_valid = chart.nodes.valid.iter().filter(|v| **v).count();
+        (chart.nodes.bridged, chart.nodes.beyond_hole) = (vec![false; n], vec![false; n]);
+        (chart.nodes.outer, chart.nodes.thickness) = (vec![Point::origin(); n], vec![0.0; n]);
         chart.station_index = (0..STATIONS).collect();
         chart.station_s = (0..STATIONS).map(|i| i as f64 * g.du).collect();
         let middle = STATIONS / 2;
         chart.station_rho = (0..STATIONS)
             .map(|i| 1000.0 - DIP_MM * (1.0 - (i.abs_diff(middle) as f64 / 20.0)).max(0.0))
             .collect();
-        let before = chart.positions.clone();
+        let before = chart.nodes.inner.clone();
         let moved = RowStrain::default().apply(
             &mut chart,
             &ReferenceRowLengths::of_map(&map),
@@ -890,8 +891,8 @@ mod tests {
             chart.nodes_valid
         );
         let worst = (0..n)
-            .filter(|&k| chart.valid[k])
-            .map(|k| (chart.positions[k] - before[k]).norm())
+            .filter(|&k| chart.nodes.valid[k])
+            .map(|k| (chart.nodes.inner[k] - before[k]).norm())
             .fold(0.0f64, f64::max);
         assert!(worst < 1e-6, "a node moved {worst} mm");
         assert_eq!(moved.dropped, 0);

@@ -412,9 +412,10 @@ impl ShellCoordinates {
         let oriented = obstacle.map(|o| {
             o.oriented(
                 frame
+                    .nodes
                     .inner
                     .iter()
-                    .zip(&frame.valid)
+                    .zip(&frame.nodes.valid)
                     .filter_map(|(p, &ok)| ok.then_some(p)),
             )
         });
@@ -440,13 +441,13 @@ impl ShellCoordinates {
                 }
                 let node = |r: u32, jj: usize| r as usize * columns + jj;
                 let corners = [node(r0, j), node(r1, j), node(r0, j + 1), node(r1, j + 1)];
-                if corners.iter().any(|&c| !frame.valid[c]) {
+                if corners.iter().any(|&c| !frame.nodes.valid[c]) {
                     return None;
                 }
                 let [s, t] = self.st[k].map(|x| x as f64);
-                let inner = corners.map(|c| frame.inner[c].coords);
+                let inner = corners.map(|c| frame.nodes.inner[c].coords);
                 let p = bilinear(inner, s, t);
-                let n = bilinear(corners.map(|c| frame.normals[c]), s, t);
+                let n = bilinear(corners.map(|c| frame.nodes.normals[c]), s, t);
                 let u = grid.u(i) + s * grid.du;
                 let v = grid.v(j) + t * grid.dv;
                 let h = self.h[k] as f64;

@@ -129,14 +129,14 @@ fn undeformed_torus_nodes_are_found() {
         let theta = u / CROWN - PI;
         for c in 0..nodes.columns {
             let k = r * nodes.columns + c;
-            if !chart.valid[k] {
+            if !chart.nodes.valid[k] {
                 continue;
             }
             let v = nodes.v_start + c as f64 * nodes.dv;
             let truth = torus_point(theta, v / SECTION_RADIUS, 0.0);
-            let e = (chart.positions[k] - truth).norm();
+            let e = (chart.nodes.inner[k] - truth).norm();
             let normal = (torus_point(theta, v / SECTION_RADIUS, 1.0) - truth).normalize();
-            worst_normal = worst_normal.max(chart.normals[k].angle(&normal));
+            worst_normal = worst_normal.max(chart.nodes.normals[k].angle(&normal));
             worst = worst.max(e);
             sum_sq += e * e;
             n += 1;
@@ -298,11 +298,11 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
             let truth = torus_point(theta, v / SECTION_RADIUS, 0.0);
             // More than the bridging length inside a hole: no surface there.
             if in_hole(&truth, -settings.max_gap_mm) {
-                inside += with.valid[k] as usize;
+                inside += with.nodes.valid[k] as usize;
                 continue;
             }
             // The cells the rim cuts have too few points to count as surface.
-            if in_hole(&truth, settings.cell_mm) || !without.valid[k] {
+            if in_hole(&truth, settings.cell_mm) || !without.nodes.valid[k] {
                 continue;
             }
             // Nodes of a section that crosses a hole, on the far side of it from the centre.
@@ -313,7 +313,7 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
             if !crosses {
                 continue;
             }
-            if !with.valid[k] {
+            if !with.nodes.valid[k] {
                 missing += 1;
                 continue;
             }
@@ -323,14 +323,14 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
                 let along = (theta - t) * CROWN;
                 along.abs() < (rad * rad - settings.max_gap_mm.powi(2)).sqrt()
             });
-            unflagged += (wide && !with.beyond_hole[k]) as usize;
+            unflagged += (wide && !with.nodes.beyond_hole[k]) as usize;
             beyond += 1;
-            worst_shift = worst_shift.max((with.positions[k] - without.positions[k]).norm());
-            let e = (with.positions[k] - truth).norm();
+            worst_shift = worst_shift.max((with.nodes.inner[k] - without.nodes.inner[k]).norm());
+            let e = (with.nodes.inner[k] - truth).norm();
             worst = worst.max(e);
             sum_sq += e * e;
             let normal = (torus_point(theta, v / SECTION_RADIUS, 1.0) - truth).normalize();
-            worst_normal = worst_normal.max(with.normals[k].angle(&normal));
+            worst_normal = worst_normal.max(with.nodes.normals[k].angle(&normal));
         }
     }
     let rms = (sum_sq / beyond.max(1) as f64).sqrt();
@@ -358,9 +358,10 @@ fn holes_in_the_cloud_stay_holes_and_the_surface_beyond_them_is_found() {
     assert_eq!(without.nodes_beyond_holes, 0);
     assert_eq!(
         with.nodes_beyond_holes,
-        with.beyond_hole
+        with.nodes
+            .beyond_hole
             .iter()
-            .zip(&with.valid)
+            .zip(&with.nodes.valid)
             .filter(|(b, v)| **b && **v)
             .count()
     );
@@ -416,18 +417,18 @@ fn each_side_of_the_centreline_turns_by_its_own_section_turn() {
     // halves: 2e-6 mm); and the turn does move the nodes.
     const CLEAR_OF_CENTRE_MM: f64 = 5.0;
     let (mut compared, mut moved) = ([0usize; 2], 0.0f64);
-    for k in 0..sides.valid.len() {
+    for k in 0..sides.nodes.valid.len() {
         let v = nodes.v_start + (k % nodes.columns) as f64 * nodes.dv;
-        if !sides.valid[k] || v.abs() < CLEAR_OF_CENTRE_MM {
+        if !sides.nodes.valid[k] || v.abs() < CLEAR_OF_CENTRE_MM {
             continue;
         }
         let same_as = if v < 0.0 { &turned } else { &meridian };
-        assert!(same_as.valid[k], "node {k} (v {v})");
-        let off = (sides.positions[k] - same_as.positions[k]).norm();
+        assert!(same_as.nodes.valid[k], "node {k} (v {v})");
+        let off = (sides.nodes.inner[k] - same_as.nodes.inner[k]).norm();
         assert!(off < 1e-4, "node {k} (v {v}): {off} mm off");
-        assert!((sides.normals[k] - same_as.normals[k]).norm() < 1e-6);
+        assert!((sides.nodes.normals[k] - same_as.nodes.normals[k]).norm() < 1e-6);
         compared[usize::from(v > 0.0)] += 1;
-        moved = moved.max((turned.positions[k] - meridian.positions[k]).norm());
+        moved = moved.max((turned.nodes.inner[k] - meridian.nodes.inner[k]).norm());
     }
     assert!(compared.iter().all(|&n| n > 10_000), "{compared:?}");
     assert!(
@@ -477,8 +478,8 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
     let chart = chart_of(&grid, &profile, &nodes(), Default::default());
     const STEP_RAD: f64 = 1e-5;
     let (mut rim_angles, mut other_angles) = (Vec::new(), Vec::new());
-    for (k, p) in chart.positions.iter().enumerate() {
-        if !chart.valid[k] {
+    for (k, p) in chart.nodes.inner.iter().enumerate() {
+        if !chart.nodes.valid[k] {
             continue;
         }
         let theta = p.y.atan2(p.x);
@@ -489,7 +490,7 @@ fn normals_at_the_rim_of_a_hole_on_a_slope_follow_the_surface() {
         let along_u = surface(theta + STEP_RAD, phi) - surface(theta - STEP_RAD, phi);
         let along_v = surface(theta, phi + STEP_RAD) - surface(theta, phi - STEP_RAD);
         let normal = along_u.cross(&along_v).normalize();
-        let angle = chart.normals[k].angle(&normal).to_degrees();
+        let angle = chart.nodes.normals[k].angle(&normal).to_degrees();
         if from_hole(theta, phi) < HOLE_RADIUS_MM + RIM_BAND_MM {
             rim_angles.push(angle);
         } else {
@@ -570,7 +571,10 @@ fn a_chart_carried_to_finer_nodes_is_as_good_as_the_chart_found_at_them() {
     let mut carried = FrameEstimate::default();
     let counts =
         FineNodes::default().carry(&chart_at(&coarse), &coarse, &fine, NO_OFFSET, &mut carried);
-    assert_eq!(counts.valid, carried.valid.iter().filter(|v| **v).count());
+    assert_eq!(
+        counts.valid,
+        carried.nodes.valid.iter().filter(|v| **v).count()
+    );
     // RMS distance off the surface and RMS normal error, over the valid nodes.
     let score = |positions: &[Point], normals: &[crate::geometry::Vector], valid: &[bool]| {
         let (mut d2, mut a2, mut n) = (0.0, 0.0, 0usize);
@@ -582,8 +586,16 @@ fn a_chart_carried_to_finer_nodes_is_as_good_as_the_chart_found_at_them() {
         }
         ((d2 / n as f64).sqrt(), (a2 / n as f64).sqrt(), n)
     };
-    let (fine_mm, fine_rad, found) = score(&at_fine.positions, &at_fine.normals, &at_fine.valid);
-    let (carried_mm, carried_rad, kept) = score(&carried.inner, &carried.normals, &carried.valid);
+    let (fine_mm, fine_rad, found) = score(
+        &at_fine.nodes.inner,
+        &at_fine.nodes.normals,
+        &at_fine.nodes.valid,
+    );
+    let (carried_mm, carried_rad, kept) = score(
+        &carried.nodes.inner,
+        &carried.nodes.normals,
+        &carried.nodes.valid,
+    );
     eprintln!(
         "found at 1 mm: {found} nodes, {fine_mm:.4} mm, {fine_rad:.2e} rad; \
          carried from 2 mm: {kept} nodes, {carried_mm:.4} mm, {carried_rad:.2e} rad"
