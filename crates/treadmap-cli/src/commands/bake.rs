@@ -1,6 +1,7 @@
 //! `treadmap bake`: a reference scan (inner and outer surface, tags) → a tread thickness map
 //! (`.tif`, with the chart in its metadata) and a colour-mapped preview (`.png`).
 
+use super::{number, positive};
 use crate::inputs::{read_scan_mm, read_tags_mm};
 use crate::paths::ensure_not_input;
 use anyhow::{Result, anyhow, bail};
@@ -53,7 +54,7 @@ pub struct BakeArgs {
     #[arg(long, value_enum, default_value_t = Normals::Grid)]
     normals: Normals,
     /// Longest thickness taken as a hit (mm); default 0.3 × the centreline radius.
-    #[arg(long, value_parser = positive_mm)]
+    #[arg(long, value_parser = positive)]
     max_thickness: Option<f64>,
     /// Smoothing length of the section fits (mm); default: from the scan's noise (1 mm for a
     /// clean mesh, 70 × the first fit's median residual up to 8 mm for a scan).
@@ -76,30 +77,12 @@ pub struct BakeArgs {
     units: Option<LengthUnit>,
 }
 
-fn number(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` is not a finite number"))
-    }
-}
-
 fn spacing(s: &str) -> Result<f64, String> {
     let v = number(s)?;
     if v > 0.0 && v <= MAX_SPACING_MM {
         Ok(v)
     } else {
         Err(format!("must be above 0 and at most {MAX_SPACING_MM} mm"))
-    }
-}
-
-fn positive_mm(s: &str) -> Result<f64, String> {
-    let v = number(s)?;
-    if v > 0.0 {
-        Ok(v)
-    } else {
-        Err("must be above 0 mm".into())
     }
 }
 

@@ -2,6 +2,7 @@
 //! estimate onto a measured outside, then signed cloud-to-mesh distances, their statistics,
 //! histogram, a distance-coloured PLY, a (u, v) heat map and a histogram picture.
 
+use super::{number, positive};
 use crate::inputs::{UnitsFix, refuse_non_mm};
 use crate::paths::ensure_not_input;
 use crate::report::{self, report};
@@ -65,10 +66,10 @@ pub struct CompareArgs {
     #[arg(long, value_enum, default_value = "icp")]
     align: Align,
     /// Points with no measured surface within this distance (mm) are excluded.
-    #[arg(long, default_value_t = 10.0, value_parser = positive_mm)]
+    #[arg(long, default_value_t = 10.0, value_parser = positive)]
     max_dist: f64,
     /// Band (mm) for `fraction_within`.
-    #[arg(long, default_value_t = 2.5, value_parser = positive_mm)]
+    #[arg(long, default_value_t = 2.5, value_parser = positive)]
     within: f64,
     /// The aligned estimate with `signed_distance_mm` and distance colours (.ply).
     #[arg(long)]
@@ -84,13 +85,13 @@ pub struct CompareArgs {
     flip_normals: bool,
     /// Half-width (mm) of the colour scale in --out, --image and --histogram (default: a round
     /// value covering the `within` band and most of the distances).
-    #[arg(long, value_parser = positive_mm)]
+    #[arg(long, value_parser = positive)]
     colour_range: Option<f64>,
     /// Heat map cell size (mm; default: the estimate's (u, v) spacing).
-    #[arg(long, value_parser = positive_mm)]
+    #[arg(long, value_parser = positive)]
     cell: Option<f64>,
     /// ICP correspondence cut-off (mm; default: --max-dist).
-    #[arg(long, value_parser = positive_mm)]
+    #[arg(long, value_parser = positive)]
     icp_max_corr: Option<f64>,
     /// Fraction of the ICP correspondences kept (the closest; 1 = no trimming).
     #[arg(long, default_value_t = IcpParams::default().overlap, value_parser = fraction)]
@@ -105,17 +106,8 @@ pub struct CompareArgs {
     icp_max_points: u32,
 }
 
-fn positive_mm(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
-    if v > 0.0 && v.is_finite() {
-        Ok(v)
-    } else {
-        Err(format!("`{s}` must be a positive number of mm"))
-    }
-}
-
 fn fraction(s: &str) -> Result<f64, String> {
-    let v: f64 = s.parse().map_err(|_| format!("`{s}` is not a number"))?;
+    let v = number(s)?;
     if v > 0.0 && v <= 1.0 {
         Ok(v)
     } else {

@@ -3,6 +3,7 @@
 //! and in the real-contact band — as JSON, a footprint picture and a comparison with a
 //! scanned ink print.
 
+use super::positive;
 use crate::paths::ensure_not_input;
 use crate::report::{self, report};
 use anyhow::{Context, Result, bail};
@@ -38,7 +39,7 @@ pub struct ContactArgs {
     #[arg(long, allow_hyphen_values = true, value_parser = parse_axle)]
     axle: Option<AxleArg>,
     /// Surface within this distance of the obstacle counts as contact (mm; the paper's band).
-    #[arg(long, default_value_t = contact::DEFAULT_TOLERANCE_MM, value_parser = positive_mm)]
+    #[arg(long, default_value_t = contact::DEFAULT_TOLERANCE_MM, value_parser = positive)]
     tolerance: f64,
     /// The estimate's uncertainty at the contact (1σ, mm) for the real-contact band of 2σ, or
     /// `auto` to estimate it from the part of the estimate beyond the obstacle.
@@ -52,19 +53,19 @@ pub struct ContactArgs {
     #[arg(long)]
     uncompressed: bool,
     /// Raster cell for areas and the clearance map (mm).
-    #[arg(long, default_value_t = contact::DEFAULT_RESOLUTION_MM, value_parser = positive_mm)]
+    #[arg(long, default_value_t = contact::DEFAULT_RESOLUTION_MM, value_parser = positive)]
     resolution: f64,
     /// Footprint picture to write (PNG): contact like an ink print, and the clearance map.
     #[arg(long)]
     image: Option<PathBuf>,
     /// Scale of the picture (mm per pixel); default: the finest round scale that fits.
-    #[arg(long, value_parser = positive_mm, requires = "image")]
+    #[arg(long, value_parser = positive, requires = "image")]
     image_scale: Option<f64>,
     /// A scanned ink print (PNG) to compare with the estimated footprint.
     #[arg(long, requires = "print_dpi")]
     print: Option<PathBuf>,
     /// Resolution of the print scan (dots per inch).
-    #[arg(long, value_parser = positive_mm, requires = "print")]
+    #[arg(long, value_parser = positive, requires = "print")]
     print_dpi: Option<f64>,
     /// The estimate again with per-vertex `clearance_mm` and `contact` (2 real contact,
     /// 1 tolerance band only, 0 none) fields, for CloudCompare or MeshLab.
@@ -152,13 +153,6 @@ fn parse_sigma(s: &str) -> Result<SigmaArg, String> {
     match s.parse::<f64>() {
         Ok(v) if v.is_finite() && v >= 0.0 => Ok(SigmaArg::Given(v)),
         _ => Err(format!("`{s}` is not `auto` or a length ≥ 0 in mm")),
-    }
-}
-
-fn positive_mm(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("`{s}` is not a positive number")),
     }
 }
 
