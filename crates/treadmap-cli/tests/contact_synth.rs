@@ -7,8 +7,12 @@
 //! ```
 //!
 //! Without `apply` it measures the truth surface (`outer_truth.ply`) as the estimate. The
-//! estimates are measured as the demo measures them (`--uncompressed`, plane found in the
-//! estimate); the table is printed whole before any target that is not met fails the test.
+//! estimates are measured as the demo measures them: pressed onto the scenario's obstacle
+//! (`apply --obstacle`), then `contact --uncompressed` on the plane of the pressed vertices,
+//! net area with the cloud's holes filled. Beside each, in brackets, the free estimate (no
+//! obstacle, plane found in it), which is reported but not held to the targets: its face lies
+//! beyond the plate by the compression, and no level of its own says where the plate was.
+//! The table is printed whole before any target that is not met fails the test.
 
 mod common;
 
@@ -86,6 +90,14 @@ fn real_area(json: &Value) -> f64 {
     json["real_contact"]["net_area_mm2"].as_f64().unwrap_or(0.0)
 }
 
+/// The real contact's net area with the cloud's holes inside its outline filled, as the demo
+/// reports an estimate's.
+fn real_area_with_holes(json: &Value) -> f64 {
+    json["real_contact"]["net_area_with_holes_mm2"]
+        .as_f64()
+        .unwrap_or(0.0)
+}
+
 #[test]
 #[ignore = "full-size synth, bake and apply: several minutes; run with --ignored"]
 fn plate_scenarios_against_truth() {
@@ -128,7 +140,7 @@ fn plate_scenarios_against_truth() {
         assert_eq!(out.code, 0, "bake: {}", out.stderr);
     }
     println!(
-        "| deflection | truth net mm² | truth surface: real / 2 mm band | map (print IoU) | shell (print IoU) | constant (print IoU) |"
+        "| deflection | truth net mm² | truth surface: real / 2 mm band | map (print IoU; where measured) [free] | shell (print IoU; where measured) [free] | constant (print IoU; where measured) [free] |"
     );
     let mut last_area = 0.0;
     let mut unmet: Vec<String> = Vec::new();
@@ -177,40 +189,29 @@ fn plate_scenarios_against_truth() {
             let image = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
             write_png(&d.join("print.png"), &image).unwrap();
             for method in ["map", "shell", "constant"] {
-                let estimate = d.join(format!("estimate_{method}.ply"));
-                let mut args = vec![
-                    "apply".to_string(),
-                    "--map".into(),
-                    "map.tiff".into(),
-                    "--inner".into(),
-                    scenario.join("inner.ply").display().to_string(),
-                    "--tags".into(),
-                    scenario.join("tags.csv").display().to_string(),
-                    "--out".into(),
-                    estimate.display().to_string(),
-                    "--method".into(),
-                    method.into(),
-                ];
-                if method == "shell" {
-                    args.extend([
-                        "--reference-outer".into(),
-                        synth.join("reference/outer.ply").display().to_string(),
-                    ]);
-                }
-                let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-                let out = treadmap(&refs, d);
-                assert_eq!(out.code, 0, "apply {method}: {}", out.stderr);
-                let extra = [
+                let pressed = estimate(d, &synth, &scenario, method, true);
+                let free = estimate(d, &synth, &scenario, method, false);
+                let print = [
                     "--uncompressed",
                     "--print",
                     "print.png",
                     "--print-dpi",
                     "100",
                 ];
-                let json = contact_json(d, &estimate, None, &extra);
-                let e = error(real_area(&json));
+                let json = contact_json(d, &pressed, None, &print);
+                let e = error(real_area_with_holes(&json));
                 let iou = json["print"]["iou"].as_f64().unwrap();
-                row += &format!(" {:+.1} % ({iou:.3}) |", 100.0 * e);
+                // Reported, not held to the target: the ink over the cloud's holes left out.
+                let measured_iou = json["print"]["iou_where_measured"]
+                    .as_f64()
+                    .unwrap_or(f64::NAN);
+                let free_json = contact_json(d, &free, None, &["--uncompressed"]);
+                let free_e = error(real_area_with_holes(&free_json));
+                row += &format!(
+                    " {:+.1} % ({iou:.3}; {measured_iou:.3} where measured) [{:+.1} %] |",
+                    100.0 * e,
+                    100.0 * free_e
+                );
                 if deflection >= 20 && method != "constant" && e.abs() >= AREA_TOLERANCE {
                     unmet.push(format!(
                         "plate:{deflection} {method} area {:+.1} %",
@@ -225,4 +226,45 @@ fn plate_scenarios_against_truth() {
         println!("{row}");
     }
     assert!(unmet.is_empty(), "targets not met: {unmet:?}");
+}
+
+/// `apply --method METHOD` on a scenario, pressed onto its obstacle or free; the estimate's path.
+fn estimate(
+    dir: &Path,
+    synth: &Path,
+    scenario: &Path,
+    method: &str,
+    pressed: bool,
+) -> std::path::PathBuf {
+    let kind = if pressed { "pressed" } else { "free" };
+    let estimate = dir.join(format!("estimate_{method}_{kind}.ply"));
+    let mut args = vec![
+        "apply".to_string(),
+        "--map".into(),
+        "map.tiff".into(),
+        "--inner".into(),
+        scenario.join("inner.ply").display().to_string(),
+        "--tags".into(),
+        scenario.join("tags.csv").display().to_string(),
+        "--out".into(),
+        estimate.display().to_string(),
+        "--method".into(),
+        method.into(),
+    ];
+    if method == "shell" {
+        args.extend([
+            "--reference-outer".into(),
+            synth.join("reference/outer.ply").display().to_string(),
+        ]);
+    }
+    if pressed {
+        args.extend([
+            "--obstacle".into(),
+            scenario.join("obstacle.ply").display().to_string(),
+        ]);
+    }
+    let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = treadmap(&refs, dir);
+    assert_eq!(out.code, 0, "apply {method} ({kind}): {}", out.stderr);
+    estimate
 }
