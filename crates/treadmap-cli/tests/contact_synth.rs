@@ -1,6 +1,7 @@
 //! `contact` on the synthetic plate scenarios against their ground truth — the issue's "done
-//! when" figures. It synthesizes, bakes and estimates the full-size agri suite (several
-//! minutes on two cores), so it is ignored in the test suite; run it with:
+//! when" figures. It synthesizes (with a 0.5 mm truth surface), bakes and estimates the
+//! full-size agri and suv plates (about four minutes on two cores), so it is ignored in the
+//! test suite; run it with:
 //!
 //! ```sh
 //! cargo test --release -p treadmap-cli --test contact_synth -- --ignored --nocapture
@@ -24,6 +25,10 @@ use treadmap::contact::{ContactOptions, Plane, measure_contact};
 use treadmap_io::image::{RgbImage, write_png};
 
 const DEFLECTIONS: [u32; 4] = [10, 20, 30, 40];
+const TYRES: [&str; 2] = ["agri", "suv"];
+/// The truth surface's mesh (mm): finer than the default 1.5 mm, whose facets cut the SUV's
+/// contact 7–9 % short of `truth.json`'s exact area (0.5 mm: within 2.5 %).
+const TRUTH_RESOLUTION_MM: &str = "0.5";
 /// Net area within this of the truth for 20–40 mm (SPEC §7).
 const AREA_TOLERANCE: f64 = 0.05;
 const MIN_SHELL_IOU: f64 = 0.9;
@@ -99,51 +104,69 @@ fn real_area_with_holes(json: &Value) -> f64 {
 }
 
 #[test]
-#[ignore = "full-size synth, bake and apply: several minutes; run with --ignored"]
+#[ignore = "full-size synth, bake and apply of two tyres: about four minutes; run with --ignored"]
 fn plate_scenarios_against_truth() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let scenarios = DEFLECTIONS.map(|x| format!("plate:{x}")).join(",");
-    let out = treadmap(
-        &[
-            "synth",
-            "--tyre",
-            "agri",
-            "--scenarios",
-            &scenarios,
-            "--out",
-            "synth",
-            "--seed",
-            "1",
-        ],
-        d,
-    );
-    assert_eq!(out.code, 0, "synth: {}", out.stderr);
-    let synth = d.join("synth");
     let with_estimates = has_command("apply", d) && has_command("bake", d);
-    if with_estimates {
-        let reference = synth.join("reference");
+    println!(
+        "| tyre, deflection | truth net mm² | truth surface: real / 2 mm band | map (print IoU; where measured) [free] | shell (print IoU; where measured) [free] | constant (print IoU; where measured) [free] |"
+    );
+    let mut unmet: Vec<String> = Vec::new();
+    for tyre in TYRES {
+        let synth = d.join(format!("synth_{tyre}"));
+        let map = d.join(format!("map_{tyre}.tiff"));
         let out = treadmap(
             &[
-                "bake",
-                "--inner",
-                &reference.join("inner.ply").display().to_string(),
-                "--outer",
-                &reference.join("outer.ply").display().to_string(),
-                "--tags",
-                &reference.join("tags.csv").display().to_string(),
+                "synth",
+                "--tyre",
+                tyre,
+                "--scenarios",
+                &scenarios,
+                "--truth-resolution",
+                TRUTH_RESOLUTION_MM,
                 "--out",
-                "map.tiff",
+                &synth.display().to_string(),
+                "--seed",
+                "1",
             ],
             d,
         );
-        assert_eq!(out.code, 0, "bake: {}", out.stderr);
+        assert_eq!(out.code, 0, "synth {tyre}: {}", out.stderr);
+        if with_estimates {
+            let reference = synth.join("reference");
+            let out = treadmap(
+                &[
+                    "bake",
+                    "--inner",
+                    &reference.join("inner.ply").display().to_string(),
+                    "--outer",
+                    &reference.join("outer.ply").display().to_string(),
+                    "--tags",
+                    &reference.join("tags.csv").display().to_string(),
+                    "--out",
+                    &map.display().to_string(),
+                ],
+                d,
+            );
+            assert_eq!(out.code, 0, "bake {tyre}: {}", out.stderr);
+        }
+        plate_rows(d, tyre, &synth, &map, with_estimates, &mut unmet);
     }
-    println!(
-        "| deflection | truth net mm² | truth surface: real / 2 mm band | map (print IoU; where measured) [free] | shell (print IoU; where measured) [free] | constant (print IoU; where measured) [free] |"
-    );
+    assert!(unmet.is_empty(), "targets not met: {unmet:?}");
+}
+
+/// The table's rows of one tyre's plates; targets not met are added to `unmet`.
+fn plate_rows(
+    d: &Path,
+    tyre: &str,
+    synth: &Path,
+    map: &Path,
+    with_estimates: bool,
+    unmet: &mut Vec<String>,
+) {
     let mut last_area = 0.0;
-    let mut unmet: Vec<String> = Vec::new();
     for deflection in DEFLECTIONS {
         let scenario = synth.join(format!("plate_{deflection}"));
         let truth: Value =
@@ -159,13 +182,13 @@ fn plate_scenarios_against_truth() {
         let auto_error = error(real_area(&auto_on_truth));
         let band_error = error(on_truth["net_area_mm2"].as_f64().unwrap());
         let mut row = format!(
-            "| {deflection} mm | {truth_area:.0} | {:+.1} % (auto plane {:+.1} %) / {:+.1} % |",
+            "| {tyre} {deflection} mm | {truth_area:.0} | {:+.1} % (auto plane {:+.1} %) / {:+.1} % |",
             100.0 * truth_error,
             100.0 * auto_error,
             100.0 * band_error
         );
         if deflection >= 20 && truth_error.abs() >= AREA_TOLERANCE {
-            unmet.push(format!("plate:{deflection} truth surface area"));
+            unmet.push(format!("{tyre} plate:{deflection} truth surface area"));
         }
         assert!(
             real_area(&on_truth) > last_area,
@@ -189,8 +212,8 @@ fn plate_scenarios_against_truth() {
             let image = RgbImage::from_luminance(scan.width, scan.height, &scan.luminance);
             write_png(&d.join("print.png"), &image).unwrap();
             for method in ["map", "shell", "constant"] {
-                let pressed = estimate(d, &synth, &scenario, method, true);
-                let free = estimate(d, &synth, &scenario, method, false);
+                let pressed = estimate(d, synth, map, &scenario, method, true);
+                let free = estimate(d, synth, map, &scenario, method, false);
                 let print = [
                     "--uncompressed",
                     "--print",
@@ -214,24 +237,26 @@ fn plate_scenarios_against_truth() {
                 );
                 if deflection >= 20 && method != "constant" && e.abs() >= AREA_TOLERANCE {
                     unmet.push(format!(
-                        "plate:{deflection} {method} area {:+.1} %",
+                        "{tyre} plate:{deflection} {method} area {:+.1} %",
                         100.0 * e
                     ));
                 }
                 if method == "shell" && iou < MIN_SHELL_IOU {
-                    unmet.push(format!("plate:{deflection} shell print IoU {iou:.3}"));
+                    unmet.push(format!(
+                        "{tyre} plate:{deflection} shell print IoU {iou:.3}"
+                    ));
                 }
             }
         }
         println!("{row}");
     }
-    assert!(unmet.is_empty(), "targets not met: {unmet:?}");
 }
 
 /// `apply --method METHOD` on a scenario, pressed onto its obstacle or free; the estimate's path.
 fn estimate(
     dir: &Path,
     synth: &Path,
+    map: &Path,
     scenario: &Path,
     method: &str,
     pressed: bool,
@@ -241,7 +266,7 @@ fn estimate(
     let mut args = vec![
         "apply".to_string(),
         "--map".into(),
-        "map.tiff".into(),
+        map.display().to_string(),
         "--inner".into(),
         scenario.join("inner.ply").display().to_string(),
         "--tags".into(),
