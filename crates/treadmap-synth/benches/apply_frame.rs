@@ -78,26 +78,12 @@ fn apply_frame(c: &mut Criterion) {
     group.sample_size(20);
     // `map_300k_chart_at_map_nodes`: the chart found at the map's 1 mm nodes themselves, as
     // before the chart was found at the cloud's 2 mm and carried to them (`fine_nodes`).
+    let carried = ApplySettings::default().chart_spacing_mm;
     for (name, refine, row_strain, chart_spacing_mm) in [
-        (
-            "map_300k",
-            true,
-            true,
-            ApplySettings::default().chart_spacing_mm,
-        ),
+        ("map_300k", true, true, carried),
         ("map_300k_chart_at_map_nodes", true, true, 0.0),
-        (
-            "map_300k_no_refine",
-            false,
-            true,
-            ApplySettings::default().chart_spacing_mm,
-        ),
-        (
-            "map_300k_nodes_on_sections",
-            true,
-            false,
-            ApplySettings::default().chart_spacing_mm,
-        ),
+        ("map_300k_no_refine", false, true, carried),
+        ("map_300k_nodes_on_sections", true, false, carried),
     ] {
         let mut settings = ApplySettings {
             row_strain,

@@ -229,8 +229,8 @@ mod tests {
             let c = carry(&a, &b, t);
             let off_circle = (c.position.coords.norm() - RADIUS_MM).abs();
             assert!(off_circle < 5e-4, "t {t}: {off_circle} mm off the circle");
-            let chord = a.position + (b.position - a.position) * t;
             if t == 0.5 {
+                let chord = a.position + (b.position - a.position) * t;
                 assert!(
                     RADIUS_MM - chord.coords.norm() > 0.04,
                     "the chord is inside"

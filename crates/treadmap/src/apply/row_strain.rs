@@ -810,15 +810,16 @@ mod tests {
     #[test]
     fn rows_of_a_map_baked_on_the_neutral_surface_are_measured_there() {
         let map = neutral_torus_map();
-        rows_are_measured_on_the_neutral_surface(&map);
+        rows_are_measured_on_the_neutral_surface(&map, 300);
         // So are those of the map resampled at the spacing apply finds its chart at (every
-        // 2 mm, not on the map's nodes round the tyre).
+        // 2 mm, not on the map's nodes round the tyre): half as many rows.
         let coarse = map.grid().coarsened(2.0).expect("a 1 mm map");
         assert!(coarse.du > 1.9 && coarse.dv > 1.9, "{coarse:?}");
-        rows_are_measured_on_the_neutral_surface(&map.resampled(coarse));
+        rows_are_measured_on_the_neutral_surface(&map.resampled(coarse), 150);
     }
 
-    fn rows_are_measured_on_the_neutral_surface(map: &ThicknessMap) {
+    /// More than `min_rows` rows of `map` are checked.
+    fn rows_are_measured_on_the_neutral_surface(map: &ThicknessMap, min_rows: usize) {
         use crate::bake::tests::{CENTRE_RHO, LINER_RADIUS};
         use std::f64::consts::{PI, TAU};
         let rows = ReferenceRowLengths::of_map(map);
@@ -835,7 +836,7 @@ mod tests {
             worst = worst.max((round - neutral).abs());
             checked += 1;
         }
-        assert!(checked > g.n_v / 2, "{checked} rows of {}", g.n_v);
+        assert!(checked > min_rows, "{checked} rows of {}", g.n_v);
         // The inner circle's is 2π·c·cos ψ ≥ 0 shorter: 18.8 mm on the crown.
         assert!(
             worst < 0.1,

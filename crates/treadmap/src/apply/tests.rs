@@ -576,26 +576,18 @@ fn a_chart_carried_to_finer_nodes_is_as_good_as_the_chart_found_at_them() {
         carried.nodes.valid.iter().filter(|v| **v).count()
     );
     // RMS distance off the surface and RMS normal error, over the valid nodes.
-    let score = |positions: &[Point], normals: &[crate::geometry::Vector], valid: &[bool]| {
+    let score = |nodes: &super::node_buffers::NodeBuffers| {
         let (mut d2, mut a2, mut n) = (0.0, 0.0, 0usize);
-        for k in (0..valid.len()).filter(|&k| valid[k]) {
-            let (d, a) = off_dented_torus(&positions[k], &normals[k]);
+        for k in (0..nodes.len()).filter(|&k| nodes.valid[k]) {
+            let (d, a) = off_dented_torus(&nodes.inner[k], &nodes.normals[k]);
             d2 += d * d;
             a2 += a * a;
             n += 1;
         }
         ((d2 / n as f64).sqrt(), (a2 / n as f64).sqrt(), n)
     };
-    let (fine_mm, fine_rad, found) = score(
-        &at_fine.nodes.inner,
-        &at_fine.nodes.normals,
-        &at_fine.nodes.valid,
-    );
-    let (carried_mm, carried_rad, kept) = score(
-        &carried.nodes.inner,
-        &carried.nodes.normals,
-        &carried.nodes.valid,
-    );
+    let (fine_mm, fine_rad, found) = score(&at_fine.nodes);
+    let (carried_mm, carried_rad, kept) = score(&carried.nodes);
     eprintln!(
         "found at 1 mm: {found} nodes, {fine_mm:.4} mm, {fine_rad:.2e} rad; \
          carried from 2 mm: {kept} nodes, {carried_mm:.4} mm, {carried_rad:.2e} rad"

@@ -62,9 +62,9 @@ impl ChartGrid {
         self.len() == 0
     }
 
-    /// The same chart (circumference, v range) with its spacing raised to at most
-    /// `spacing_mm` but no finer, in u and in v: `None` when the grid is that coarse already
-    /// (within a per mille) or `spacing_mm` is not positive.
+    /// The same chart (circumference, v range) with each spacing finer than `spacing_mm`
+    /// raised to it, or as near below it as whole columns and rows allow: `None` when the
+    /// grid is that coarse already (within a per mille) or `spacing_mm` is not positive.
     pub fn coarsened(&self, spacing_mm: f64) -> Option<ChartGrid> {
         /// Spacings this close to the one asked for count as it.
         const SAME_SPACING: f64 = 1e-3;
