@@ -156,6 +156,7 @@ fn main() -> Result<()> {
     d.edge_profile();
     d.overlay(&args[4])?;
     d.oracle(&true_plane, &centre);
+    d.blocks();
     if args.iter().any(|a| a == "--variants") {
         d.variants(&true_plane, &centre);
     }
@@ -454,6 +455,99 @@ impl<'a> Diagnosis<'a> {
         Ok(())
     }
 
+    /// Each truth block (4-connected piece of the truth contact, over [`MIN_BLOCK_MM2`])
+    /// against the estimate's piece that overlaps it most: the shift of its centroid, and a
+    /// line through the shifts along each axis (a slope is a stretch of the estimate).
+    fn blocks(&self) {
+        let er = self.raster();
+        let (cols, rows) = (er.cols, er.rows);
+        let cell = er.cell_area();
+        let truth_pieces = pieces(&self.truth_mask, cols, rows);
+        let est_pieces = pieces(&self.est.real_contact_mask, cols, rows);
+        let count = truth_pieces.iter().map(|p| p.0).max().map_or(0, |m| m + 1);
+        let mut shifts: Vec<([f64; 2], [f64; 2], f64)> = Vec::new();
+        for label in 0..count {
+            let cells: Vec<usize> = (0..truth_pieces.len())
+                .filter(|&i| truth_pieces[i].0 == label && truth_pieces[i].1)
+                .collect();
+            if (cells.len() as f64) * cell < MIN_BLOCK_MM2 {
+                continue;
+            }
+            let mut overlap: std::collections::HashMap<usize, usize> = Default::default();
+            for &i in &cells {
+                if est_pieces[i].1 {
+                    *overlap.entry(est_pieces[i].0).or_default() += 1;
+                }
+            }
+            let Some((&best, _)) = overlap.iter().max_by_key(|(_, n)| **n) else {
+                continue;
+            };
+            let centroid = |f: &dyn Fn(usize) -> bool| {
+                let (mut s, mut n) = ([0.0; 2], 0.0);
+                for i in (0..truth_pieces.len()).filter(|&i| f(i)) {
+                    let c = centre_of(er, i);
+                    s[0] += c[0];
+                    s[1] += c[1];
+                    n += 1.0;
+                }
+                ([s[0] / n, s[1] / n], n * cell)
+            };
+            let (t, ta) = centroid(&|i| truth_pieces[i] == (label, true));
+            let (e, ea) = centroid(&|i| est_pieces[i] == (best, true));
+            // A piece of the estimate that joins several truth blocks has no one centroid.
+            if ea > 1.5 * ta || ea < 0.5 * ta {
+                continue;
+            }
+            shifts.push((t, [e[0] - t[0], e[1] - t[1]], ea / ta));
+        }
+        let fit = |axis: usize| {
+            let n = shifts.len() as f64;
+            let (mx, my) = (
+                shifts.iter().map(|s| s.0[axis]).sum::<f64>() / n,
+                shifts.iter().map(|s| s.1[axis]).sum::<f64>() / n,
+            );
+            let sxy: f64 = shifts
+                .iter()
+                .map(|s| (s.0[axis] - mx) * (s.1[axis] - my))
+                .sum();
+            let sxx: f64 = shifts.iter().map(|s| (s.0[axis] - mx).powi(2)).sum();
+            let slope = sxy / sxx;
+            let resid = (shifts
+                .iter()
+                .map(|s| (s.1[axis] - my - slope * (s.0[axis] - mx)).powi(2))
+                .sum::<f64>()
+                / n)
+                .sqrt();
+            (my, slope, resid)
+        };
+        let (mx, sx, rx) = fit(0);
+        let (my, sy, ry) = fit(1);
+        println!(
+            "blocks: {} matched; shift along x (rolling) mean {mx:+.3} mm, stretch {:+.3} %, scatter {rx:.3} mm; along y mean {my:+.3} mm, stretch {:+.3} %, scatter {ry:.3} mm",
+            shifts.len(),
+            100.0 * sx,
+            100.0 * sy
+        );
+        let mut ratios: Vec<f64> = shifts.iter().map(|s| s.2).collect();
+        ratios.sort_by(f64::total_cmp);
+        if !ratios.is_empty() {
+            println!(
+                "   block area estimate/truth: median {:.3}, quartiles {:.3} {:.3}",
+                ratios[ratios.len() / 2],
+                ratios[ratios.len() / 4],
+                ratios[3 * ratios.len() / 4]
+            );
+        }
+        if std::env::var("BLOCKS").is_ok() {
+            for (t, d, r) in &shifts {
+                println!(
+                    "   block {:8.2} {:8.2}  shift {:+.3} {:+.3}  area {:.3}",
+                    t[0], t[1], d[0], d[1], r
+                );
+            }
+        }
+    }
+
     /// The plane through the estimate's surface over the true contact: how well the estimate
     /// fixes the plate when the region is known.
     fn oracle(&self, true_plane: &Plane, centre: &Point) {
@@ -593,6 +687,45 @@ fn set_pixel(image: &mut RgbImage, er: &ClearanceRaster, i: usize, rgb: [u8; 3])
     let (col, row) = (i % er.cols, i / er.cols);
     let p = ((er.rows - 1 - row) * er.cols + col) * 3;
     image.pixels[p..p + 3].copy_from_slice(&rgb);
+}
+
+/// Smallest truth block [`Diagnosis::blocks`] matches (mm²).
+const MIN_BLOCK_MM2: f64 = 20.0;
+
+/// Per cell: its 4-connected piece of `mask` and whether it is in the mask.
+fn pieces(mask: &[bool], cols: usize, rows: usize) -> Vec<(usize, bool)> {
+    let mut label = vec![(usize::MAX, false); mask.len()];
+    let mut next = 0;
+    for start in 0..mask.len() {
+        if !mask[start] || label[start].0 != usize::MAX {
+            continue;
+        }
+        let mut stack = vec![start];
+        label[start] = (next, true);
+        while let Some(i) = stack.pop() {
+            let (c, r) = (i % cols, i / cols);
+            let mut visit = |j: usize| {
+                if mask[j] && label[j].0 == usize::MAX {
+                    label[j] = (next, true);
+                    stack.push(j);
+                }
+            };
+            if c > 0 {
+                visit(i - 1);
+            }
+            if c + 1 < cols {
+                visit(i + 1);
+            }
+            if r > 0 {
+                visit(i - cols);
+            }
+            if r + 1 < rows {
+                visit(i + cols);
+            }
+        }
+        next += 1;
+    }
+    label
 }
 
 fn distance_to_outline(mask: &[bool], cols: usize, rows: usize) -> Vec<usize> {
