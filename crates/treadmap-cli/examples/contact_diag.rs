@@ -456,49 +456,81 @@ impl<'a> Diagnosis<'a> {
     }
 
     /// Each truth block (4-connected piece of the truth contact, over [`MIN_BLOCK_MM2`])
-    /// against the estimate's piece that overlaps it most: the shift of its centroid, and a
-    /// line through the shifts along each axis (a slope is a stretch of the estimate).
+    /// against the estimate's contact cells nearest to it (within [`BLOCK_REACH_CELLS`]): the
+    /// shift of its centroid, and a line through the shifts along each axis (a slope is a
+    /// stretch of the estimate).
     fn blocks(&self) {
         let er = self.raster();
         let (cols, rows) = (er.cols, er.rows);
         let cell = er.cell_area();
         let truth_pieces = pieces(&self.truth_mask, cols, rows);
-        let est_pieces = pieces(&self.est.real_contact_mask, cols, rows);
-        let count = truth_pieces.iter().map(|p| p.0).max().map_or(0, |m| m + 1);
+        let nearest = nearest_piece(&truth_pieces, cols, rows, BLOCK_REACH_CELLS);
+        let count = truth_pieces
+            .iter()
+            .filter(|p| p.1)
+            .map(|p| p.0 + 1)
+            .max()
+            .unwrap_or(0);
+        let mut tallies = vec![BlockTally::default(); count];
+        let mut estimate_cells: Vec<Vec<usize>> = vec![Vec::new(); count];
+        for (i, nearest) in nearest.iter().enumerate() {
+            let Some(label) = *nearest else { continue };
+            let c = centre_of(er, i);
+            let (t, e) = (self.truth_mask[i], self.est.real_contact_mask[i]);
+            let tally = &mut tallies[label];
+            if t {
+                tally.truth.add(c);
+            }
+            if e {
+                tally.estimate.add(c);
+                estimate_cells[label].push(i);
+            }
+            if t != e {
+                tally.mismatched += 1;
+            }
+        }
         let mut shifts: Vec<([f64; 2], [f64; 2], f64)> = Vec::new();
-        for label in 0..count {
-            let cells: Vec<usize> = (0..truth_pieces.len())
-                .filter(|&i| truth_pieces[i].0 == label && truth_pieces[i].1)
-                .collect();
-            if (cells.len() as f64) * cell < MIN_BLOCK_MM2 {
+        let (mut mismatched, mut mismatched_off, mut truth_cells) = (0usize, 0usize, 0usize);
+        let mut best_shifts: Vec<(BestShift, usize)> = Vec::new();
+        for (label, tally) in tallies.iter().enumerate() {
+            let (t, e) = (&tally.truth, &tally.estimate);
+            truth_cells += t.n;
+            mismatched += tally.mismatched;
+            if (t.n as f64) * cell < MIN_BLOCK_MM2 || e.n == 0 {
+                mismatched_off += tally.mismatched;
                 continue;
             }
-            let mut overlap: std::collections::HashMap<usize, usize> = Default::default();
-            for &i in &cells {
-                if est_pieces[i].1 {
-                    *overlap.entry(est_pieces[i].0).or_default() += 1;
-                }
+            let ratio = e.n as f64 / t.n as f64;
+            if (ratio - 1.0).abs() > WHOLE_BLOCK_RATIO {
+                mismatched_off += tally.mismatched;
             }
-            let Some((&best, _)) = overlap.iter().max_by_key(|(_, n)| **n) else {
-                continue;
-            };
-            let centroid = |f: &dyn Fn(usize) -> bool| {
-                let (mut s, mut n) = ([0.0; 2], 0.0);
-                for i in (0..truth_pieces.len()).filter(|&i| f(i)) {
-                    let c = centre_of(er, i);
-                    s[0] += c[0];
-                    s[1] += c[1];
-                    n += 1.0;
-                }
-                ([s[0] / n, s[1] / n], n * cell)
-            };
-            let (t, ta) = centroid(&|i| truth_pieces[i] == (label, true));
-            let (e, ea) = centroid(&|i| est_pieces[i] == (best, true));
-            // A piece of the estimate that joins several truth blocks has no one centroid.
-            if ea > 1.5 * ta || ea < 0.5 * ta {
-                continue;
-            }
-            shifts.push((t, [e[0] - t[0], e[1] - t[1]], ea / ta));
+            let (tc, ec) = (t.centroid(), e.centroid());
+            let best = self.best_shift(&estimate_cells[label], &truth_pieces, label);
+            best_shifts.push((best, tally.mismatched));
+            shifts.push((tc, [ec[0] - tc[0], ec[1] - tc[1]], ratio));
+        }
+        println!(
+            "blocks: cells in only one of truth and estimate {:.1} % of the truth's, {:.1} % of it at blocks whose area is off by more than {:.0} % (or too small to match)",
+            100.0 * mismatched as f64 / truth_cells as f64,
+            100.0 * mismatched_off as f64 / truth_cells as f64,
+            100.0 * WHOLE_BLOCK_RATIO
+        );
+        let (before, after): (usize, usize) = best_shifts
+            .iter()
+            .fold((0, 0), |(b, a), (s, m)| (b + m, a + s.mismatched));
+        let mut moves: Vec<f64> = best_shifts
+            .iter()
+            .map(|(s, _)| s.mm.0.hypot(s.mm.1))
+            .collect();
+        moves.sort_by(f64::total_cmp);
+        if !moves.is_empty() {
+            println!(
+                "   each matched block moved alone to fit its truth best (up to {BEST_SHIFT_CELLS} cells): mismatch {:.1} → {:.1} % of the truth's; moves median {:.2} mm, upper quartile {:.2} mm",
+                100.0 * before as f64 / truth_cells as f64,
+                100.0 * after as f64 / truth_cells as f64,
+                moves[moves.len() / 2],
+                moves[3 * moves.len() / 4]
+            );
         }
         let fit = |axis: usize| {
             let n = shifts.len() as f64;
@@ -523,7 +555,7 @@ impl<'a> Diagnosis<'a> {
         let (mx, sx, rx) = fit(0);
         let (my, sy, ry) = fit(1);
         println!(
-            "blocks: {} matched; shift along x (rolling) mean {mx:+.3} mm, stretch {:+.3} %, scatter {rx:.3} mm; along y mean {my:+.3} mm, stretch {:+.3} %, scatter {ry:.3} mm",
+            "   {} matched; shift along x (rolling) mean {mx:+.3} mm, stretch {:+.3} %, scatter {rx:.3} mm; along y mean {my:+.3} mm, stretch {:+.3} %, scatter {ry:.3} mm",
             shifts.len(),
             100.0 * sx,
             100.0 * sy
@@ -539,13 +571,50 @@ impl<'a> Diagnosis<'a> {
             );
         }
         if std::env::var("BLOCKS").is_ok() {
-            for (t, d, r) in &shifts {
+            for ((t, d, r), (best, m)) in shifts.iter().zip(&best_shifts) {
                 println!(
-                    "   block {:8.2} {:8.2}  shift {:+.3} {:+.3}  area {:.3}",
-                    t[0], t[1], d[0], d[1], r
+                    "   block {:8.2} {:8.2}  shift {:+.3} {:+.3}  area {:.3}  best move {:+.2} {:+.2} mm: mismatch {m} → {}",
+                    t[0], t[1], d[0], d[1], r, best.mm.0, best.mm.1, best.mismatched
                 );
             }
         }
+    }
+
+    /// The translation of a block's estimate cells (whole cells, up to [`BEST_SHIFT_CELLS`])
+    /// that leaves the fewest cells in only one of it and the truth block `label`.
+    fn best_shift(&self, estimate: &[usize], truth: &[(usize, bool)], label: usize) -> BestShift {
+        let er = self.raster();
+        let (cols, rows) = (er.cols as i64, er.rows as i64);
+        let truth_n = truth.iter().filter(|p| **p == (label, true)).count();
+        let reach = BEST_SHIFT_CELLS as i64;
+        let mut best = BestShift {
+            mm: (0.0, 0.0),
+            mismatched: usize::MAX,
+        };
+        for dr in -reach..=reach {
+            for dc in -reach..=reach {
+                let overlap = estimate
+                    .iter()
+                    .filter(|&&i| {
+                        let (c, r) = ((i as i64 % cols) + dc, (i as i64 / cols) + dr);
+                        c >= 0
+                            && r >= 0
+                            && c < cols
+                            && r < rows
+                            && truth[(r * cols + c) as usize] == (label, true)
+                    })
+                    .count();
+                let mismatched = truth_n + estimate.len() - 2 * overlap;
+                if mismatched < best.mismatched {
+                    let (a, b) = (er.cell_centre(0, 0), er.cell_centre(1, 1));
+                    best = BestShift {
+                        mm: (dc as f64 * (b[0] - a[0]), dr as f64 * (b[1] - a[1])),
+                        mismatched,
+                    };
+                }
+            }
+        }
+        best
     }
 
     /// The plane through the estimate's surface over the true contact: how well the estimate
@@ -691,6 +760,80 @@ fn set_pixel(image: &mut RgbImage, er: &ClearanceRaster, i: usize, rgb: [u8; 3])
 
 /// Smallest truth block [`Diagnosis::blocks`] matches (mm²).
 const MIN_BLOCK_MM2: f64 = 20.0;
+
+/// A block whose estimate's area is within this share of the truth's is pressed in whole
+/// in both: its mismatch is at its outline, not in how much of it touches.
+const WHOLE_BLOCK_RATIO: f64 = 0.15;
+
+/// Farthest a block is moved by [`Diagnosis::best_shift`] (cells).
+const BEST_SHIFT_CELLS: usize = 12;
+
+/// A block's best translation (mm along the raster's x and y) and its mismatch after it.
+struct BestShift {
+    mm: (f64, f64),
+    mismatched: usize,
+}
+
+/// One truth block's cells and the estimate's nearest to it.
+#[derive(Clone, Copy, Default)]
+struct BlockTally {
+    truth: CentroidSum,
+    estimate: CentroidSum,
+    /// Cells near the block in only one of the two.
+    mismatched: usize,
+}
+
+#[derive(Clone, Copy, Default)]
+struct CentroidSum {
+    sum: [f64; 2],
+    n: usize,
+}
+
+impl CentroidSum {
+    fn add(&mut self, c: [f64; 2]) {
+        self.sum[0] += c[0];
+        self.sum[1] += c[1];
+        self.n += 1;
+    }
+
+    fn centroid(&self) -> [f64; 2] {
+        [self.sum[0] / self.n as f64, self.sum[1] / self.n as f64]
+    }
+}
+
+/// How far (cells) an estimate cell may lie from a truth block to count as its.
+const BLOCK_REACH_CELLS: usize = 12;
+
+/// Per cell: the piece of [`pieces`] nearest to it (8-connected steps), up to `reach` steps.
+fn nearest_piece(
+    pieces: &[(usize, bool)],
+    cols: usize,
+    rows: usize,
+    reach: usize,
+) -> Vec<Option<usize>> {
+    let mut nearest: Vec<Option<usize>> = pieces.iter().map(|p| p.1.then_some(p.0)).collect();
+    let mut steps = vec![0usize; pieces.len()];
+    let mut queue: VecDeque<usize> = (0..pieces.len()).filter(|&i| pieces[i].1).collect();
+    while let Some(i) = queue.pop_front() {
+        if steps[i] == reach {
+            continue;
+        }
+        let (col, row) = ((i % cols) as i64, (i / cols) as i64);
+        for (dc, dr) in (-1..=1).flat_map(|dr| (-1..=1).map(move |dc| (dc, dr))) {
+            let (c, r) = (col + dc, row + dr);
+            if c < 0 || r < 0 || c as usize >= cols || r as usize >= rows {
+                continue;
+            }
+            let j = r as usize * cols + c as usize;
+            if nearest[j].is_none() {
+                nearest[j] = nearest[i];
+                steps[j] = steps[i] + 1;
+                queue.push_back(j);
+            }
+        }
+    }
+    nearest
+}
 
 /// Per cell: its 4-connected piece of `mask` and whether it is in the mask.
 fn pieces(mask: &[bool], cols: usize, rows: usize) -> Vec<(usize, bool)> {
