@@ -606,9 +606,8 @@ impl<'a> Diagnosis<'a> {
                     .count();
                 let mismatched = truth_n + estimate.len() - 2 * overlap;
                 if mismatched < best.mismatched {
-                    let (a, b) = (er.cell_centre(0, 0), er.cell_centre(1, 1));
                     best = BestShift {
-                        mm: (dc as f64 * (b[0] - a[0]), dr as f64 * (b[1] - a[1])),
+                        mm: (dc as f64 * er.resolution_mm, dr as f64 * er.resolution_mm),
                         mismatched,
                     };
                 }
