@@ -9,7 +9,10 @@ use clap::{Args, ValueEnum};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 use treadmap::TagSet;
-use treadmap::bake::{BakeError, BakeInput, BakeInputRole, BakeParams, SourceFile, bake};
+use treadmap::bake::{
+    BakeError, BakeInput, BakeInputRole, BakeParams, MAX_STORED_SURFACE_SMOOTHING_MM, SourceFile,
+    bake,
+};
 use treadmap::chart::NormalMode;
 use treadmap::units::LengthUnit;
 
@@ -263,6 +266,12 @@ pub fn run(args: BakeArgs) -> Result<()> {
     if let Some(offsets) = &result.scan_surface {
         println!(
             "  thickness measured from the scan's surface, which the smoothed chart's nodes miss by up to {:.2} mm (RMS {:.3} mm)",
+            offsets.max_abs_mm, offsets.rms_mm
+        );
+    }
+    if let Some(offsets) = &result.stored_surface {
+        println!(
+            "  reference surface for the shell method fitted at {MAX_STORED_SURFACE_SMOOTHING_MM} mm section smoothing: {:.2} mm at most off the chart's nodes (RMS {:.3} mm)",
             offsets.max_abs_mm, offsets.rms_mm
         );
     }

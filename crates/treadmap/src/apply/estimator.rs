@@ -309,11 +309,12 @@ impl Estimator {
         reference_outer: Option<&TriangleMesh>,
         mut settings: ApplySettings,
     ) -> Result<Estimator, ApplyError> {
-        // The shell's heights are measured from the map's nodes, which the bake's smoothing
-        // rounds at the liner's bends as the unsharpened frame surface rounds them: the two
-        // roundings cancel in the shell's positions, and sharpening the frame's alone made
-        // the full-size synthetic suites' shell RMS 0.001–0.011 mm worse. (Its normals at
-        // strong bends are sharpened: see `SurfaceGrid::sharpen`.)
+        // The shell's heights are measured from the map's stored surface, which the bake fits
+        // (at most `bake::MAX_STORED_SURFACE_SMOOTHING_MM`) to round the liner's bends as the
+        // unsharpened frame surface rounds them: the two roundings cancel in the shell's
+        // positions, and sharpening the frame's alone made the full-size synthetic suites'
+        // shell RMS 0.001–0.011 mm worse. (Its normals at strong bends are sharpened: see
+        // `SurfaceGrid::sharpen`.)
         if settings.method == Method::Shell {
             settings.surface.sharpen_positions = false;
         }

@@ -139,6 +139,15 @@ const SMOOTHING_PER_NOISE: f64 = 70.0;
 /// the bead) start to round beyond it.
 const MAX_ADAPTIVE_SMOOTHING_MM: f64 = 8.0;
 
+/// Largest smoothing of the reference surface the map stores (mm). The shell method measures
+/// the reference outer mesh's heights from it and carries them on the frame's surface, and the
+/// two surfaces' rounding of the liner's bends cancels when this one is fitted at about the
+/// 6.2–6.4 mm the synthetic suites' 1.5 mm scans get. A finer scan with the same noise reads a
+/// larger residual and gets [`MAX_ADAPTIVE_SMOOTHING_MM`]: on the suv at 0.75 mm the shell's
+/// shoulder blocks then stood +0.58 mm out, and its RMS was 0.332 mm against 0.271 with the
+/// surface fitted at 6.2 (BENCHMARKS, stop 35). The map's rays keep the smoother chart.
+pub const MAX_STORED_SURFACE_SMOOTHING_MM: f64 = 6.5;
+
 /// The section smoothing a scan with first-fit residual `residual_mm` calls for (mm), never
 /// below `base_mm`.
 pub fn adaptive_smoothing_mm(residual_mm: f64, base_mm: f64) -> f64 {
@@ -176,6 +185,10 @@ pub struct BakeResult {
     /// How far the chart's nodes lay off the scan's surface, which the thickness was
     /// measured from instead (`None` without a refit or with it turned off).
     pub scan_surface: Option<ScanSurfaceOffsets>,
+    /// With a chart smoother than [`MAX_STORED_SURFACE_SMOOTHING_MM`]: how far the stored
+    /// reference surface (`ThicknessMap::inner`), fitted at that smoothing, lies off the
+    /// chart's nodes.
+    pub stored_surface: Option<ScanSurfaceOffsets>,
 }
 
 fn transformed(mesh: &TriangleMesh, frame: &WheelFrame) -> TriangleMesh {
@@ -332,6 +345,15 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
             }
         }
     }
+    // The surface stored for the shell method, fitted no smoother than it was validated at.
+    let stored_surface = if chart.params.section.smoothing_mm > MAX_STORED_SURFACE_SMOOTHING_MM {
+        let mut stored_params = chart_params;
+        stored_params.section.smoothing_mm = MAX_STORED_SURFACE_SMOOTHING_MM;
+        let stored_fit = ChartFitter::new(stored_params).fit_reference(surface, &frame)?;
+        Some(scan_surface_offsets(&chart, &stored_fit))
+    } else {
+        None
+    };
     let ray_mesh = ray_mesh.map_err(|_| BakeError::OuterNotAMesh)?;
     let max_thickness = params
         .max_thickness_mm
@@ -469,7 +491,12 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
     let inner_nodes: Vec<[f32; 3]> = (0..grid.len())
         .map(|k| {
             if nodes.status[k].has_surface() {
-                let p = nodes.positions[k];
+                let offset = stored_surface
+                    .as_ref()
+                    .map(|o| o.offset_mm[k])
+                    .filter(|o| o.is_finite())
+                    .unwrap_or(0.0);
+                let p = nodes.positions[k] + nodes.normals[k] * offset;
                 [p.x as f32, p.y as f32, p.z as f32]
             } else {
                 [f32::NAN; 3]
@@ -506,6 +533,7 @@ pub fn bake(input: BakeInput, params: &BakeParams) -> Result<BakeResult, BakeErr
         frame,
         chart,
         scan_surface: scan_offsets,
+        stored_surface,
     })
 }
 

@@ -100,7 +100,9 @@ pub struct ThicknessMap {
     pub status: Vec<CellStatus>,
     /// The reference inner surface at every node, in the wheel frame (mm; NaN where the chart
     /// found no surface). `apply` needs it for the shell method (the reference outer mesh is
-    /// expressed over it) and to register a measurement on its undeformed part.
+    /// expressed over it) and to register a measurement on its undeformed part. Fitted no
+    /// smoother than `bake::MAX_STORED_SURFACE_SMOOTHING_MM`, so it is the chart's nodes moved
+    /// along their normals when the chart is smoother.
     pub inner: Vec<[f32; 3]>,
 }
 

@@ -12,7 +12,7 @@ pub(crate) mod tests;
 
 pub use baker::{
     BakeError, BakeInput, BakeInputRole, BakeParams, BakeResult, DEFAULT_MAX_THICKNESS_FRACTION,
-    bake, map_stats,
+    MAX_STORED_SURFACE_SMOOTHING_MM, bake, map_stats,
 };
 pub use denoise::{DENOISE_RADIUS_MM, DenoiseSummary, NodeField, denoise_map, denoise_scattered};
 pub use holes::fill_holes;

@@ -3,7 +3,7 @@
 
 use super::*;
 use crate::chart::testkit::{ProfilePoint, circle_profile, flat_crown_profile, revolve, ring_tags};
-use crate::geometry::{TagSet, TriangleMesh};
+use crate::geometry::{Point, TagSet, TriangleMesh};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use std::f64::consts::{PI, TAU};
 
@@ -290,7 +290,7 @@ fn swapped_and_flipped_surfaces_are_refused() {
 
 #[test]
 fn an_inner_cloud_bakes_like_a_mesh() {
-    use crate::geometry::{Point, PointCloud};
+    use crate::geometry::PointCloud;
     use rand::{Rng, SeedableRng};
     let mut reference = torus_reference(360, 240);
     // A dense cloud on the true liner instead of its mesh: 1.5 points per mm².
@@ -326,17 +326,18 @@ fn an_inner_cloud_bakes_like_a_mesh() {
     assert!(worst < 0.03, "{worst}");
 }
 
-#[test]
-fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
+/// Half width of the noisy flat crown's crown (mm) and its shoulders' radius.
+const NOISY_CROWN_HALF: f64 = 60.0;
+const NOISY_SHOULDER: f64 = 15.0;
+
+/// A flat crown with 15 mm shoulders under a constant 12 mm ring, the liner scanned with
+/// 0.12 mm noise along its normal (the synthetic suv's), and its exact profile.
+fn noisy_flat_crown_reference() -> (Reference, Vec<ProfilePoint>) {
     use rand::SeedableRng;
     use rand_distr::{Distribution, Normal};
-    // A flat crown with 15 mm shoulders under a constant 12 mm ring, the liner scanned with
-    // 0.12 mm noise along its normal (the synthetic suv's): the bake refits its sections
-    // with a ≈ 6 mm smoothing, which rounds the shoulders.
-    const SHOULDER: f64 = 15.0;
     const NOISE_MM: f64 = 0.12;
     const N: usize = 720;
-    let profile = flat_crown_profile(CROWN_RHO, 60.0, SHOULDER, 40.0, 0.5);
+    let profile = flat_crown_profile(CROWN_RHO, NOISY_CROWN_HALF, NOISY_SHOULDER, 40.0, 0.5);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
     let normal = Normal::new(0.0, NOISE_MM).unwrap();
     let noise: Vec<f64> = (0..N * profile.len())
@@ -351,6 +352,15 @@ fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
         tags: ring_tags(CROWN_RHO, 60, 0.0, &[]),
     }
     .moved(&scanner_pose());
+    (reference, profile)
+}
+
+#[test]
+fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
+    // The bake refits the noisy liner's sections with a ≈ 6 mm smoothing, which rounds the
+    // shoulders.
+    const SHOULDER: f64 = NOISY_SHOULDER;
+    let (reference, _) = noisy_flat_crown_reference();
     // Median thickness error over the shoulder (30 mm of v round each bend), per 2 mm of v.
     let shoulder_error = |params: &BakeParams| {
         let result = bake(
@@ -368,7 +378,7 @@ fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
             result.map.info.smoothing_mm
         );
         let g = result.map.info.grid;
-        let bend = 60.0 + 0.25 * std::f64::consts::PI * SHOULDER;
+        let bend = NOISY_CROWN_HALF + 0.25 * std::f64::consts::PI * SHOULDER;
         let mut worst = 0.0f64;
         for band in -15..15 {
             let lo = bend + 2.0 * band as f64;
@@ -398,4 +408,76 @@ fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
     // fit's own 1 mm smoothing rounds; a real liner's bends are smoother.
     assert!(from_chart > 1.0, "{from_chart}");
     assert!(from_scan < 0.2, "{from_scan}");
+}
+
+/// Distance (mm) from plane point `(rho, z)` to the polyline through `profile`.
+fn distance_to_profile(profile: &[ProfilePoint], rho: f64, z: f64) -> f64 {
+    profile
+        .windows(2)
+        .map(|w| {
+            let (a, b) = ((w[0].rho, w[0].z), (w[1].rho, w[1].z));
+            let (dx, dz) = (b.0 - a.0, b.1 - a.1);
+            let t = (((rho - a.0) * dx + (z - a.1) * dz) / (dx * dx + dz * dz)).clamp(0.0, 1.0);
+            (rho - a.0 - t * dx).hypot(z - a.1 - t * dz)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[test]
+fn the_stored_surface_of_a_smooth_chart_is_fitted_at_the_shell_s_smoothing() {
+    // Sections fitted at 8 mm round the shoulders more than the shell method's heights can
+    // take (BENCHMARKS, stop 35): the map's inner surface is fitted at 6.5 mm instead, and lies
+    // nearer the liner there, while the thickness still comes from the 8 mm chart's rays.
+    let (reference, profile) = noisy_flat_crown_reference();
+    let input = BakeInput {
+        inner: &reference.inner,
+        outer: &reference.outer,
+        tags: &reference.tags,
+    };
+    let mut params = BakeParams {
+        noise_adaptive_smoothing: false,
+        ..BakeParams::default()
+    };
+    params.chart.section.smoothing_mm = 8.0;
+    let result = bake(input, &params).unwrap();
+    assert!(result.stored_surface.is_some());
+    let g = result.map.info.grid;
+    let bend = NOISY_CROWN_HALF + 0.25 * PI * NOISY_SHOULDER;
+    // RMS distance to the exact liner over the shoulders (15 mm of v round each bend).
+    let shoulder_rms = |position: &dyn Fn(usize) -> Option<Point>| {
+        let (mut sum, mut n) = (0.0, 0usize);
+        for j in (0..g.n_v).filter(|&j| (g.v(j).abs() - bend).abs() < 15.0) {
+            for i in (0..g.n_u).step_by(4) {
+                if let Some(p) = position(g.index(i, j)) {
+                    sum += distance_to_profile(&profile, p.x.hypot(p.y), p.z).powi(2);
+                    n += 1;
+                }
+            }
+        }
+        assert!(n > 1000, "{n}");
+        (sum / n as f64).sqrt()
+    };
+    let stored = shoulder_rms(&|k| {
+        let p = result.map.inner[k];
+        p[0].is_finite()
+            .then(|| Point::new(p[0] as f64, p[1] as f64, p[2] as f64))
+    });
+    let nodes = &result.chart.nodes;
+    let chart = shoulder_rms(&|k| nodes.status[k].has_surface().then(|| nodes.positions[k]));
+    eprintln!(
+        "shoulders off the liner: stored surface {stored:.3} mm RMS, 8 mm chart {chart:.3} mm"
+    );
+    assert!(stored < 0.8 * chart, "{stored} against {chart}");
+
+    // At the shell's smoothing or below, the stored surface is the chart's.
+    params.chart.section.smoothing_mm = MAX_STORED_SURFACE_SMOOTHING_MM;
+    let result = bake(input, &params).unwrap();
+    assert!(result.stored_surface.is_none());
+    let nodes = &result.chart.nodes;
+    for k in (0..g.len()).step_by(97) {
+        if nodes.status[k].has_surface() {
+            let p = nodes.positions[k];
+            assert_eq!(result.map.inner[k], [p.x as f32, p.y as f32, p.z as f32]);
+        }
+    }
 }
