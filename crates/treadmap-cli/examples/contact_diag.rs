@@ -505,7 +505,7 @@ impl<'a> Diagnosis<'a> {
                 mismatched_off += tally.mismatched;
             }
             let (tc, ec) = (t.centroid(), e.centroid());
-            let best = self.best_shift(&estimate_cells[label], &truth_pieces, label);
+            let best = self.best_shift(&estimate_cells[label], &truth_pieces, label, t.n);
             best_shifts.push((best, tally.mismatched));
             shifts.push((tc, [ec[0] - tc[0], ec[1] - tc[1]], ratio));
         }
@@ -581,11 +581,17 @@ impl<'a> Diagnosis<'a> {
     }
 
     /// The translation of a block's estimate cells (whole cells, up to [`BEST_SHIFT_CELLS`])
-    /// that leaves the fewest cells in only one of it and the truth block `label`.
-    fn best_shift(&self, estimate: &[usize], truth: &[(usize, bool)], label: usize) -> BestShift {
+    /// that leaves the fewest cells in only one of it and the truth block `label` (`truth_n`
+    /// cells).
+    fn best_shift(
+        &self,
+        estimate: &[usize],
+        truth: &[(usize, bool)],
+        label: usize,
+        truth_n: usize,
+    ) -> BestShift {
         let er = self.raster();
         let (cols, rows) = (er.cols as i64, er.rows as i64);
-        let truth_n = truth.iter().filter(|p| **p == (label, true)).count();
         let reach = BEST_SHIFT_CELLS as i64;
         let mut best = BestShift {
             mm: (0.0, 0.0),
