@@ -329,6 +329,8 @@ fn an_inner_cloud_bakes_like_a_mesh() {
 /// Half width of the noisy flat crown's crown (mm) and its shoulders' radius.
 const NOISY_CROWN_HALF: f64 = 60.0;
 const NOISY_SHOULDER: f64 = 15.0;
+/// |v| of the middle of the noisy flat crown's shoulder bends (mm).
+const NOISY_BEND_V: f64 = NOISY_CROWN_HALF + 0.25 * PI * NOISY_SHOULDER;
 
 /// A flat crown with 15 mm shoulders under a constant 12 mm ring, the liner scanned with
 /// 0.12 mm noise along its normal (the synthetic suv's), and its exact profile.
@@ -359,7 +361,6 @@ fn noisy_flat_crown_reference() -> (Reference, Vec<ProfilePoint>) {
 fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
     // The bake refits the noisy liner's sections with a ≈ 6 mm smoothing, which rounds the
     // shoulders.
-    const SHOULDER: f64 = NOISY_SHOULDER;
     let (reference, _) = noisy_flat_crown_reference();
     // Median thickness error over the shoulder (30 mm of v round each bend), per 2 mm of v.
     let shoulder_error = |params: &BakeParams| {
@@ -378,7 +379,7 @@ fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
             result.map.info.smoothing_mm
         );
         let g = result.map.info.grid;
-        let bend = NOISY_CROWN_HALF + 0.25 * std::f64::consts::PI * SHOULDER;
+        let bend = NOISY_BEND_V;
         let mut worst = 0.0f64;
         for band in -15..15 {
             let lo = bend + 2.0 * band as f64;
@@ -442,7 +443,7 @@ fn the_stored_surface_of_a_smooth_chart_is_fitted_at_the_shell_s_smoothing() {
     let result = bake(input, &params).unwrap();
     assert!(result.stored_surface.is_some());
     let g = result.map.info.grid;
-    let bend = NOISY_CROWN_HALF + 0.25 * PI * NOISY_SHOULDER;
+    let bend = NOISY_BEND_V;
     // RMS distance to the exact liner over the shoulders (15 mm of v round each bend).
     let shoulder_rms = |position: &dyn Fn(usize) -> Option<Point>| {
         let (mut sum, mut n) = (0.0, 0usize);
