@@ -533,14 +533,7 @@ fn polar_chunk_generic(
     lookup: &ProfileLookup,
     out: PolarChunk,
 ) -> [f32; 4] {
-    let ProfileLookup {
-        table,
-        centre,
-        phi_start,
-        inv_phi_step,
-        last,
-        max_offset,
-    } = *lookup;
+    let centre = lookup.centre;
     // Rigid transform in f64 (camera frames may be far from the tyre), then f32
     // structure-of-arrays for the vectorised part.
     let mut x = [0f32; CHUNK];
@@ -565,27 +558,177 @@ fn polar_chunk_generic(
         phi[k] = fast_atan2_f32(z[k], dr);
         offset[k] = (dr * dr + z[k] * z[k]).sqrt();
     }
-    // Branch-free, and with the table index provably in bounds, so that this loop vectorises
-    // too (it was a third of the pass as scalar code).
+    profile_offsets(phi, offset, lookup);
+    liner_span(theta, phi, offset)
+}
+
+/// Each point's offset from the profile, `distance − r(φ)` with r interpolated linearly in the
+/// table; NaN where φ is off the table or the offset beyond `max_offset`. As scalar code this
+/// loop, with the span it then kept, was two thirds of the polar pass (1.6 of 2.3 ms for
+/// 300 000 points on one thread): the table reads are a gather, which the compiler does not
+/// vectorise. On x86-64 with AVX2 it is written with the gather instruction; the arithmetic
+/// is the same, step for step, and so are the results.
+fn profile_offsets(phi: &[f32], offset: &mut [f32], lookup: &ProfileLookup) {
+    assert_eq!(phi.len(), offset.len(), "one offset per point");
+    #[cfg(target_arch = "x86_64")]
+    if (2..=i32::MAX as usize).contains(&lookup.table.len())
+        && std::arch::is_x86_feature_detected!("avx2")
+    {
+        let whole = phi.len() / GATHER_LANES * GATHER_LANES;
+        // SAFETY: the CPU has AVX2 (checked just above), and the table at least two entries
+        // and indices that fit an i32.
+        unsafe { profile_offsets_avx2(&phi[..whole], &mut offset[..whole], lookup) };
+        profile_offsets_scalar(&phi[whole..], &mut offset[whole..], lookup);
+        return;
+    }
+    profile_offsets_scalar(phi, offset, lookup);
+}
+
+/// Lanes of the gather in [`profile_offsets_avx2`].
+const GATHER_LANES: usize = 8;
+
+#[inline(always)]
+fn profile_offsets_scalar(phi: &[f32], offset: &mut [f32], lookup: &ProfileLookup) {
+    let ProfileLookup {
+        table,
+        phi_start,
+        inv_phi_step,
+        last,
+        max_offset,
+        ..
+    } = *lookup;
     let below_last = table.len().saturating_sub(2);
-    let mut span = EMPTY_SPAN;
-    for k in 0..len {
-        let xi = (phi[k] - phi_start) * inv_phi_step;
+    for (p, o) in phi.iter().zip(offset.iter_mut()) {
+        let xi = (p - phi_start) * inv_phi_step;
         let inside = xi >= 0.0 && xi <= last;
         let xc = xi.clamp(0.0, last - 1.0);
         let i = (xc as i32 as usize).min(below_last);
         let f = xi.clamp(0.0, last) - i as f32;
         let (r0, r1) = (table[i], table[i + 1]);
-        let w = offset[k] - (r0 + f * (r1 - r0));
+        let w = *o - (r0 + f * (r1 - r0));
         let ok = inside && w.abs() <= max_offset;
-        offset[k] = if ok { w } else { f32::NAN };
-        let (t, p) = (theta[k], phi[k]);
-        span[0] = span[0].min(if ok { t } else { f32::MAX });
-        span[1] = span[1].max(if ok { t } else { f32::MIN });
-        span[2] = span[2].min(if ok { p } else { f32::MAX });
-        span[3] = span[3].max(if ok { p } else { f32::MIN });
+        *o = if ok { w } else { f32::NAN };
     }
-    span
+}
+
+/// [`profile_offsets_scalar`] eight points at a time. The clamps are `max`/`min` with the
+/// bound second, which take a NaN to the bound where `f32::clamp` keeps it: such a point is
+/// not `inside`, so its offset is NaN either way, and its index is 0 as `NaN as i32` is.
+///
+/// # Safety
+/// The CPU must have AVX2, `lookup.table` from two to `i32::MAX` entries and `phi`, `offset`
+/// a whole number of [`GATHER_LANES`] each, of the same length.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn profile_offsets_avx2(phi: &[f32], offset: &mut [f32], lookup: &ProfileLookup) {
+    use std::arch::x86_64::*;
+    let table = lookup.table;
+    debug_assert!(table.len() >= 2 && phi.len() == offset.len());
+    debug_assert!(phi.len() % GATHER_LANES == 0);
+    let start = _mm256_set1_ps(lookup.phi_start);
+    let inv_step = _mm256_set1_ps(lookup.inv_phi_step);
+    let zero = _mm256_setzero_ps();
+    let last = _mm256_set1_ps(lookup.last);
+    let last_cell = _mm256_set1_ps(lookup.last - 1.0);
+    let below_last = _mm256_set1_epi32((table.len() - 2) as i32);
+    let one = _mm256_set1_epi32(1);
+    let max_offset = _mm256_set1_ps(lookup.max_offset);
+    let nan = _mm256_set1_ps(f32::NAN);
+    let magnitude = _mm256_castsi256_ps(_mm256_set1_epi32(i32::MAX));
+    for k in (0..phi.len()).step_by(GATHER_LANES) {
+        // SAFETY (all of the loop): k + 8 ≤ len for both slices; every table index lies in
+        // 0 ..= len − 2 (the min below), so index + 1 is in the table too.
+        unsafe {
+            let xi = _mm256_mul_ps(
+                _mm256_sub_ps(_mm256_loadu_ps(phi.as_ptr().add(k)), start),
+                inv_step,
+            );
+            let inside = _mm256_and_ps(
+                _mm256_cmp_ps::<_CMP_GE_OQ>(xi, zero),
+                _mm256_cmp_ps::<_CMP_LE_OQ>(xi, last),
+            );
+            let xc = _mm256_min_ps(_mm256_max_ps(xi, zero), last_cell);
+            let i = _mm256_min_epi32(_mm256_cvttps_epi32(xc), below_last);
+            let f = _mm256_sub_ps(
+                _mm256_min_ps(_mm256_max_ps(xi, zero), last),
+                _mm256_cvtepi32_ps(i),
+            );
+            let r0 = _mm256_i32gather_ps::<4>(table.as_ptr(), i);
+            let r1 = _mm256_i32gather_ps::<4>(table.as_ptr(), _mm256_add_epi32(i, one));
+            let at = offset.as_mut_ptr().add(k);
+            let w = _mm256_sub_ps(
+                _mm256_loadu_ps(at),
+                _mm256_add_ps(r0, _mm256_mul_ps(f, _mm256_sub_ps(r1, r0))),
+            );
+            let near = _mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_and_ps(w, magnitude), max_offset);
+            _mm256_storeu_ps(at, _mm256_blendv_ps(nan, w, _mm256_and_ps(inside, near)));
+        }
+    }
+}
+
+/// Lanes of [`liner_span`]'s running extremes.
+const SPAN_LANES: usize = 8;
+
+/// The span (θ min, θ max, φ min, φ max) of the points with an offset (those on the liner).
+/// The running extremes are kept per lane with plain comparisons, which vectorise: one chain
+/// through `f32::min`, whose NaN rule takes a compare and a blend after each step, would be
+/// several cycles a point.
+#[inline(always)]
+fn liner_span(theta: &[f32], phi: &[f32], offset: &[f32]) -> [f32; 4] {
+    let mut low_theta = [f32::MAX; SPAN_LANES];
+    let mut high_theta = [f32::MIN; SPAN_LANES];
+    let mut low_phi = [f32::MAX; SPAN_LANES];
+    let mut high_phi = [f32::MIN; SPAN_LANES];
+    let mut add = |t: &[f32], p: &[f32], o: &[f32]| {
+        for l in 0..t.len().min(SPAN_LANES) {
+            let on_liner = !o[l].is_nan();
+            let (t, p) = (t[l], p[l]);
+            low_theta[l] = if on_liner && t < low_theta[l] {
+                t
+            } else {
+                low_theta[l]
+            };
+            high_theta[l] = if on_liner && t > high_theta[l] {
+                t
+            } else {
+                high_theta[l]
+            };
+            low_phi[l] = if on_liner && p < low_phi[l] {
+                p
+            } else {
+                low_phi[l]
+            };
+            high_phi[l] = if on_liner && p > high_phi[l] {
+                p
+            } else {
+                high_phi[l]
+            };
+        }
+    };
+    let (t, p, o) = (
+        theta.chunks_exact(SPAN_LANES),
+        phi.chunks_exact(SPAN_LANES),
+        offset.chunks_exact(SPAN_LANES),
+    );
+    let rest = (t.remainder(), p.remainder(), o.remainder());
+    for ((t, p), o) in t.zip(p).zip(o) {
+        add(t, p, o);
+    }
+    add(rest.0, rest.1, rest.2);
+    let low = |v: [f32; SPAN_LANES]| {
+        v.into_iter()
+            .fold(f32::MAX, |a, b| if b < a { b } else { a })
+    };
+    let high = |v: [f32; SPAN_LANES]| {
+        v.into_iter()
+            .fold(f32::MIN, |a, b| if b > a { b } else { a })
+    };
+    [
+        low(low_theta),
+        high(high_theta),
+        low(low_phi),
+        high(high_phi),
+    ]
 }
 
 impl SurfaceGrid {
@@ -708,8 +851,10 @@ impl SurfaceGrid {
                         cell.count += 1.0;
                         cell.sum += w;
                         cell.sum_sq += w * w;
-                        cell.min = cell.min.min(w);
-                        cell.max = cell.max.max(w);
+                        // `w` is finite: plain comparisons, without `f32::min`'s NaN rule
+                        // in the chain from one point of a cell to the next.
+                        cell.min = if w < cell.min { w } else { cell.min };
+                        cell.max = if w > cell.max { w } else { cell.max };
                     }
                 }
             });
@@ -1328,6 +1473,86 @@ mod tests {
             }
         }
         (plane, weighted / weight)
+    }
+
+    /// Random φ over and beyond a table of `samples` radii, with NaN and infinities, and
+    /// distances about the radii: the lookup's input.
+    fn lookup_case(samples: usize, points: usize, seed: u64) -> (Vec<f32>, Vec<f32>, Vec<f32>) {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let table: Vec<f32> = (0..samples)
+            .map(|_| rng.random_range(90.0..110.0))
+            .collect();
+        let phi: Vec<f32> = (0..points)
+            .map(|k| match k % 97 {
+                0 => f32::NAN,
+                1 => f32::INFINITY,
+                2 => f32::NEG_INFINITY,
+                3 => -0.0,
+                _ => rng.random_range(-2.0..2.0),
+            })
+            .collect();
+        let distance: Vec<f32> = (0..points)
+            .map(|k| {
+                if k % 89 == 0 {
+                    f32::NAN
+                } else {
+                    rng.random_range(0.0..220.0)
+                }
+            })
+            .collect();
+        (table, phi, distance)
+    }
+
+    #[test]
+    fn the_vector_profile_lookup_is_the_scalar_one_bit_for_bit() {
+        for (samples, points, seed) in [(2, 1000, 1), (3, 37, 2), (441, 20_011, 3), (5000, 8, 4)] {
+            let (table, phi, distance) = lookup_case(samples, points, seed);
+            let lookup = ProfileLookup {
+                table: &table,
+                centre: 240.0,
+                phi_start: -1.5,
+                inv_phi_step: (samples - 1) as f32 / 3.0,
+                last: (samples - 1) as f32,
+                max_offset: 80.0,
+            };
+            let (mut fast, mut slow) = (distance.clone(), distance.clone());
+            profile_offsets(&phi, &mut fast, &lookup);
+            profile_offsets_scalar(&phi, &mut slow, &lookup);
+            let same = fast
+                .iter()
+                .zip(&slow)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{samples} samples: the two lookups differ");
+            assert!(slow.iter().any(|w| w.is_finite()) && slow.iter().any(|w| w.is_nan()));
+        }
+    }
+
+    #[test]
+    fn the_liner_span_is_the_extremes_of_the_points_with_an_offset() {
+        let (_, phi, offset) = lookup_case(441, 10_007, 5);
+        let theta: Vec<f32> = phi.iter().map(|p| p * 0.5 + 0.1).collect();
+        let offset: Vec<f32> = offset
+            .iter()
+            .zip(&phi)
+            .map(|(o, p)| if p.is_finite() { *o } else { f32::NAN })
+            .collect();
+        for n in [0, 5, 8, 10_007] {
+            let mut slow = EMPTY_SPAN;
+            for k in (0..n).filter(|&k| !offset[k].is_nan()) {
+                slow = [
+                    slow[0].min(theta[k]),
+                    slow[1].max(theta[k]),
+                    slow[2].min(phi[k]),
+                    slow[3].max(phi[k]),
+                ];
+            }
+            assert_eq!(
+                liner_span(&theta[..n], &phi[..n], &offset[..n]),
+                slow,
+                "{n} points"
+            );
+        }
     }
 
     #[test]
