@@ -524,8 +524,9 @@ pub fn denoise_map(field: &mut NodeField, radius_mm: f64) -> Option<DenoiseSumma
 /// fraction of a mm wide, and unweighted they outnumbered the top face in every window by an
 /// edge, so the fits bent the face down there (suv reference, 0.2 mm scan noise: the top
 /// within 2 mm of an edge 0.12 mm low on average). A point on the wall itself is still fitted
-/// with every neighbour counting one (see [`FLAT_SHARE`]). Without areas every point counts
-/// as one.
+/// with every neighbour counting one (see [`FLAT_SHARE`]), and a point off the walls leaves
+/// the walls' points out of its fits ([`face_weight`]). Without areas every point counts as
+/// one.
 pub fn denoise_scattered(
     positions: &[[f64; 2]],
     values: &mut [f64],
@@ -581,7 +582,11 @@ pub fn denoise_scattered(
                 row: design_row(dx / radius_mm, dy / radius_mm),
                 value: reader[other] - reader[k],
                 narrow: dx * dx + dy * dy <= narrow_radius * narrow_radius,
-                weight: if by_area { weight_of[other] } else { 1.0 },
+                weight: if by_area {
+                    face_weight(weight_of[other])
+                } else {
+                    1.0
+                },
             }
         }));
     };
@@ -632,6 +637,16 @@ pub fn denoise_scattered(
         sigma,
         radius_mm,
     ))
+}
+
+/// A neighbour's weight in the fit of a point off the walls (see [`FLAT_SHARE`]): its own,
+/// and none when it lies on a wall. A drafted wall's points crowd into the chart under a
+/// face's last mm, each standing for a share of it, and weighted by that share they still
+/// pulled the face's edge down: in the test of a drafted wall by 0.07–0.08 mm (0.02–0.04
+/// without them), on the suv's reference (0.2 mm scan noise) by 0.095 mm within 2 mm of an
+/// edge (0.069 without them; the rest is still unexplained, BENCHMARKS stop 36).
+fn face_weight(weight: f64) -> f64 {
+    if weight >= FLAT_SHARE { weight } else { 0.0 }
 }
 
 /// Each point's fit weight: its chart area over the median of the usable points', at most one
@@ -998,6 +1013,102 @@ mod tests {
             assert!(
                 counted < -0.05,
                 "seed {seed}, counted one each: {counted} mm"
+            );
+        }
+    }
+
+    #[test]
+    fn a_face_by_a_drafted_wall_is_not_pulled_down_by_the_wall_s_points() {
+        // Blocks as above with 1 mm rounded edges and walls drafted over 2.7 mm of the chart,
+        // six points down each row of a wall (a 3D mesh's vertices, each standing for 0.4 of
+        // a face point's chart area), 0.2 mm of noise along the surface's normal as a scan's.
+        // Weighted by those shares, the wall's upper points pulled the face's last 2 mm down
+        // by 0.07–0.08 mm; left out of the faces' fits, 0.02–0.04 mm is left (the rounding's
+        // own points, which belong to the face's fits).
+        const PITCH: f64 = 20.0;
+        const TOP: f64 = 12.0;
+        const HEIGHT: f64 = 8.0;
+        const RADIUS: f64 = 1.0;
+        const WALL_MM: f64 = 2.7;
+        const WALL_POINTS: usize = 6;
+        const LATTICE: f64 = 1.1;
+        const SLOPE: f64 = (HEIGHT - RADIUS) / WALL_MM;
+        // Height and unit normal (x, h) at x.
+        let surface = |x: f64| -> (f64, [f64; 2]) {
+            let d = x.rem_euclid(PITCH);
+            let (h, slope) = if d < TOP {
+                // e: into the face from its nearer edge; the rounding's circle, then flat.
+                let e = d.min(TOP - d);
+                let (h, s) = if e >= RADIUS {
+                    (HEIGHT, 0.0)
+                } else {
+                    let drop = RADIUS - (RADIUS * RADIUS - (RADIUS - e).powi(2)).sqrt();
+                    let sine = ((RADIUS - e) / RADIUS).clamp(0.0, 1.0);
+                    (HEIGHT - drop, sine.asin().tan().min(SLOPE))
+                };
+                (h, if d < TOP / 2.0 { s } else { -s })
+            } else if d < TOP + WALL_MM {
+                (HEIGHT - RADIUS - SLOPE * (d - TOP), -SLOPE)
+            } else if d > PITCH - WALL_MM {
+                ((d - (PITCH - WALL_MM)) * SLOPE, SLOPE)
+            } else {
+                (0.0, 0.0)
+            };
+            let norm = (1.0 + slope * slope).sqrt();
+            (h, [-slope / norm, 1.0 / norm])
+        };
+        let on_wall = |x: f64| {
+            let d = x.rem_euclid(PITCH);
+            (TOP..TOP + WALL_MM).contains(&d) || d > PITCH - WALL_MM
+        };
+        for seed in [51, 52, 53] {
+            let mut rng = ChaCha8Rng::seed_from_u64(seed);
+            let noise = Normal::new(0.0, 0.2).unwrap();
+            let (mut positions, mut values, mut truth, mut areas) =
+                (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let mut scan = |x: f64, y: f64, area: f64, rng: &mut ChaCha8Rng| {
+                let (h, normal) = surface(x);
+                let e = noise.sample(rng);
+                positions.push([x + e * normal[0], y]);
+                values.push(h + e * normal[1]);
+                truth.push(h);
+                areas.push(area);
+            };
+            for j in 0..40 {
+                for i in 0..73 {
+                    let x = i as f64 * LATTICE + rng.random::<f64>() * 0.8;
+                    let y = j as f64 * LATTICE + rng.random::<f64>() * 0.8;
+                    if !on_wall(x) {
+                        scan(x, y, LATTICE * LATTICE, &mut rng);
+                    }
+                }
+                for pitch in 0..4 {
+                    for start in [TOP, PITCH - WALL_MM] {
+                        for k in 0..WALL_POINTS {
+                            let x = pitch as f64 * PITCH
+                                + start
+                                + (k as f64 + 0.5) / WALL_POINTS as f64 * WALL_MM;
+                            let y = j as f64 * LATTICE + rng.random::<f64>() * 0.8;
+                            scan(x, y, WALL_MM / WALL_POINTS as f64 * LATTICE, &mut rng);
+                        }
+                    }
+                }
+            }
+            // The face's points within 2 mm of an edge, away from the patch's borders.
+            let by_edge = |k: usize| {
+                let [x, y] = positions[k];
+                let d = x.rem_euclid(PITCH);
+                (5.0..39.0).contains(&y)
+                    && (5.0..75.0).contains(&x)
+                    && (d < 2.0 || (TOP - 2.0..TOP).contains(&d))
+            };
+            let mut out = values.clone();
+            denoise_scattered(&positions, &mut out, Some(&areas), DENOISE_RADIUS_MM, None).unwrap();
+            let edge: Vec<usize> = (0..out.len()).filter(|&k| by_edge(k)).collect();
+            let bias = edge.iter().map(|&k| out[k] - truth[k]).sum::<f64>() / edge.len() as f64;
+            assert!(
+                bias.abs() < 0.05,
+                "seed {seed}: the face's edge {bias} mm off"
             );
         }
     }
