@@ -4,7 +4,8 @@
 use super::*;
 use crate::chart::testkit::{ProfilePoint, circle_profile, flat_crown_profile, revolve, ring_tags};
 use crate::geometry::{Point, TagSet, TriangleMesh};
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use crate::section::polyline::project;
+use nalgebra::{Isometry3, Point2, Translation3, UnitQuaternion};
 use std::f64::consts::{PI, TAU};
 
 pub(crate) const CENTRE_RHO: f64 = 300.0;
@@ -411,19 +412,6 @@ fn a_noisy_scan_s_thickness_is_measured_from_its_own_surface_at_tight_bends() {
     assert!(from_scan < 0.2, "{from_scan}");
 }
 
-/// Distance (mm) from plane point `(rho, z)` to the polyline through `profile`.
-fn distance_to_profile(profile: &[ProfilePoint], rho: f64, z: f64) -> f64 {
-    profile
-        .windows(2)
-        .map(|w| {
-            let (a, b) = ((w[0].rho, w[0].z), (w[1].rho, w[1].z));
-            let (dx, dz) = (b.0 - a.0, b.1 - a.1);
-            let t = (((rho - a.0) * dx + (z - a.1) * dz) / (dx * dx + dz * dz)).clamp(0.0, 1.0);
-            (rho - a.0 - t * dx).hypot(z - a.1 - t * dz)
-        })
-        .fold(f64::INFINITY, f64::min)
-}
-
 #[test]
 fn the_stored_surface_of_a_smooth_chart_is_fitted_at_the_shell_s_smoothing() {
     // Sections fitted at 8 mm round the shoulders more than the shell method's heights can
@@ -444,13 +432,16 @@ fn the_stored_surface_of_a_smooth_chart_is_fitted_at_the_shell_s_smoothing() {
     assert!(result.stored_surface.is_some());
     let g = result.map.info.grid;
     let bend = NOISY_BEND_V;
+    let liner: Vec<Point2<f64>> = profile.iter().map(|q| Point2::new(q.rho, q.z)).collect();
     // RMS distance to the exact liner over the shoulders (15 mm of v round each bend).
     let shoulder_rms = |position: &dyn Fn(usize) -> Option<Point>| {
         let (mut sum, mut n) = (0.0, 0usize);
         for j in (0..g.n_v).filter(|&j| (g.v(j).abs() - bend).abs() < 15.0) {
             for i in (0..g.n_u).step_by(4) {
                 if let Some(p) = position(g.index(i, j)) {
-                    sum += distance_to_profile(&profile, p.x.hypot(p.y), p.z).powi(2);
+                    sum += project(&liner, Point2::new(p.x.hypot(p.y), p.z))
+                        .distance
+                        .powi(2);
                     n += 1;
                 }
             }
