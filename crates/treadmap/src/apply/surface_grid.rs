@@ -682,27 +682,10 @@ fn liner_span(theta: &[f32], phi: &[f32], offset: &[f32]) -> [f32; 4] {
     let mut add = |t: &[f32], p: &[f32], o: &[f32]| {
         for l in 0..t.len().min(SPAN_LANES) {
             let on_liner = !o[l].is_nan();
-            let (t, p) = (t[l], p[l]);
-            low_theta[l] = if on_liner && t < low_theta[l] {
-                t
-            } else {
-                low_theta[l]
-            };
-            high_theta[l] = if on_liner && t > high_theta[l] {
-                t
-            } else {
-                high_theta[l]
-            };
-            low_phi[l] = if on_liner && p < low_phi[l] {
-                p
-            } else {
-                low_phi[l]
-            };
-            high_phi[l] = if on_liner && p > high_phi[l] {
-                p
-            } else {
-                high_phi[l]
-            };
+            low_theta[l] = lower(low_theta[l], t[l], on_liner);
+            high_theta[l] = higher(high_theta[l], t[l], on_liner);
+            low_phi[l] = lower(low_phi[l], p[l], on_liner);
+            high_phi[l] = higher(high_phi[l], p[l], on_liner);
         }
     };
     let (t, p, o) = (
@@ -715,20 +698,26 @@ fn liner_span(theta: &[f32], phi: &[f32], offset: &[f32]) -> [f32; 4] {
         add(t, p, o);
     }
     add(rest.0, rest.1, rest.2);
-    let low = |v: [f32; SPAN_LANES]| {
-        v.into_iter()
-            .fold(f32::MAX, |a, b| if b < a { b } else { a })
-    };
-    let high = |v: [f32; SPAN_LANES]| {
-        v.into_iter()
-            .fold(f32::MIN, |a, b| if b > a { b } else { a })
-    };
+    let low = |v: [f32; SPAN_LANES]| v.into_iter().fold(f32::MAX, |a, b| lower(a, b, true));
+    let high = |v: [f32; SPAN_LANES]| v.into_iter().fold(f32::MIN, |a, b| higher(a, b, true));
     [
         low(low_theta),
         high(high_theta),
         low(low_phi),
         high(high_phi),
     ]
+}
+
+/// `x` where `take` and it is below `current`, else `current`: a select, not `f32::min`.
+#[inline(always)]
+fn lower(current: f32, x: f32, take: bool) -> f32 {
+    if take && x < current { x } else { current }
+}
+
+/// `x` where `take` and it is above `current`, else `current`.
+#[inline(always)]
+fn higher(current: f32, x: f32, take: bool) -> f32 {
+    if take && x > current { x } else { current }
 }
 
 impl SurfaceGrid {
@@ -853,8 +842,8 @@ impl SurfaceGrid {
                         cell.sum_sq += w * w;
                         // `w` is finite: plain comparisons, without `f32::min`'s NaN rule
                         // in the chain from one point of a cell to the next.
-                        cell.min = if w < cell.min { w } else { cell.min };
-                        cell.max = if w > cell.max { w } else { cell.max };
+                        cell.min = lower(cell.min, w, true);
+                        cell.max = higher(cell.max, w, true);
                     }
                 }
             });
