@@ -899,6 +899,45 @@ mod tests {
         (positions, values)
     }
 
+    /// Blocks at `pitch`, their faces `top` wide from each pitch's start, walls `wall_mm`
+    /// wide in the chart on both sides of each gap: `points` abscissae spread down each wall
+    /// of `pitches` blocks (a 3D mesh's vertices on them, one row's worth).
+    fn wall_abscissae(
+        pitches: usize,
+        pitch: f64,
+        top: f64,
+        wall_mm: f64,
+        points: usize,
+    ) -> impl Iterator<Item = f64> {
+        (0..pitches).flat_map(move |n| {
+            [top, pitch - wall_mm].into_iter().flat_map(move |start| {
+                (0..points).map(move |k| {
+                    n as f64 * pitch + start + (k as f64 + 0.5) / points as f64 * wall_mm
+                })
+            })
+        })
+    }
+
+    /// Mean of `out − truth` over the face points within `reach` of a block's edge (blocks as
+    /// in [`wall_abscissae`]), away from the 73 × 40 mm patch's own borders.
+    fn face_edge_bias(
+        positions: &[[f64; 2]],
+        out: &[f64],
+        truth: &[f64],
+        (pitch, top, reach): (f64, f64, f64),
+    ) -> f64 {
+        let by_edge = |[x, y]: [f64; 2]| {
+            let d = x.rem_euclid(pitch);
+            (5.0..39.0).contains(&y)
+                && (5.0..75.0).contains(&x)
+                && (d < reach || (top - reach..top).contains(&d))
+        };
+        let (sum, n) = (0..out.len())
+            .filter(|&k| by_edge(positions[k]))
+            .fold((0.0, 0), |(s, n), k| (s + out[k] - truth[k], n + 1));
+        sum / n as f64
+    }
+
     #[test]
     fn a_tread_of_small_blocks_does_not_raise_the_noise() {
         // A mesh's vertices over the chart: a smooth band (a sidewall) beside narrow blocks
@@ -974,35 +1013,18 @@ mod tests {
             let mut truth: Vec<f64> = positions.iter().map(|p| surface(p[0])).collect();
             let mut areas = vec![LATTICE_AREA; positions.len()];
             for j in 0..40 {
-                for pitch in 0..4 {
-                    for start in [TOP, PITCH - WALL_MM] {
-                        for k in 0..WALL_POINTS {
-                            let x = pitch as f64 * PITCH
-                                + start
-                                + (k as f64 + 0.5) / WALL_POINTS as f64 * WALL_MM;
-                            positions.push([x, j as f64 * 1.1 + rng.random::<f64>() * 0.8]);
-                            truth.push(surface(x));
-                            values.push(surface(x) + noise.sample(&mut rng));
-                            areas.push(WALL_MM / WALL_POINTS as f64 * 1.1);
-                        }
-                    }
+                for x in wall_abscissae(4, PITCH, TOP, WALL_MM, WALL_POINTS) {
+                    positions.push([x, j as f64 * 1.1 + rng.random::<f64>() * 0.8]);
+                    truth.push(surface(x));
+                    values.push(surface(x) + noise.sample(&mut rng));
+                    areas.push(WALL_MM / WALL_POINTS as f64 * 1.1);
                 }
             }
-            // Top points within 1.5 mm of an edge, away from the patch's own borders.
-            let by_edge = |k: usize| {
-                let [x, y] = positions[k];
-                let d = x.rem_euclid(PITCH);
-                (5.0..39.0).contains(&y)
-                    && (5.0..75.0).contains(&x)
-                    && (d < 1.5 || (TOP - 1.5..TOP).contains(&d))
-            };
+            // Top points within 1.5 mm of an edge.
             let bias = |areas: Option<&[f64]>| {
                 let mut out = values.clone();
                 denoise_scattered(&positions, &mut out, areas, DENOISE_RADIUS_MM, None).unwrap();
-                let (s, n) = (0..out.len())
-                    .filter(|&k| by_edge(k))
-                    .fold((0.0, 0), |(s, n), k| (s + out[k] - truth[k], n + 1));
-                s / n as f64
+                face_edge_bias(&positions, &out, &truth, (PITCH, TOP, 1.5))
             };
             let counted = bias(None);
             let weighted = bias(Some(&areas));
@@ -1082,30 +1104,15 @@ mod tests {
                         scan(x, y, LATTICE * LATTICE, &mut rng);
                     }
                 }
-                for pitch in 0..4 {
-                    for start in [TOP, PITCH - WALL_MM] {
-                        for k in 0..WALL_POINTS {
-                            let x = pitch as f64 * PITCH
-                                + start
-                                + (k as f64 + 0.5) / WALL_POINTS as f64 * WALL_MM;
-                            let y = j as f64 * LATTICE + rng.random::<f64>() * 0.8;
-                            scan(x, y, WALL_MM / WALL_POINTS as f64 * LATTICE, &mut rng);
-                        }
-                    }
+                for x in wall_abscissae(4, PITCH, TOP, WALL_MM, WALL_POINTS) {
+                    let y = j as f64 * LATTICE + rng.random::<f64>() * 0.8;
+                    scan(x, y, WALL_MM / WALL_POINTS as f64 * LATTICE, &mut rng);
                 }
             }
-            // The face's points within 2 mm of an edge, away from the patch's borders.
-            let by_edge = |k: usize| {
-                let [x, y] = positions[k];
-                let d = x.rem_euclid(PITCH);
-                (5.0..39.0).contains(&y)
-                    && (5.0..75.0).contains(&x)
-                    && (d < 2.0 || (TOP - 2.0..TOP).contains(&d))
-            };
+            // The face's points within 2 mm of an edge.
             let mut out = values.clone();
             denoise_scattered(&positions, &mut out, Some(&areas), DENOISE_RADIUS_MM, None).unwrap();
-            let edge: Vec<usize> = (0..out.len()).filter(|&k| by_edge(k)).collect();
-            let bias = edge.iter().map(|&k| out[k] - truth[k]).sum::<f64>() / edge.len() as f64;
+            let bias = face_edge_bias(&positions, &out, &truth, (PITCH, TOP, 2.0));
             assert!(
                 bias.abs() < 0.05,
                 "seed {seed}: the face's edge {bias} mm off"
