@@ -23,6 +23,12 @@ use rayon::prelude::*;
 const CHUNK: usize = 2048;
 /// Cells per parallel task when the per-thread partials are merged.
 const MERGE_CELLS: usize = 8192;
+/// [`SurfaceGrid::point_cell`] of a point in no cell.
+const NO_CELL: u32 = u32::MAX;
+/// Most rounds of the outlier cut, and the share of its threshold the next round's must
+/// fall below to be made (see [`SurfaceGrid::fit`]).
+const OUTLIER_ROUNDS: usize = 8;
+const SETTLED_THRESHOLD: f32 = 0.9;
 
 /// How the grid bins and smooths one frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -126,6 +132,8 @@ pub struct SurfaceGrid {
     theta: Vec<f32>,
     phi: Vec<f32>,
     point_offset: Vec<f32>,
+    /// Per point: its cell, [`NO_CELL`] when it is not on the liner or outside the grid.
+    point_cell: Vec<u32>,
     radius_table: Vec<f32>,
     /// Reference distance from the section pole, r(φ), and cos φ, per grid column.
     column_radius: Vec<f32>,
@@ -141,7 +149,7 @@ pub struct SurfaceGrid {
     kernel: Vec<f32>,
     /// Per cell: an empty cell (or the grid's edge) lies within the kernel's reach.
     near_empty: Vec<bool>,
-    /// [`SurfaceGrid::point_spread`] of the frame's points as binned.
+    /// [`SurfaceGrid::point_spread`] of the frame's points as the outlier cut left them.
     point_spread: Option<f32>,
     /// The per-cell standard deviations [`SurfaceGrid::point_spread`] takes the median of.
     cell_spread: Vec<f32>,
@@ -149,6 +157,14 @@ pub struct SurfaceGrid {
     /// The second smoothing's weights and weighted values ([`SurfaceGrid::sharpen`]).
     sharpen_weight: Vec<f32>,
     sharpen_value: Vec<f32>,
+    /// Per cell, [`SurfaceGrid::reject_outliers`]'s allowance for one point's and for the
+    /// points' scatter about the first smooth surface (mm), and whether it bins the cell
+    /// again point by point.
+    point_allowance: Vec<f32>,
+    scatter_allowance: Vec<f32>,
+    rebin: Vec<bool>,
+    /// Per cell as binned, before any outlier was taken out: count, sum, sum of squares.
+    binned: Vec<[f32; 3]>,
 }
 
 /// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
@@ -746,11 +762,32 @@ impl SurfaceGrid {
         }
         let map = CellMap::new(&shape);
         self.accumulate(&map);
+        self.binned.clear();
+        self.binned
+            .extend((0..self.count.len()).map(|c| [self.count[c], self.sum[c], self.sum_sq[c]]));
+        let points_binned = self.points_used;
         self.point_spread = self.point_spread();
         self.smooth(&shape, settings);
-        let threshold = self.outlier_threshold(settings);
-        self.reject_outliers(threshold, &shape);
-        self.smooth(&shape, settings);
+        // The spread is read from the cells as binned, outliers and all: where they are many
+        // (a tenth of the points, or a few a cell in a dense cloud) it reads high and lets
+        // them through. So the cut is made again, from the cells as binned, with the spread
+        // of the cells it left and about the surface they make, until the spread settles.
+        let mut threshold = self.outlier_threshold(settings);
+        for round in 1..=OUTLIER_ROUNDS {
+            self.reject_outliers(threshold, &shape);
+            self.smooth(&shape, settings);
+            self.point_spread = self.point_spread();
+            let next = self.outlier_threshold(settings);
+            if round == OUTLIER_ROUNDS || next >= SETTLED_THRESHOLD * threshold {
+                break;
+            }
+            threshold = next;
+            for (c, &[count, sum, sum_sq]) in self.binned.iter().enumerate() {
+                (self.count[c], self.sum[c], self.sum_sq[c]) = (count, sum, sum_sq);
+            }
+            self.points_rejected -= points_binned - self.points_used;
+            self.points_used = points_binned;
+        }
         // Only the final surface: the outlier cut (at least 4σ) is wider than the rims' bias,
         // and refitting them before it too changed the synthetic plates' estimates by at most
         // 0.004 mm RMS for twice the cost.
@@ -814,28 +851,35 @@ impl SurfaceGrid {
     }
 
     /// Count, sum, sum of squares, min and max of the offsets per cell, in parallel into
-    /// per-thread partials. One pass over the points: outliers are removed per cell afterwards
-    /// (see [`SurfaceGrid::reject_outliers`]), which is what keeps the frame within budget.
+    /// per-thread partials, and each point's cell. One pass over the points: outliers are
+    /// removed afterwards from the cells that have any (see [`SurfaceGrid::reject_outliers`]),
+    /// which is what keeps the frame within budget.
     fn accumulate(&mut self, map: &CellMap) {
         let cells = map.stride * map.rows as usize;
         let threads = rayon::current_num_threads().max(1);
         self.partials.resize_with(threads, Partial::default);
         let n = self.theta.len();
         let per_thread = n.div_ceil(threads).max(1);
+        // One chunk for every partial, the last ones padded past the points: each partial is
+        // cleared and sized, points or not.
+        self.point_cell.clear();
+        self.point_cell.resize(threads * per_thread, NO_CELL);
         let (theta, phi, offset) = (&self.theta, &self.phi, &self.point_offset);
         self.partials
             .par_iter_mut()
+            .zip(self.point_cell.par_chunks_mut(per_thread))
             .enumerate()
-            .for_each(|(t, part)| {
+            .for_each(|(t, (part, point_cell))| {
                 part.cells.clear();
                 part.cells.resize(cells, CellSums::EMPTY);
-                let range = (t * per_thread).min(n)..((t + 1) * per_thread).min(n);
-                for k in range {
+                let first = t * per_thread;
+                for (k, cell_of_point) in (first..n).zip(point_cell.iter_mut()) {
                     let w = offset[k];
                     if !w.is_finite() {
                         continue;
                     }
                     if let Some(c) = map.cell(theta[k], phi[k]) {
+                        *cell_of_point = c as u32;
                         let cell = &mut part.cells[c];
                         cell.count += 1.0;
                         cell.sum += w;
@@ -881,20 +925,48 @@ impl SurfaceGrid {
         self.points_rejected = n - self.points_used;
     }
 
-    /// Removes outliers cell by cell against the first smooth surface: a cell's extreme
-    /// values beyond `threshold` are taken out of its sums (one per side: at a 1 % outlier
-    /// rate two on the same side of one cell are rare), and a cell whose remaining points still
-    /// scatter beyond the threshold is dropped whole.
-    /// Drops points, and whole cells, too far from the smoothed surface. A surface steep in
-    /// the grid (the shoulders beside a crown pressed 40 mm in, seen from the section pole)
-    /// spreads a cell's points over the surface's own change across the cell; that spread
-    /// is not noise, so the tests allow for it.
+    /// Removes outliers against the first smooth surface: every point farther from it than
+    /// `threshold` (plus the surface's own change across its cell) is taken out of its cell's
+    /// sums, and a cell whose remaining points still scatter beyond the threshold (two sheets
+    /// in one cell) is dropped whole.
+    ///
+    /// The binning keeps only sums and extremes, so a cell whose extremes both lie within the
+    /// threshold is clean as binned; only the cells with a point beyond it are binned again,
+    /// point by point, and a cloud without outliers costs no second pass. (Before, a cell's
+    /// extremes alone were taken out, one per side, and a cell that still scattered was
+    /// dropped: with two outliers on one side of a cell that threw its good points away with
+    /// them, and at 16 points a cell and 3 % outliers the surface kept a third of the
+    /// outliers; see BENCHMARKS.md, stop 37.)
+    ///
+    /// A surface steep in the grid (the shoulders beside a crown pressed 40 mm in, seen from
+    /// the section pole) spreads a cell's points over the surface's own change across the
+    /// cell; that spread is not noise, so the tests allow for it.
     fn reject_outliers(&mut self, threshold: f32, shape: &GridShape) {
-        let mut rejected = 0usize;
         let cols = shape.cols;
         let rows = shape.rows;
-        for c in 0..self.count.len() {
+        let cells = rows * cols;
+        // Per cell: the allowance of a point (NaN: the whole cell goes, or it is empty) and
+        // of the points' scatter, and whether a point of it lies beyond its allowance.
+        self.point_allowance.clear();
+        self.point_allowance.resize(cells, f32::NAN);
+        self.scatter_allowance.clear();
+        self.scatter_allowance.resize(cells, 0.0);
+        self.rebin.clear();
+        self.rebin.resize(cells, false);
+        let mut rejected = 0usize;
+        let mut any_rebinned = false;
+        for c in 0..cells {
+            if self.count[c] == 0.0 {
+                continue;
+            }
             let s = self.offset[c];
+            if !s.is_finite() {
+                rejected += self.count[c] as usize;
+                self.count[c] = 0.0;
+                self.sum[c] = 0.0;
+                self.sum_sq[c] = 0.0;
+                continue;
+            }
             let change = {
                 let (r, k) = (c / cols, c % cols);
                 let step = |a: usize, b: usize| {
@@ -917,34 +989,26 @@ impl SurfaceGrid {
             // is the change over √12.
             const HALF: f32 = 0.5;
             let uniform_sd = 1.0 / 12f32.sqrt();
-            let threshold_point = threshold + HALF * change;
-            let threshold_sd = threshold + uniform_sd * change;
-            if self.count[c] == 0.0 {
-                continue;
+            let allowance = threshold + HALF * change;
+            self.point_allowance[c] = allowance;
+            self.scatter_allowance[c] = threshold + uniform_sd * change;
+            if (self.max[c] - s).abs() > allowance || (self.min[c] - s).abs() > allowance {
+                self.rebin[c] = true;
+                any_rebinned = true;
             }
-            if !s.is_finite() {
-                rejected += self.count[c] as usize;
-                self.count[c] = 0.0;
-                self.sum[c] = 0.0;
-                self.sum_sq[c] = 0.0;
-                continue;
-            }
-            for extreme in [self.max[c], self.min[c]] {
-                if (extreme - s).abs() > threshold_point && self.count[c] > 0.0 {
-                    self.count[c] -= 1.0;
-                    self.sum[c] -= extreme;
-                    self.sum_sq[c] -= extreme * extreme;
-                    rejected += 1;
-                }
-                if self.min[c] == self.max[c] {
-                    break;
-                }
-            }
+        }
+        if any_rebinned {
+            rejected += self.rebin_within_allowance();
+        }
+        for c in 0..cells {
             let n = self.count[c];
             if n > 0.0 {
+                let s = self.offset[c];
                 let mean = self.sum[c] / n;
                 let var = (self.sum_sq[c] / n - mean * mean).max(0.0);
-                if (mean - s).abs() > threshold_point || var.sqrt() > threshold_sd {
+                if (mean - s).abs() > self.point_allowance[c]
+                    || var.sqrt() > self.scatter_allowance[c]
+                {
                     rejected += n as usize;
                     self.count[c] = 0.0;
                     self.sum[c] = 0.0;
@@ -957,6 +1021,52 @@ impl SurfaceGrid {
         }
         self.points_used -= rejected.min(self.points_used);
         self.points_rejected += rejected;
+    }
+
+    /// Bins the cells marked in `rebin` again from their points within `point_allowance` of
+    /// the first smooth surface, in parallel into the per-thread partials; returns how many
+    /// of their points it left out.
+    fn rebin_within_allowance(&mut self) -> usize {
+        let cells = self.count.len();
+        let per_thread = self.point_cell.len() / self.partials.len().max(1);
+        let offset = &self.point_offset;
+        let (rebin, surface, allowance) = (&self.rebin, &self.offset, &self.point_allowance);
+        self.partials
+            .par_iter_mut()
+            .zip(self.point_cell.par_chunks(per_thread))
+            .enumerate()
+            .for_each(|(t, (part, point_cell))| {
+                part.cells.clear();
+                part.cells.resize(cells, CellSums::EMPTY);
+                let first = t * per_thread;
+                for (k, &c) in (first..).zip(point_cell) {
+                    // The cell (`NO_CELL` past the last one) first: most are not binned again.
+                    let c = c as usize;
+                    if c < cells && rebin[c] && (offset[k] - surface[c]).abs() <= allowance[c] {
+                        let w = offset[k];
+                        let cell = &mut part.cells[c];
+                        cell.count += 1.0;
+                        cell.sum += w;
+                        cell.sum_sq += w * w;
+                    }
+                }
+            });
+        let mut left_out = 0usize;
+        for c in (0..cells).filter(|&c| self.rebin[c]) {
+            let before = self.count[c];
+            let (mut count, mut sum, mut sum_sq) = (0.0f32, 0.0f32, 0.0f32);
+            for part in &self.partials {
+                let cell = &part.cells[c];
+                count += cell.count;
+                sum += cell.sum;
+                sum_sq += cell.sum_sq;
+            }
+            left_out += (before - count) as usize;
+            self.count[c] = count;
+            self.sum[c] = sum;
+            self.sum_sq[c] = sum_sq;
+        }
+        left_out
     }
 
     fn smooth(&mut self, shape: &GridShape, settings: &SurfaceGridSettings) {

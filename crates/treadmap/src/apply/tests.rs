@@ -35,19 +35,34 @@ fn profile() -> PolarProfile {
 
 /// A noisy cloud of the torus over |θ| ≤ 35°, |φ| ≤ 80°, with outliers.
 fn cloud(n: usize, sigma: f64, outliers: f64, seed: u64) -> Vec<Point> {
+    patch_cloud(n, [35.0, 80.0], sigma, outliers, seed).0
+}
+
+/// A noisy cloud of the torus over |θ| ≤ `half_span[0]`°, |φ| ≤ `half_span[1]`°, of which
+/// the share `outliers` lies 3–20 mm off it (either way); and how many do.
+fn patch_cloud(
+    n: usize,
+    half_span: [f64; 2],
+    sigma: f64,
+    outliers: f64,
+    seed: u64,
+) -> (Vec<Point>, usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let noise = Normal::new(0.0, sigma).unwrap();
-    (0..n)
+    let mut outlying = 0;
+    let points = (0..n)
         .map(|_| {
-            let theta = rng.random_range(-35f64..35.0).to_radians();
-            let phi = rng.random_range(-80f64..80.0).to_radians();
+            let theta = rng.random_range(-half_span[0]..half_span[0]).to_radians();
+            let phi = rng.random_range(-half_span[1]..half_span[1]).to_radians();
             let mut off = noise.sample(&mut rng);
             if rng.random::<f64>() < outliers {
                 off += rng.random_range(3.0..20.0) * if rng.random::<bool>() { 1.0 } else { -1.0 };
+                outlying += 1;
             }
             torus_point(theta, phi, off)
         })
-        .collect()
+        .collect();
+    (points, outlying)
 }
 
 fn nodes() -> NodeGrid {
@@ -150,6 +165,47 @@ fn undeformed_torus_nodes_are_found() {
         "undeformed torus: {n} nodes, rms {rms:.4} mm, worst {worst:.4} mm, rejected {}",
         grid.points_rejected
     );
+}
+
+#[test]
+fn outliers_are_cut_point_by_point_however_dense_the_cloud_and_however_many() {
+    // 20 points to a 2 mm cell: at 5 % outliers a quarter of the cells hold two or more, and
+    // at 15 % the cells' scatter, outliers and all, reads several times the noise. Either
+    // way only the outliers go: no cell is emptied, and the surface stays on the torus.
+    // (Before, with one cut from the cells as binned, and in it a cell's extremes cut one
+    // per side: at 5 % the cells' scatter read 1.9 mm, the cut was 7.7 mm, 1 228 of the
+    // 3 091 outliers stayed and the surface lay 0.12 mm RMS off.)
+    let profile = profile();
+    for (outliers, seed) in [(0.05, 11), (0.15, 12)] {
+        let (points, outlying) = patch_cloud(60_000, [10.0, 30.0], 0.3, outliers, seed);
+        let grid = smoothed_surface(&points, &profile);
+        let shape = grid.shape.unwrap();
+        let (mut empty, mut inside, mut sum_sq, mut positions) = (0, 0, 0.0, 0);
+        // The cells away from the patch's edge, where every cell has points.
+        for r in 2..shape.rows - 2 {
+            for c in 2..shape.cols - 2 {
+                let k = r * shape.cols + c;
+                inside += 1;
+                empty += usize::from(grid.count[k] == 0.0);
+                if grid.position[k].is_finite() {
+                    sum_sq += (grid.position[k] as f64).powi(2);
+                    positions += 1;
+                }
+            }
+        }
+        let rms = (sum_sq / positions as f64).sqrt();
+        let rejected = grid.points_rejected;
+        eprintln!(
+            "{outliers} outliers: {empty} of {inside} cells empty, {rejected} points cut for \
+             {outlying} outliers, surface RMS {rms:.4} mm"
+        );
+        assert!(empty * 200 < inside, "{empty} of {inside} cells emptied");
+        assert!(
+            rejected >= outlying && rejected * 100 <= outlying * 102,
+            "{rejected} points cut for {outlying} outliers"
+        );
+        assert!(rms < 0.05, "surface {rms} mm RMS off the torus");
+    }
 }
 
 #[test]
