@@ -29,6 +29,12 @@ const NO_CELL: u32 = u32::MAX;
 /// fall below to be made (see [`SurfaceGrid::fit`]).
 const OUTLIER_ROUNDS: usize = 8;
 const SETTLED_THRESHOLD: f32 = 0.9;
+/// Every how many points one is read for the spread of the residuals (19 000 of a 300 000
+/// point frame), and the fewest read for it.
+const RESIDUAL_STRIDE: usize = 16;
+const MIN_RESIDUAL_SAMPLES: usize = 30;
+/// Standard deviation over median absolute deviation, for normal residuals.
+const MAD_TO_SIGMA: f32 = 1.4826;
 
 /// How the grid bins and smooths one frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -158,13 +164,16 @@ pub struct SurfaceGrid {
     sharpen_weight: Vec<f32>,
     sharpen_value: Vec<f32>,
     /// Per cell, [`SurfaceGrid::reject_outliers`]'s allowance for one point's and for the
-    /// points' scatter about the first smooth surface (mm), and whether it bins the cell
-    /// again point by point.
+    /// points' scatter about the first smooth surface (mm), that surface's slope across the
+    /// cell (mm per cell along θ and φ), and whether it bins the cell again point by point.
     point_allowance: Vec<f32>,
     scatter_allowance: Vec<f32>,
+    cell_slope: Vec<[f32; 2]>,
     rebin: Vec<bool>,
     /// Per cell as binned, before any outlier was taken out: count, sum, sum of squares.
     binned: Vec<[f32; 3]>,
+    /// The residuals [`SurfaceGrid::outlier_threshold`] takes the median of.
+    residual_sample: Vec<f32>,
 }
 
 /// Gaussian taps for standard deviation `sigma` cells, out to 3σ, normalised.
@@ -766,17 +775,14 @@ impl SurfaceGrid {
         self.binned
             .extend((0..self.count.len()).map(|c| [self.count[c], self.sum[c], self.sum_sq[c]]));
         let points_binned = self.points_used;
-        self.point_spread = self.point_spread();
         self.smooth(&shape, settings);
-        // The spread is read from the cells as binned, outliers and all: where they are many
-        // (a tenth of the points, or a few a cell in a dense cloud) it reads high and lets
-        // them through. So the cut is made again, from the cells as binned, with the spread
-        // of the cells it left and about the surface they make, until the spread settles.
+        // The first smooth surface carries the outliers' pull, and so does the spread about
+        // it: the cut is made again, from the cells as binned, about the surface and with the
+        // spread of the points it kept, until the spread settles.
         let mut threshold = self.outlier_threshold(settings);
         for round in 1..=OUTLIER_ROUNDS {
             self.reject_outliers(threshold, &shape);
             self.smooth(&shape, settings);
-            self.point_spread = self.point_spread();
             let next = self.outlier_threshold(settings);
             if round == OUTLIER_ROUNDS || next >= SETTLED_THRESHOLD * threshold {
                 break;
@@ -788,6 +794,7 @@ impl SurfaceGrid {
             self.points_rejected -= points_binned - self.points_used;
             self.points_used = points_binned;
         }
+        self.point_spread = self.point_spread();
         // Only the final surface: the outlier cut (at least 4σ) is wider than the rims' bias,
         // and refitting them before it too changed the synthetic plates' estimates by at most
         // 0.004 mm RMS for twice the cost.
@@ -925,14 +932,18 @@ impl SurfaceGrid {
         self.points_rejected = n - self.points_used;
     }
 
-    /// Removes outliers against the first smooth surface: every point farther from it than
-    /// `threshold` (plus the surface's own change across its cell) is taken out of its cell's
-    /// sums, and a cell whose remaining points still scatter beyond the threshold (two sheets
-    /// in one cell) is dropped whole.
+    /// Removes outliers against the first smooth surface: every point farther than
+    /// `threshold` (plus the surface's own change across its cell) from where that surface
+    /// is at the point (its cell's level and slope) is taken out of its cell's sums, and a
+    /// cell whose remaining points still scatter beyond the threshold (two sheets in one
+    /// cell) is dropped whole.
     ///
-    /// The binning keeps only sums and extremes, so a cell whose extremes both lie within the
-    /// threshold is clean as binned; only the cells with a point beyond it are binned again,
-    /// point by point, and a cloud without outliers costs no second pass. (Before, a cell's
+    /// The binning keeps only sums and extremes, so a cell whose extremes both lie within
+    /// `threshold` of its level is clean as binned (the slope moves the surface by at most
+    /// half the change across the cell); only the cells with a point beyond it are binned
+    /// again, point by point, and a cloud without outliers costs no second pass. Against the
+    /// cell's level alone, the cut took real surface out of the cells of a loaded shoulder
+    /// (steep in the grid). (Before, a cell's
     /// extremes alone were taken out, one per side, and a cell that still scattered was
     /// dropped: with two outliers on one side of a cell that threw its good points away with
     /// them, and at 16 points a cell and 3 % outliers the surface kept a third of the
@@ -951,6 +962,8 @@ impl SurfaceGrid {
         self.point_allowance.resize(cells, f32::NAN);
         self.scatter_allowance.clear();
         self.scatter_allowance.resize(cells, 0.0);
+        self.cell_slope.clear();
+        self.cell_slope.resize(cells, [0.0, 0.0]);
         self.rebin.clear();
         self.rebin.resize(cells, false);
         let mut rejected = 0usize;
@@ -967,24 +980,26 @@ impl SurfaceGrid {
                 self.sum_sq[c] = 0.0;
                 continue;
             }
-            let change = {
+            let slope = {
                 let (r, k) = (c / cols, c % cols);
                 let step = |a: usize, b: usize| {
                     let d = 0.5 * (self.offset[b] - self.offset[a]);
-                    if d.is_finite() { d.abs() } else { 0.0 }
-                };
-                let along_phi = if k > 0 && k + 1 < cols {
-                    step(c - 1, c + 1)
-                } else {
-                    0.0
+                    if d.is_finite() { d } else { 0.0 }
                 };
                 let along_theta = if r > 0 && r + 1 < rows {
                     step(c - cols, c + cols)
                 } else {
                     0.0
                 };
-                along_phi + along_theta
+                let along_phi = if k > 0 && k + 1 < cols {
+                    step(c - 1, c + 1)
+                } else {
+                    0.0
+                };
+                [along_theta, along_phi]
             };
+            self.cell_slope[c] = slope;
+            let change = slope[0].abs() + slope[1].abs();
             // Points of a cell lie up to half a cell's change from its centre; their spread
             // is the change over √12.
             const HALF: f32 = 0.5;
@@ -992,13 +1007,13 @@ impl SurfaceGrid {
             let allowance = threshold + HALF * change;
             self.point_allowance[c] = allowance;
             self.scatter_allowance[c] = threshold + uniform_sd * change;
-            if (self.max[c] - s).abs() > allowance || (self.min[c] - s).abs() > allowance {
+            if (self.max[c] - s).abs() > threshold || (self.min[c] - s).abs() > threshold {
                 self.rebin[c] = true;
                 any_rebinned = true;
             }
         }
         if any_rebinned {
-            rejected += self.rebin_within_allowance();
+            rejected += self.rebin_within_allowance(&CellMap::new(shape));
         }
         for c in 0..cells {
             let n = self.count[c];
@@ -1024,13 +1039,22 @@ impl SurfaceGrid {
     }
 
     /// Bins the cells marked in `rebin` again from their points within `point_allowance` of
-    /// the first smooth surface, in parallel into the per-thread partials; returns how many
-    /// of their points it left out.
-    fn rebin_within_allowance(&mut self) -> usize {
+    /// the first smooth surface where it is at the point, in parallel into the per-thread
+    /// partials; returns how many of their points it left out.
+    fn rebin_within_allowance(&mut self, map: &CellMap) -> usize {
         let cells = self.count.len();
         let per_thread = self.point_cell.len() / self.partials.len().max(1);
-        let offset = &self.point_offset;
-        let (rebin, surface, allowance) = (&self.rebin, &self.offset, &self.point_allowance);
+        let (theta, phi, offset) = (&self.theta, &self.phi, &self.point_offset);
+        let (rebin, allowance) = (&self.rebin, &self.point_allowance);
+        let (level, slope) = (&self.offset, &self.cell_slope);
+        // The first smooth surface at a point of cell `c`: its level at the cell's centre
+        // and its slope times the point's place in the cell (−½ to ½ cell each way).
+        let surface_at = |k: usize, c: usize| -> f32 {
+            let (row, col) = ((c / map.stride) as f32, (c % map.stride) as f32);
+            let along_theta = (theta[k] - map.theta_start) * map.inv_theta_step - (row + 0.5);
+            let along_phi = (phi[k] - map.phi_start) * map.inv_phi_step - (col + 0.5);
+            level[c] + slope[c][0] * along_theta + slope[c][1] * along_phi
+        };
         self.partials
             .par_iter_mut()
             .zip(self.point_cell.par_chunks(per_thread))
@@ -1042,7 +1066,8 @@ impl SurfaceGrid {
                 for (k, &c) in (first..).zip(point_cell) {
                     // The cell (`NO_CELL` past the last one) first: most are not binned again.
                     let c = c as usize;
-                    if c < cells && rebin[c] && (offset[k] - surface[c]).abs() <= allowance[c] {
+                    if c < cells && rebin[c] && (offset[k] - surface_at(k, c)).abs() <= allowance[c]
+                    {
                         let w = offset[k];
                         let cell = &mut part.cells[c];
                         cell.count += 1.0;
@@ -1270,9 +1295,34 @@ impl SurfaceGrid {
     /// Residual cut: `outlier_sigmas` robust standard deviations of the point scatter, from
     /// the median of the per-cell standard deviations (outliers inflate a few cells, not the
     /// median).
-    fn outlier_threshold(&self, settings: &SurfaceGridSettings) -> f32 {
+    /// The outlier cut (mm): `outlier_sigmas` robust standard deviations of the points'
+    /// residuals from the smooth surface as it stands, 1.4826 times their median absolute
+    /// value over every [`RESIDUAL_STRIDE`]th point, which holds while fewer than half of the
+    /// points are outliers. (The median of the cells' standard deviations, used before, reads
+    /// high once most cells hold an outlier: a dense cloud, or a tenth of its points off.)
+    /// From the cells' spread when too few points have a surface to be measured from.
+    fn outlier_threshold(&mut self, settings: &SurfaceGridSettings) -> f32 {
+        let cells = self.offset.len();
+        self.residual_sample.clear();
+        let binned = self.point_cell.len().min(self.point_offset.len());
+        for k in (0..binned).step_by(RESIDUAL_STRIDE) {
+            let c = self.point_cell[k] as usize;
+            if c < cells && self.offset[c].is_finite() {
+                self.residual_sample
+                    .push((self.point_offset[k] - self.offset[c]).abs());
+            }
+        }
+        let spread = if self.residual_sample.len() >= MIN_RESIDUAL_SAMPLES {
+            let mid = self.residual_sample.len() / 2;
+            let (_, median, _) = self
+                .residual_sample
+                .select_nth_unstable_by(mid, |a, b| a.total_cmp(b));
+            Some(MAD_TO_SIGMA * *median)
+        } else {
+            self.point_spread()
+        };
         let floor = settings.outlier_floor_mm as f32;
-        self.point_spread.map_or(floor, |spread| {
+        spread.map_or(floor, |spread| {
             (settings.outlier_sigmas as f32 * spread).max(floor)
         })
     }
