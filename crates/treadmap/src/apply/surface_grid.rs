@@ -943,11 +943,12 @@ impl SurfaceGrid {
     /// half the change across the cell); only the cells with a point beyond it are binned
     /// again, point by point, and a cloud without outliers costs no second pass. Against the
     /// cell's level alone, the cut took real surface out of the cells of a loaded shoulder
-    /// (steep in the grid). (Before, a cell's
-    /// extremes alone were taken out, one per side, and a cell that still scattered was
-    /// dropped: with two outliers on one side of a cell that threw its good points away with
-    /// them, and at 16 points a cell and 3 % outliers the surface kept a third of the
-    /// outliers; see BENCHMARKS.md, stop 37.)
+    /// (steep in the grid).
+    ///
+    /// Before, a cell's extremes alone were taken out, one per side, and a cell that still
+    /// scattered was dropped: with two outliers on one side of a cell that threw its good
+    /// points away with them, and at 16 points a cell and 3 % outliers the surface kept
+    /// about two fifths of the outliers (BENCHMARKS.md, stop 37).
     ///
     /// A surface steep in the grid (the shoulders beside a crown pressed 40 mm in, seen from
     /// the section pole) spreads a cell's points over the surface's own change across the
@@ -1292,13 +1293,10 @@ impl SurfaceGrid {
         }
     }
 
-    /// Residual cut: `outlier_sigmas` robust standard deviations of the point scatter, from
-    /// the median of the per-cell standard deviations (outliers inflate a few cells, not the
-    /// median).
     /// The outlier cut (mm): `outlier_sigmas` robust standard deviations of the points'
-    /// residuals from the smooth surface as it stands, 1.4826 times their median absolute
-    /// value over every [`RESIDUAL_STRIDE`]th point, which holds while fewer than half of the
-    /// points are outliers. (The median of the cells' standard deviations, used before, reads
+    /// residuals from the smooth surface as it stands (at their cells' centres), 1.4826 times
+    /// their median absolute value over every [`RESIDUAL_STRIDE`]th point, which holds while
+    /// fewer than half of the points are outliers. (The median of the cells' standard deviations, used before, reads
     /// high once most cells hold an outlier: a dense cloud, or a tenth of its points off.)
     /// From the cells' spread when too few points have a surface to be measured from.
     fn outlier_threshold(&mut self, settings: &SurfaceGridSettings) -> f32 {
