@@ -1296,14 +1296,15 @@ impl SurfaceGrid {
     /// The outlier cut (mm): `outlier_sigmas` robust standard deviations of the points'
     /// residuals from the smooth surface as it stands (at their cells' centres), 1.4826 times
     /// their median absolute value over every [`RESIDUAL_STRIDE`]th point, which holds while
-    /// fewer than half of the points are outliers. (The median of the cells' standard deviations, used before, reads
-    /// high once most cells hold an outlier: a dense cloud, or a tenth of its points off.)
-    /// From the cells' spread when too few points have a surface to be measured from.
+    /// fewer than half of the points are outliers. (The median of the cells' standard
+    /// deviations, used before, reads high once most cells hold an outlier: a dense cloud, or
+    /// a tenth of its points off.) From the cells' spread when too few points have a surface
+    /// to be measured from.
     fn outlier_threshold(&mut self, settings: &SurfaceGridSettings) -> f32 {
         let cells = self.offset.len();
         self.residual_sample.clear();
-        let binned = self.point_cell.len().min(self.point_offset.len());
-        for k in (0..binned).step_by(RESIDUAL_STRIDE) {
+        // `point_cell` runs past the points only with `NO_CELL` padding.
+        for k in (0..self.point_offset.len()).step_by(RESIDUAL_STRIDE) {
             let c = self.point_cell[k] as usize;
             if c < cells && self.offset[c].is_finite() {
                 self.residual_sample
