@@ -5,6 +5,7 @@ use anyhow::{Result, bail};
 use std::path::Path;
 use treadmap::units::{LengthUnit, guess_units};
 use treadmap::{Bounds, TagSet, TriangleMesh};
+use treadmap_io::NonFinitePoints;
 
 /// What the user can do about data that is not in mm, as the refusal says it.
 #[derive(Clone, Copy, Debug)]
@@ -51,6 +52,34 @@ pub fn read_scan_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMe
     match units {
         Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
         None => refuse_non_mm(path, mesh.vertices.bounds(), UnitsFix::PassUnits)?,
+    }
+    Ok(mesh)
+}
+
+/// A camera's cloud in mm, likewise, its points with a NaN or infinite coordinate kept for
+/// the estimator to leave out and count: an organized cloud (one point per pixel, as
+/// structured-light, stereo and DIC systems export) marks its unmatched pixels so. A cloud
+/// without a single finite point is refused.
+pub fn read_cloud_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMesh> {
+    let mut mesh = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?.mesh;
+    if mesh.vertices.is_empty() {
+        bail!("{}: no vertices", path.display());
+    }
+    let finite = || {
+        mesh.positions()
+            .iter()
+            .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+    };
+    let Some(bounds) = Bounds::of_points(finite()) else {
+        bail!(
+            "{}: none of its {} points has finite coordinates (all NaN or infinite)",
+            path.display(),
+            mesh.vertices.len()
+        );
+    };
+    match units {
+        Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
+        None => refuse_non_mm(path, Some(bounds), UnitsFix::PassUnits)?,
     }
     Ok(mesh)
 }

@@ -830,6 +830,40 @@ fn estimate(map: &treadmap::bake::ThicknessMap, cloud: &[Point], tags: &TagSet) 
     estimator.estimate(cloud, tags).unwrap().mesh
 }
 
+/// One estimator, frames with and without unmatched (NaN) pixels in turn: each estimate is
+/// the one of its measured points alone.
+#[test]
+fn an_estimator_leaves_out_non_finite_points_frame_after_frame() {
+    let (map, cloud, tags) = synthetic_frame();
+    let measured = &cloud.positions;
+    let unmatched = Point::new(f64::NAN, 0.0, f64::INFINITY);
+    let organized: Vec<Point> = measured
+        .iter()
+        .enumerate()
+        .flat_map(|(k, p)| (k % 4 == 0).then_some(unmatched).into_iter().chain([*p]))
+        .collect();
+    let mut estimator = Estimator::new(&map, None, ApplySettings::default()).unwrap();
+    let plain = estimator.estimate(measured, &tags).unwrap();
+    assert_eq!(plain.summary.points_non_finite, 0);
+    for frame in 0..3 {
+        let points = if frame == 1 { measured } else { &organized };
+        let estimate = estimator.estimate(points, &tags).unwrap();
+        assert_eq!(
+            estimate.mesh.vertices.positions, plain.mesh.vertices.positions,
+            "frame {frame}"
+        );
+        let left_out = points.len() - measured.len();
+        assert_eq!(estimate.summary.points_non_finite, left_out);
+        assert_eq!(estimate.summary.points, points.len());
+        assert_eq!(estimate.summary.points_used, plain.summary.points_used);
+    }
+    let all_unmatched = vec![unmatched; 100];
+    assert!(matches!(
+        estimator.estimate(&all_unmatched, &tags),
+        Err(treadmap::apply::ApplyError::NoFinitePoints)
+    ));
+}
+
 #[test]
 fn estimate_does_not_depend_on_the_measurement_frame() {
     let (map, cloud, tags) = synthetic_frame();
@@ -998,7 +1032,11 @@ fn bad_input_is_refused_with_no_output() {
 
     std::fs::write(dir.join("nan.xyz"), "nan nan nan\n".repeat(1000)).unwrap();
     let run = bad_apply(&dir, "nan.xyz", "../s/plate_30/tags.csv", "e.ply", &[]);
-    assert_clean_failure(&run, "nan.xyz", "");
+    assert_clean_failure(
+        &run,
+        "nan.xyz",
+        "none of its 1000 points has finite coordinates",
+    );
 
     // A section turn beyond ±1 is a usage error.
     let run = treadmap(
@@ -1057,6 +1095,96 @@ fn apply_frames(dir: &Path, name: &str, list: &str, out: &str, extra: &[&str]) -
 
 /// A frame list line of the suite's plate:30 case, seen from a folder inside the suite.
 const CASE_FRAME: &str = "../s/plate_30/inner.ply,../s/plate_30/tags.csv";
+
+/// An organized cloud (one point per camera pixel) marks its unmatched pixels with NaN or
+/// infinity: they are left out and counted, and the estimate is the one of the measured
+/// points alone, for one frame and in a frame list.
+#[test]
+fn an_organized_cloud_s_unmatched_pixels_are_left_out_and_counted() {
+    let root = suite();
+    let dir = root.join("organized");
+    std::fs::create_dir_all(&dir).unwrap();
+    let points = case_points(root);
+    write_cloud(&dir, "measured.xyz", &points);
+    // Every third pixel unmatched, in the forms exporters write.
+    const UNMATCHED: [&str; 4] = ["nan nan nan", "NaN NaN NaN", "0 nan 0", "inf -inf inf"];
+    let mut text = String::new();
+    let mut unmatched = 0;
+    for (k, p) in points.iter().enumerate() {
+        if k % 3 == 0 {
+            text.push_str(UNMATCHED[unmatched % UNMATCHED.len()]);
+            text.push('\n');
+            unmatched += 1;
+        }
+        text.push_str(&format!("{} {} {}\n", p[0], p[1], p[2]));
+    }
+    std::fs::write(dir.join("organized.xyz"), text).unwrap();
+
+    let estimate = |inner: &str, out: &str| {
+        let run = treadmap(
+            &[
+                "apply",
+                "--map",
+                "../map.tif",
+                "--inner",
+                inner,
+                "--tags",
+                "../s/plate_30/tags.csv",
+                "--out",
+                out,
+                "--json",
+                &format!("{out}.json"),
+            ],
+            &dir,
+        );
+        assert_eq!(run.code, 0, "{}", run.stderr);
+        run
+    };
+    let measured = estimate("measured.xyz", "measured.ply");
+    let organized = estimate("organized.xyz", "organized.ply");
+    let positions = |name: &str| {
+        treadmap_io::read_scan(&dir.join(name))
+            .unwrap()
+            .mesh
+            .vertices
+            .positions
+    };
+    assert_eq!(positions("organized.ply"), positions("measured.ply"));
+    let given = points.len() + unmatched;
+    assert!(
+        organized.stdout.contains(&format!(
+            " of {given} ({unmatched} with non-finite coordinates left out)"
+        )),
+        "{}",
+        organized.stdout
+    );
+    assert!(
+        !measured.stdout.contains("non-finite"),
+        "{}",
+        measured.stdout
+    );
+    let summary = |name: &str| read_json(&dir, name)["summary"].clone();
+    let (plain, with_pixels) = (summary("measured.ply.json"), summary("organized.ply.json"));
+    assert_eq!(with_pixels["points_non_finite"], unmatched);
+    assert_eq!(with_pixels["points"], given);
+    assert_eq!(plain["points_non_finite"], 0);
+    for field in ["points_used", "points_rejected", "nodes_valid"] {
+        assert_eq!(with_pixels[field], plain[field], "{field}");
+    }
+
+    // In a frame list, frames.csv counts them.
+    let list = "inner,tags,name\norganized.xyz,../s/plate_30/tags.csv,f\n";
+    let run = apply_frames(&dir, "list.csv", list, "frames", &[]);
+    assert_eq!(run.code, 0, "{}", run.stderr);
+    let table = std::fs::read_to_string(dir.join("frames/frames.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = table.lines().map(|l| l.split(',').collect()).collect();
+    let column = rows[0]
+        .iter()
+        .position(|c| *c == "points_non_finite")
+        .expect("a points_non_finite column");
+    assert_eq!(rows[1][column], unmatched.to_string(), "{table}");
+    assert_eq!(positions("frames/f.ply"), positions("measured.ply"));
+}
 
 /// `--frames`: one map, many frames; the estimates are the single-frame command's, and a
 /// frame that fails stops the run with nothing written.

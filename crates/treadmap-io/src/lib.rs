@@ -118,13 +118,28 @@ fn sniff_format(file: &mut File) -> Result<Option<ScanFormat>, ReadErrorKind> {
     Ok((n >= 3 && &magic[..3] == b"ply").then_some(ScanFormat::Ply(PlyEncoding::Ascii)))
 }
 
-/// Reads a scan (mesh or cloud) from any supported format, chosen by extension (PLY is also
-/// recognised by its magic bytes).
-pub fn read_scan(path: &Path) -> Result<Scan, ReadError> {
-    read_scan_inner(path).map_err(|k| k.at(path))
+/// What a reader does with a point whose coordinates are not all finite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NonFinitePoints {
+    /// The file is refused, naming the point (SPEC §3: NaN coordinates are bad input).
+    Refuse,
+    /// The point is kept as it is, for the caller to leave out: an organized camera cloud
+    /// (one point per pixel) marks its unmatched pixels with NaN.
+    Keep,
 }
 
-fn read_scan_inner(path: &Path) -> Result<Scan, ReadErrorKind> {
+/// Reads a scan (mesh or cloud) from any supported format, chosen by extension (PLY is also
+/// recognised by its magic bytes). A point with a non-finite coordinate is refused.
+pub fn read_scan(path: &Path) -> Result<Scan, ReadError> {
+    read_scan_with(path, NonFinitePoints::Refuse)
+}
+
+/// [`read_scan`], with non-finite points refused or kept.
+pub fn read_scan_with(path: &Path, non_finite: NonFinitePoints) -> Result<Scan, ReadError> {
+    read_scan_inner(path, non_finite).map_err(|k| k.at(path))
+}
+
+fn read_scan_inner(path: &Path, non_finite: NonFinitePoints) -> Result<Scan, ReadErrorKind> {
     let (mut file, len) = open_input(path)?;
     let format = match ScanFormat::from_path(path) {
         Some(f) => f,
@@ -143,7 +158,7 @@ fn read_scan_inner(path: &Path) -> Result<Scan, ReadErrorKind> {
             degenerate_faces: 0,
         },
     };
-    Ok(match format {
+    let scan = match format {
         ScanFormat::Ply(_) => {
             let ply = ply::read_ply(file, Some(len))?;
             Scan {
@@ -176,12 +191,22 @@ fn read_scan_inner(path: &Path) -> Result<Scan, ReadErrorKind> {
             scan
         }
         ScanFormat::Columns { .. } => {
-            let cloud = xyz::read_xyz(BufReader::with_capacity(TEXT_BUFFER_BYTES, file))?;
+            // Text columns refuse a non-finite point by its line number, in the reader.
+            let cloud = xyz::read_xyz(
+                BufReader::with_capacity(TEXT_BUFFER_BYTES, file),
+                non_finite,
+            )?;
             let mut scan = plain(format, TriangleMesh::from_cloud(cloud));
             scan.source.normal_type = scan.mesh.vertices.normals.as_ref().map(|_| ScalarType::F64);
             scan
         }
-    })
+    };
+    if non_finite == NonFinitePoints::Refuse
+        && let Some(index) = scan.mesh.vertices.first_non_finite()
+    {
+        return Err(ReadErrorKind::NonFinite { index });
+    }
+    Ok(scan)
 }
 
 /// What a file holds, as far as treadmap is concerned.

@@ -51,6 +51,8 @@ fn resolve_index(
     Ok(resolved as usize)
 }
 
+/// Reads an OBJ file. Non-finite coordinates are read as they are ([`crate::read_scan`]
+/// refuses them).
 pub fn read_obj<R: BufRead>(mut reader: R) -> Result<ObjFile, ReadErrorKind> {
     let mut positions = Vec::new();
     let mut colours: Vec<[f64; 3]> = Vec::new();
@@ -175,9 +177,6 @@ pub fn read_obj<R: BufRead>(mut reader: R) -> Result<ObjFile, ReadErrorKind> {
             let values = colours.iter().map(|rgb| rgb[c]).collect();
             cloud.set_field(ScalarField::new(*name, ScalarType::U8, values));
         }
-    }
-    if let Some(index) = cloud.first_non_finite() {
-        return Err(ReadErrorKind::NonFinite { index });
     }
     Ok(ObjFile {
         mesh: TriangleMesh::new(cloud, faces),

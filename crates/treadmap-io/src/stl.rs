@@ -5,6 +5,8 @@ use crate::error::ReadErrorKind;
 use std::io::{self, Read, Seek, Write};
 use treadmap::{Point, PointCloud, TriangleMesh};
 
+/// Reads an STL file. Non-finite coordinates are read as they are ([`crate::read_scan`]
+/// refuses them).
 pub fn read_stl<R: Read + Seek>(reader: &mut R) -> Result<TriangleMesh, ReadErrorKind> {
     let indexed = stl_io::read_stl(reader).map_err(|e| match e.kind() {
         io::ErrorKind::UnexpectedEof => {
@@ -28,11 +30,10 @@ pub fn read_stl<R: Read + Seek>(reader: &mut R) -> Result<TriangleMesh, ReadErro
             ]
         })
         .collect();
-    let mesh = TriangleMesh::new(PointCloud::from_positions(positions), faces);
-    if let Some(index) = mesh.vertices.first_non_finite() {
-        return Err(ReadErrorKind::NonFinite { index });
-    }
-    Ok(mesh)
+    Ok(TriangleMesh::new(
+        PointCloud::from_positions(positions),
+        faces,
+    ))
 }
 
 /// Writes binary STL (facet normals from the corners).

@@ -1,6 +1,7 @@
 //! Point clouds as text columns (.xyz, .csv, .txt): x y z first (or by header name), then
 //! optional nx ny nz, then any other columns as scalar fields.
 
+use crate::NonFinitePoints;
 use crate::columns::{Row, read_table};
 use crate::error::ReadErrorKind;
 use crate::ply::write_number;
@@ -9,7 +10,12 @@ use treadmap::{Point, PointCloud, ScalarField, ScalarType, Vector};
 
 const COLOUR_NAMES: [&str; 4] = ["red", "green", "blue", "alpha"];
 
-pub fn read_xyz<R: BufRead>(reader: R) -> Result<PointCloud, ReadErrorKind> {
+/// Reads a cloud; a point with a NaN or infinite coordinate is refused by the line it is on,
+/// or kept (`non_finite`).
+pub fn read_xyz<R: BufRead>(
+    reader: R,
+    non_finite: NonFinitePoints,
+) -> Result<PointCloud, ReadErrorKind> {
     let table = read_table(reader)?;
     let width = table
         .header
@@ -64,7 +70,9 @@ pub fn read_xyz<R: BufRead>(reader: R) -> Result<PointCloud, ReadErrorKind> {
             ));
         }
         let p = point(row, [x, y, z], ["x", "y", "z"])?;
-        if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+        if non_finite == NonFinitePoints::Refuse
+            && !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
+        {
             return Err(ReadErrorKind::line(
                 row.line,
                 "non-finite coordinate (NaN or infinity)",

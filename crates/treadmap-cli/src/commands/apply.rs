@@ -1,7 +1,7 @@
 //! `treadmap apply`: a measured inner cloud of a loaded tyre and the tags seen in it, plus the
 //! map → the estimated deformed outer tread, as a PLY mesh in the measurement's frame.
 
-use crate::inputs::{read_scan_mm, read_tags_mm};
+use crate::inputs::{read_cloud_mm, read_scan_mm, read_tags_mm};
 use crate::paths::{ensure_none_is_input, ensure_not_input};
 use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
@@ -400,7 +400,7 @@ fn run_one(args: &ApplyArgs, inner: &Path, tags_path: &Path) -> Result<()> {
     }
     let settings = settings(args)?;
     let mut estimator = estimator(args, settings)?;
-    let cloud = read_scan_mm(inner, args.units)?;
+    let cloud = read_cloud_mm(inner, args.units)?;
     let tags = read_tags_mm(tags_path, args.units)?;
     let turn_fit = match &args.fit_section_turn {
         Some(path) => Some(fit_turn(
@@ -544,7 +544,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
     let mut table = String::from(
-        "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms,pressed,max_compression_mm\n",
+        "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,points_non_finite,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms,pressed,max_compression_mm\n",
     );
     let (mut estimating, mut meshing) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
     let started = std::time::Instant::now();
@@ -561,7 +561,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
             )
         };
         let in_frame = |e: anyhow::Error| anyhow!("{e:#} ({})", at());
-        let cloud = read_scan_mm(&f.inner, args.units).map_err(in_frame)?;
+        let cloud = read_cloud_mm(&f.inner, args.units).map_err(in_frame)?;
         let tags = read_tags_mm(&f.tags, args.units).map_err(in_frame)?;
         let own_obstacle = match &f.obstacle {
             None => None,
@@ -604,7 +604,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         )?;
         let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
         table.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2},{}\n",
+            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2},{}\n",
             f.name,
             csv_cell(&f.inner.display().to_string()),
             estimate.mesh.vertices.len(),
@@ -613,6 +613,7 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
             s.nodes_bridged,
             s.nodes_holes,
             s.points_used,
+            s.points_non_finite,
             ids(&s.tags_used),
             ids(&s.tags_rejected),
             s.registration_rms_mm,
@@ -682,7 +683,7 @@ fn csv_cell(text: &str) -> String {
 /// The summary of an estimate as the lines `treadmap apply` prints (also the demo's notes).
 pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
     let mut lines = vec![format!(
-        "nodes {} in view: {} on surface ({} bridged, {} beyond holes their sections were carried over), {} holes{}; points {} used of {}",
+        "nodes {} in view: {} on surface ({} bridged, {} beyond holes their sections were carried over), {} holes{}; points {} used of {}{}",
         s.nodes,
         s.nodes_valid,
         s.nodes_bridged,
@@ -697,7 +698,15 @@ pub fn summary_lines(s: &treadmap::apply::EstimateSummary) -> Vec<String> {
             String::new()
         },
         s.points_used,
-        s.points
+        s.points,
+        if s.points_non_finite > 0 {
+            format!(
+                " ({} with non-finite coordinates left out)",
+                s.points_non_finite
+            )
+        } else {
+            String::new()
+        }
     )];
     if let Some([du, dv]) = s.chart_spacing_mm {
         lines.push(format!(

@@ -120,7 +120,8 @@ impl VertexPlan {
 }
 
 /// Reads a whole PLY file from `reader`. `file_len`, when known, lets a truncated binary file
-/// be reported before any decoding.
+/// be reported before any decoding. Non-finite coordinates are read as they are
+/// ([`crate::read_scan`] refuses them).
 pub fn read_ply<R: Read>(mut reader: R, file_len: Option<u64>) -> Result<PlyFile, ReadErrorKind> {
     let mut head = Vec::new();
     let mut block = vec![0u8; 1 << 16];
@@ -211,9 +212,6 @@ pub fn read_ply<R: Read>(mut reader: R, file_len: Option<u64>) -> Result<PlyFile
             index: index as i64,
             vertices: n,
         });
-    }
-    if let Some(index) = state.cloud.first_non_finite() {
-        return Err(ReadErrorKind::NonFinite { index });
     }
     Ok(PlyFile {
         mesh: TriangleMesh::new(state.cloud, state.faces),

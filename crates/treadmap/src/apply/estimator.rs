@@ -27,6 +27,7 @@ use crate::geometry::{
     Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use rayon::prelude::*;
 use serde::Serialize;
 
 /// A row of the map counts towards the mean meridian profile when at least this share of
@@ -179,9 +180,14 @@ pub struct EstimateSummary {
     /// from to the map's ([`ApplySettings::chart_spacing_mm`]; `nodes_off_rows` and
     /// `nodes_rim_normals` count those), `None` when it was found at the map's own nodes.
     pub chart_spacing_mm: Option<[f64; 2]>,
+    /// Points in the cloud as given, non-finite ones included.
     pub points: usize,
     pub points_used: usize,
+    /// Finite points not used: off the reference surface, or cut as outliers.
     pub points_rejected: usize,
+    /// Points with a NaN or infinite coordinate, left out (an organized cloud's unmatched
+    /// pixels).
+    pub points_non_finite: usize,
     pub tags_seen: usize,
     pub tags_used: Vec<u32>,
     pub tags_rejected: Vec<u32>,
@@ -255,6 +261,12 @@ pub struct Estimator {
     reference_rows: ReferenceRowLengths,
     row_strain: RowStrain,
     rim_normals: RimNormals,
+    /// The frame's finite points, when its cloud has non-finite ones (reused).
+    finite_points: Vec<Point>,
+}
+
+fn is_finite(p: &Point) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
 }
 
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
@@ -422,6 +434,7 @@ impl Estimator {
             reference_rows,
             row_strain: RowStrain::default(),
             rim_normals: RimNormals::default(),
+            finite_points: Vec::new(),
         })
     }
 
@@ -458,7 +471,8 @@ impl Estimator {
     /// Estimates one frame into `out` (camera frame), reusing its buffers.
     ///
     /// `cloud` is the measured inner surface and `tags` the tags seen, both in the camera
-    /// frame (mm).
+    /// frame (mm). Points with a non-finite coordinate are left out and counted
+    /// ([`EstimateSummary::points_non_finite`]); a cloud without a finite point is refused.
     pub fn estimate_into(
         &mut self,
         cloud: &[Point],
@@ -481,19 +495,44 @@ impl Estimator {
         if cloud.is_empty() {
             return Err(ApplyError::EmptyCloud);
         }
-        if !cloud
-            .iter()
-            .any(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
-        {
+        let given_points = cloud.len();
+        let non_finite = cloud.par_iter().filter(|p| !is_finite(p)).count();
+        if non_finite == given_points {
             return Err(ApplyError::NoFinitePoints);
         }
+        // An organized cloud (a structured-light or stereo camera's, one point per pixel)
+        // marks its unmatched pixels with NaN. They are left out here, so that every pass
+        // after this one, and every count and fraction of the points it makes, sees only
+        // the measured points.
+        let mut finite = std::mem::take(&mut self.finite_points);
+        let estimated = if non_finite == 0 {
+            self.estimate_finite(cloud, tags, out, 0)
+        } else {
+            finite.clear();
+            finite.extend(cloud.iter().filter(|p| is_finite(p)));
+            self.estimate_finite(&finite, tags, out, non_finite)
+        };
+        self.finite_points = finite;
+        estimated
+    }
+
+    /// [`Self::estimate_on_worker`] on a cloud of finite points, `non_finite` of the given
+    /// cloud's points having been left out.
+    fn estimate_finite(
+        &mut self,
+        cloud: &[Point],
+        tags: &TagSet,
+        out: &mut FrameEstimate,
+        non_finite: usize,
+    ) -> Result<(), ApplyError> {
         let mut summary = EstimateSummary {
             method: self.settings.method.name().into(),
             chart_spacing_mm: self
                 .fine_nodes
                 .as_ref()
                 .map(|_| [self.chart_nodes.du, self.chart_nodes.dv]),
-            points: cloud.len(),
+            points: cloud.len() + non_finite,
+            points_non_finite: non_finite,
             tags_seen: tags.len(),
             constant_thickness_mm: self.constant,
             ..EstimateSummary::default()
