@@ -111,6 +111,47 @@ fn info_on_tags_and_curves() {
     assert!(out.stdout.contains("length (mm)  5.000"), "{}", out.stdout);
 }
 
+/// An organized mesh with unmatched pixels (NaN vertices): `info` counts them and leaves them
+/// out of the bounds and the area; `convert` refuses the file, as every input but a camera
+/// cloud does.
+#[test]
+fn info_counts_the_non_finite_vertices_of_an_organized_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    // A 3 × 2 pixel grid, two pixels unmatched: two of its four triangles have finite corners
+    // (areas 50 and √15000 / 2).
+    let grid = "ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\n\
+property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_header\n\
+0 0 0\n10 0 0\nnan nan nan\n0 10 0\n10 10 5\ninf 0 0\n\
+3 0 1 3\n3 1 4 3\n3 1 2 4\n3 2 5 4\n";
+    std::fs::write(dir.path().join("organized.ply"), grid).unwrap();
+    let out = treadmap(&["info", "organized.ply"], dir.path());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for needle in [
+        "vertices     6",
+        "non-finite   2 vertices",
+        "x 0.000 … 10.000   y 0.000 … 10.000   z 0.000 … 5.000",
+        "area (mm²)   111.2",
+    ] {
+        assert!(
+            out.stdout.contains(needle),
+            "missing `{needle}` in:\n{}",
+            out.stdout
+        );
+    }
+    let out = treadmap(&["info", "--json", "organized.ply"], dir.path());
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    let json: serde_json::Value = serde_json::from_str(out.stdout.trim()).unwrap();
+    assert_eq!(json["non_finite_points"], 2);
+    let out = treadmap(&["convert", "organized.ply", "copy.ply"], dir.path());
+    assert_eq!(out.code, 1, "{}", out.stderr);
+    assert!(
+        out.stderr.contains("vertex 2 has a non-finite coordinate"),
+        "{}",
+        out.stderr
+    );
+    assert!(!dir.path().join("copy.ply").exists());
+}
+
 /// A reader that stops early (`treadmap info … | head -1`) must not make the summary panic.
 #[cfg(unix)]
 #[test]

@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use treadmap::bake::MapInfo;
 use treadmap::units::{UnitsGuess, guess_units};
 use treadmap::{Bounds, ScalarType};
-use treadmap_io::{FileKind, ply::scalar_type_name};
+use treadmap_io::{FileKind, NonFinitePoints, ply::scalar_type_name};
 
 #[derive(Args)]
 pub struct InfoArgs {
@@ -36,6 +36,9 @@ enum Description {
         file: PathBuf,
         format: &'static str,
         vertices: usize,
+        /// Vertices with a NaN or infinite coordinate (an organized cloud's unmatched
+        /// pixels), left out of the bounds and the area.
+        non_finite_points: usize,
         faces: usize,
         polygons_triangulated: usize,
         degenerate_faces: usize,
@@ -72,9 +75,22 @@ enum Description {
 fn describe(path: &Path) -> Result<Description> {
     Ok(match FileKind::detect(path)? {
         FileKind::Scan => {
-            let scan = treadmap_io::read_scan(path)?;
+            // Described as it is: an organized cloud's NaN points are counted, not refused.
+            let scan = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?;
             let cloud = &scan.mesh.vertices;
-            let bounds = cloud.bounds();
+            let finite =
+                |p: &&treadmap::Point| p.x.is_finite() && p.y.is_finite() && p.z.is_finite();
+            let bounds = Bounds::of_points(cloud.positions.iter().filter(finite));
+            let non_finite_points = cloud.len() - cloud.positions.iter().filter(finite).count();
+            let mesh = &scan.mesh;
+            let surface_area = (0..mesh.faces.len())
+                .filter(|&f| {
+                    mesh.faces[f]
+                        .iter()
+                        .all(|&i| finite(&&cloud.positions[i as usize]))
+                })
+                .map(|f| 0.5 * mesh.face_area_vector(f).norm())
+                .sum::<f64>();
             let mut properties = vec![PropertyInfo {
                 name: "x y z".into(),
                 scalar_type: scalar_type_name(scan.source.position_type),
@@ -98,6 +114,7 @@ fn describe(path: &Path) -> Result<Description> {
                 file: path.to_path_buf(),
                 format: scan.source.format.describe(),
                 vertices: cloud.len(),
+                non_finite_points,
                 faces: scan.mesh.faces.len(),
                 polygons_triangulated: scan.source.polygons_triangulated,
                 degenerate_faces: scan.source.degenerate_faces,
@@ -107,7 +124,7 @@ fn describe(path: &Path) -> Result<Description> {
                 comments: scan.source.comments.clone(),
                 obj_info: scan.source.obj_info.clone(),
                 ignored: scan.source.ignored.clone(),
-                surface_area_mm2: (!scan.mesh.faces.is_empty()).then(|| scan.mesh.area()),
+                surface_area_mm2: (!scan.mesh.faces.is_empty()).then_some(surface_area),
                 memory_bytes: scan.mesh.memory_bytes(),
                 units: bounds.as_ref().map(guess_units),
             }
@@ -213,6 +230,7 @@ fn render_text(d: &Description) -> String {
             file,
             format,
             vertices,
+            non_finite_points,
             faces,
             polygons_triangulated,
             degenerate_faces,
@@ -228,6 +246,13 @@ fn render_text(d: &Description) -> String {
         } => {
             out.push_str(&format!("{}: {format}\n", file.display()));
             out.push_str(&format!("  vertices     {}\n", thousands(*vertices)));
+            if *non_finite_points > 0 {
+                out.push_str(&format!(
+                    "  non-finite   {} vertices (NaN or infinite coordinates, left out of the \
+bounds and area; `apply` leaves them out of a camera cloud, other commands refuse the file)\n",
+                    thousands(*non_finite_points)
+                ));
+            }
             let mut face_line = format!("  faces        {} triangles", thousands(*faces));
             if *polygons_triangulated > 0 {
                 face_line.push_str(&format!(
