@@ -71,7 +71,18 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // A scan refused for a NaN vertex gets the way to keep going with it.
+            let non_finite = e.chain().any(|cause| {
+                cause
+                    .downcast_ref::<treadmap_io::ReadError>()
+                    .is_some_and(|r| matches!(r.kind, treadmap_io::ReadErrorKind::NonFinite { .. }))
+            });
+            let hint = if non_finite {
+                "; `treadmap convert IN OUT --drop-non-finite` leaves such vertices out"
+            } else {
+                ""
+            };
+            eprintln!("error: {e:#}{hint}");
             ExitCode::from(1)
         }
     }

@@ -144,12 +144,31 @@ property float z\nelement face 4\nproperty list uchar int vertex_indices\nend_he
     assert_eq!(json["non_finite_points"], 2);
     let out = treadmap(&["convert", "organized.ply", "copy.ply"], dir.path());
     assert_eq!(out.code, 1, "{}", out.stderr);
-    assert!(
-        out.stderr.contains("vertex 2 has a non-finite coordinate"),
-        "{}",
-        out.stderr
-    );
+    for needle in [
+        "organized.ply: vertex 2 has a non-finite coordinate",
+        "--drop-non-finite` leaves such vertices out",
+    ] {
+        assert!(out.stderr.contains(needle), "{}", out.stderr);
+    }
     assert!(!dir.path().join("copy.ply").exists());
+
+    // `convert --drop-non-finite` leaves them out, with the faces that use them.
+    let out = treadmap(
+        &["convert", "organized.ply", "clean.ply", "--drop-non-finite"],
+        dir.path(),
+    );
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(
+        out.stdout.contains("wrote clean.ply: 4 vertices, 2 faces")
+            && out.stdout.contains(
+                "left out 2 vertices with non-finite coordinates, and the 2 faces that used them"
+            ),
+        "{}",
+        out.stdout
+    );
+    let out = treadmap(&["info", "clean.ply"], dir.path());
+    assert!(out.stdout.contains("area (mm²)   111.2"), "{}", out.stdout);
+    assert!(!out.stdout.contains("non-finite"), "{}", out.stdout);
 }
 
 /// A reader that stops early (`treadmap info … | head -1`) must not make the summary panic.

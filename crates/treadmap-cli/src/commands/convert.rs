@@ -7,7 +7,7 @@ use clap::{Args, ValueEnum};
 use std::path::PathBuf;
 use treadmap::ScalarType;
 use treadmap::units::{LengthUnit, guess_units};
-use treadmap_io::{FileKind, PlyEncoding, WriteOptions};
+use treadmap_io::{FileKind, NonFinitePoints, PlyEncoding, WriteOptions};
 
 #[derive(Clone, Copy, ValueEnum)]
 enum Encoding {
@@ -37,6 +37,10 @@ pub struct ConvertArgs {
     /// Coordinate precision in the output PLY (default: as the input).
     #[arg(long, value_enum)]
     precision: Option<Precision>,
+    /// Leave out the vertices with a NaN or infinite coordinate (an organized scan's
+    /// unmatched pixels) and the faces that use them, instead of refusing the file.
+    #[arg(long)]
+    drop_non_finite: bool,
 }
 
 fn parse_unit(s: &str) -> Result<LengthUnit, String> {
@@ -64,7 +68,22 @@ pub fn run(args: ConvertArgs) -> Result<()> {
         println!("wrote {}: {} tags", args.output.display(), tags.len());
         return Ok(());
     }
-    let mut scan = treadmap_io::read_scan(&args.input)?;
+    let non_finite = if args.drop_non_finite {
+        NonFinitePoints::Keep
+    } else {
+        NonFinitePoints::Refuse
+    };
+    let mut scan = treadmap_io::read_scan_with(&args.input, non_finite)?;
+    let (vertices_read, faces_read) = (scan.mesh.vertices.len(), scan.mesh.faces.len());
+    if args.drop_non_finite {
+        scan.mesh = scan.mesh.without_non_finite();
+        if scan.mesh.vertices.is_empty() {
+            bail!(
+                "{}: none of its {vertices_read} vertices has finite coordinates",
+                args.input.display()
+            );
+        }
+    }
     if factor != 1.0 {
         scan.mesh.vertices.scale(factor);
     }
@@ -92,6 +111,14 @@ pub fn run(args: ConvertArgs) -> Result<()> {
         scan.mesh.vertices.len(),
         scan.mesh.faces.len()
     );
+    let dropped_vertices = vertices_read - scan.mesh.vertices.len();
+    if dropped_vertices > 0 {
+        let faces = match faces_read - scan.mesh.faces.len() {
+            0 => String::new(),
+            n => format!(", and the {n} faces that used them"),
+        };
+        println!("  left out {dropped_vertices} vertices with non-finite coordinates{faces}");
+    }
     if !report.dropped.is_empty() {
         println!(
             "  not kept (the format cannot hold them): {}",

@@ -76,6 +76,30 @@ impl TriangleMesh {
     pub fn memory_bytes(&self) -> usize {
         self.vertices.memory_bytes() + self.faces.capacity() * std::mem::size_of::<[u32; 3]>()
     }
+
+    /// The mesh without its vertices that have a NaN or infinite coordinate (an organized
+    /// scan's unmatched pixels) and without the faces that use one: the vertices kept keep
+    /// their order, normals and fields, and the faces are re-indexed to them.
+    pub fn without_non_finite(&self) -> TriangleMesh {
+        let positions = &self.vertices.positions;
+        let kept: Vec<usize> = (0..positions.len())
+            .filter(|&i| {
+                let p = positions[i];
+                p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+            })
+            .collect();
+        let mut new_index = vec![u32::MAX; positions.len()];
+        for (new, &old) in kept.iter().enumerate() {
+            new_index[old] = new as u32;
+        }
+        let faces = self
+            .faces
+            .iter()
+            .map(|face| face.map(|i| new_index[i as usize]))
+            .filter(|face| face.iter().all(|&i| i != u32::MAX))
+            .collect();
+        TriangleMesh::new(self.vertices.select(&kept), faces)
+    }
 }
 
 #[cfg(test)]
@@ -99,6 +123,40 @@ mod tests {
         for n in mesh.vertex_normals_from_faces() {
             assert!((n - Vector::z()).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn non_finite_vertices_go_with_their_faces() {
+        use crate::geometry::ScalarField;
+        use crate::geometry::ScalarType;
+        // A 3 × 2 pixel grid, vertices 2 and 5 unmatched.
+        let nan = f64::NAN;
+        let mut cloud = PointCloud::from_positions(vec![
+            Point::new(0.0, 0.0, 0.0),
+            Point::new(1.0, 0.0, 0.0),
+            Point::new(nan, nan, nan),
+            Point::new(0.0, 1.0, 0.0),
+            Point::new(1.0, 1.0, 0.0),
+            Point::new(f64::INFINITY, 1.0, 0.0),
+        ]);
+        cloud.normals = Some((0..6).map(|i| Vector::new(0.0, 0.0, i as f64)).collect());
+        cloud.set_field(ScalarField::new(
+            "pixel",
+            ScalarType::U32,
+            (0..6).map(f64::from).collect(),
+        ));
+        let faces = vec![[0, 1, 3], [1, 4, 3], [1, 2, 4], [2, 5, 4]];
+        let kept = TriangleMesh::new(cloud, faces).without_non_finite();
+        assert_eq!(kept.vertices.len(), 4);
+        assert!(kept.vertices.is_consistent());
+        assert_eq!(
+            kept.vertices.field("pixel").unwrap().values,
+            [0.0, 1.0, 3.0, 4.0]
+        );
+        let normals = kept.vertices.normals.as_ref().unwrap();
+        assert_eq!(normals[3], Vector::new(0.0, 0.0, 4.0));
+        assert_eq!(kept.faces, [[0, 1, 2], [1, 3, 2]]);
+        assert_eq!(kept.vertices.first_non_finite(), None);
     }
 
     #[test]
