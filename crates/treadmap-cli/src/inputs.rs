@@ -4,7 +4,7 @@
 use anyhow::{Result, bail};
 use std::path::Path;
 use treadmap::units::{LengthUnit, guess_units};
-use treadmap::{Bounds, TagSet, TriangleMesh};
+use treadmap::{Bounds, TagSet, TriangleMesh, is_finite_point};
 use treadmap_io::NonFinitePoints;
 
 /// What the user can do about data that is not in mm, as the refusal says it.
@@ -65,12 +65,8 @@ pub fn read_cloud_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleM
     if mesh.vertices.is_empty() {
         bail!("{}: no vertices", path.display());
     }
-    let finite = || {
-        mesh.positions()
-            .iter()
-            .filter(|p| p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
-    };
-    let Some(bounds) = Bounds::of_points(finite()) else {
+    let Some(bounds) = Bounds::of_points(mesh.positions().iter().filter(|p| is_finite_point(p)))
+    else {
         bail!(
             "{}: none of its {} points has finite coordinates (all NaN or infinite)",
             path.display(),

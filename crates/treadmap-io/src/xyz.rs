@@ -6,7 +6,7 @@ use crate::columns::{Row, read_table};
 use crate::error::ReadErrorKind;
 use crate::ply::write_number;
 use std::io::{self, BufRead, Write};
-use treadmap::{Point, PointCloud, ScalarField, ScalarType, Vector};
+use treadmap::{Point, PointCloud, ScalarField, ScalarType, Vector, is_finite_point};
 
 const COLOUR_NAMES: [&str; 4] = ["red", "green", "blue", "alpha"];
 
@@ -70,9 +70,7 @@ pub fn read_xyz<R: BufRead>(
             ));
         }
         let p = point(row, [x, y, z], ["x", "y", "z"])?;
-        if non_finite == NonFinitePoints::Refuse
-            && !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite())
-        {
+        if non_finite == NonFinitePoints::Refuse && !is_finite_point(&p) {
             return Err(ReadErrorKind::line(
                 row.line,
                 "non-finite coordinate (NaN or infinity)",

@@ -36,5 +36,5 @@ pub mod units;
 
 pub use geometry::{
     Bounds, Curve2, Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TagSetError,
-    TriangleMesh, Vector,
+    TriangleMesh, Vector, is_finite_point,
 };

@@ -7,7 +7,7 @@ use serde::Serialize;
 use std::path::{Path, PathBuf};
 use treadmap::bake::MapInfo;
 use treadmap::units::{UnitsGuess, guess_units};
-use treadmap::{Bounds, ScalarType};
+use treadmap::{Bounds, ScalarType, is_finite_point};
 use treadmap_io::{FileKind, NonFinitePoints, ply::scalar_type_name};
 
 #[derive(Args)]
@@ -78,19 +78,15 @@ fn describe(path: &Path) -> Result<Description> {
             // Described as it is: an organized cloud's NaN points are counted, not refused.
             let scan = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?;
             let cloud = &scan.mesh.vertices;
-            let finite =
-                |p: &&treadmap::Point| p.x.is_finite() && p.y.is_finite() && p.z.is_finite();
-            let bounds = Bounds::of_points(cloud.positions.iter().filter(finite));
-            let non_finite_points = cloud.len() - cloud.positions.iter().filter(finite).count();
-            let mesh = &scan.mesh;
-            let surface_area = (0..mesh.faces.len())
-                .filter(|&f| {
-                    mesh.faces[f]
-                        .iter()
-                        .all(|&i| finite(&&cloud.positions[i as usize]))
-                })
-                .map(|f| 0.5 * mesh.face_area_vector(f).norm())
-                .sum::<f64>();
+            let finite = cloud.positions.iter().filter(|p| is_finite_point(p));
+            let bounds = Bounds::of_points(finite.clone());
+            let non_finite_points = cloud.len() - finite.count();
+            // The area of the faces whose corners are all finite (every face, usually).
+            let surface_area = if non_finite_points == 0 {
+                scan.mesh.area()
+            } else {
+                scan.mesh.without_non_finite().area()
+            };
             let mut properties = vec![PropertyInfo {
                 name: "x y z".into(),
                 scalar_type: scalar_type_name(scan.source.position_type),

@@ -24,7 +24,8 @@ use super::surface_grid::{SurfaceGrid, SurfaceGridSettings};
 use crate::bake::{CellStatus, ThicknessMap};
 use crate::chart::{ChartGrid, Interp1};
 use crate::geometry::{
-    Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, pose_from_rows,
+    Point, PointCloud, ScalarField, ScalarType, Tag, TagSet, TriangleMesh, Vector, is_finite_point,
+    pose_from_rows,
 };
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rayon::prelude::*;
@@ -265,10 +266,6 @@ pub struct Estimator {
     finite_points: Vec<Point>,
 }
 
-fn is_finite(p: &Point) -> bool {
-    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
-}
-
 /// The mean meridian profile (ρ, z) of the map's reference surface, row by row.
 fn mean_profile(map: &ThicknessMap) -> Vec<[f64; 2]> {
     let grid = map.info.grid;
@@ -496,7 +493,7 @@ impl Estimator {
             return Err(ApplyError::EmptyCloud);
         }
         let given_points = cloud.len();
-        let non_finite = cloud.par_iter().filter(|p| !is_finite(p)).count();
+        let non_finite = cloud.par_iter().filter(|p| !is_finite_point(p)).count();
         if non_finite == given_points {
             return Err(ApplyError::NoFinitePoints);
         }
@@ -509,7 +506,7 @@ impl Estimator {
             self.estimate_finite(cloud, tags, out, 0)
         } else {
             finite.clear();
-            finite.extend(cloud.iter().filter(|p| is_finite(p)));
+            finite.extend(cloud.iter().filter(|p| is_finite_point(p)));
             self.estimate_finite(&finite, tags, out, non_finite)
         };
         self.finite_points = finite;

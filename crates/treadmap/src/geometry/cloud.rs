@@ -1,4 +1,4 @@
-use super::{Bounds, Point, ScalarField, Vector};
+use super::{Bounds, Point, ScalarField, Vector, is_finite_point};
 use nalgebra::Isometry3;
 
 /// Points with optional normals and any number of named scalar fields, one value per point.
@@ -65,9 +65,7 @@ impl PointCloud {
 
     /// Index of the first point with a NaN or infinite coordinate.
     pub fn first_non_finite(&self) -> Option<usize> {
-        self.positions
-            .iter()
-            .position(|p| !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()))
+        self.positions.iter().position(|p| !is_finite_point(p))
     }
 
     /// Moves every point (and turns every normal) by `new_from_old`.

@@ -1,4 +1,4 @@
-use super::{Point, PointCloud, Vector};
+use super::{Point, PointCloud, Vector, is_finite_point};
 
 /// A triangle mesh: a point cloud of vertices (with their normals and fields) plus faces.
 ///
@@ -83,10 +83,7 @@ impl TriangleMesh {
     pub fn without_non_finite(&self) -> TriangleMesh {
         let positions = &self.vertices.positions;
         let kept: Vec<usize> = (0..positions.len())
-            .filter(|&i| {
-                let p = positions[i];
-                p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
-            })
+            .filter(|&i| is_finite_point(&positions[i]))
             .collect();
         let mut new_index = vec![u32::MAX; positions.len()];
         for (new, &old) in kept.iter().enumerate() {

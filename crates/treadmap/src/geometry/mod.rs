@@ -30,6 +30,13 @@ pub type Point = nalgebra::Point3<f64>;
 /// A direction or displacement in millimetres.
 pub type Vector = nalgebra::Vector3<f64>;
 
+/// Whether every coordinate of `p` is finite (an organized scan marks its unmatched pixels
+/// with NaN or infinity).
+#[inline]
+pub fn is_finite_point(p: &Point) -> bool {
+    p.x.is_finite() && p.y.is_finite() && p.z.is_finite()
+}
+
 /// Bilinear interpolation of four corner values (00, 10, 01, 11) at (s, t).
 #[inline]
 pub fn bilinear<T>(c: [T; 4], s: f64, t: f64) -> T
