@@ -102,27 +102,15 @@ fn fill(
     big_endian: bool,
     values: impl Iterator<Item = f64>,
 ) {
+    // Integers as `quantise` stores them: rounded, clamped, NaN as 0.
+    let q = |v: f64| ty.quantise(v);
     match ty {
-        ScalarType::I8 => fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-            as i8),
-        ScalarType::U8 => fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-            as u8),
-        ScalarType::I16 => {
-            fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-                as i16)
-        }
-        ScalarType::U16 => {
-            fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-                as u16)
-        }
-        ScalarType::I32 => {
-            fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-                as i32)
-        }
-        ScalarType::U32 => {
-            fill_column!(out, offset, stride, big_endian, values, |v| ty.quantise(v)
-                as u32)
-        }
+        ScalarType::I8 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as i8),
+        ScalarType::U8 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as u8),
+        ScalarType::I16 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as i16),
+        ScalarType::U16 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as u16),
+        ScalarType::I32 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as i32),
+        ScalarType::U32 => fill_column!(out, offset, stride, big_endian, values, |v| q(v) as u32),
         ScalarType::F32 => fill_column!(out, offset, stride, big_endian, values, |v: f64| v as f32),
         ScalarType::F64 => fill_column!(out, offset, stride, big_endian, values, |v: f64| v),
     }
