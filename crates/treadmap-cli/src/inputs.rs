@@ -80,6 +80,34 @@ pub fn read_cloud_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleM
     Ok(mesh)
 }
 
+/// A measured surface of the loaded tyre (a camera's or scanner's view of its outside, to
+/// validate against) in mm, likewise: its vertices with a NaN or infinite coordinate (an
+/// organized scan's unmatched pixels) are left out, with the faces that use them. Also how
+/// many vertices went.
+pub fn read_measured_mm(
+    path: &Path,
+    units: Option<LengthUnit>,
+    fix: UnitsFix,
+) -> Result<(TriangleMesh, usize)> {
+    let mut mesh = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?.mesh;
+    let given = mesh.vertices.len();
+    if mesh.vertices.first_non_finite().is_some() {
+        mesh = mesh.without_non_finite();
+    }
+    if mesh.vertices.is_empty() {
+        bail!(
+            "{}: none of its {given} vertices has finite coordinates",
+            path.display()
+        );
+    }
+    match units {
+        Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
+        None => refuse_non_mm(path, mesh.vertices.bounds(), fix)?,
+    }
+    let left_out = given - mesh.vertices.len();
+    Ok((mesh, left_out))
+}
+
 /// A tag list in mm, likewise.
 pub fn read_tags_mm(path: &Path, units: Option<LengthUnit>) -> Result<TagSet> {
     let mut tags = treadmap_io::read_tags(path)?;

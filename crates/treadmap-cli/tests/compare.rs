@@ -418,6 +418,87 @@ fn empty_estimate_is_refused() {
     compare_fails(dir.path(), &[], "estimate.ply", "no points");
 }
 
+/// A measured outside from a camera is an organized mesh: its unmatched pixels (NaN vertices)
+/// and the faces that use them are left out, with a warning, and the report is the one of
+/// the mesh without them.
+#[test]
+fn the_measured_surface_s_unmatched_pixels_are_left_out() {
+    let dir = tempfile::tempdir().unwrap();
+    small_case(dir.path());
+    let measured = tyre_grid(4.0, 0.0, (0.1, 0.3), true, &|_, _| 0.0, false);
+    // An unmatched pixel before every fifth vertex, and a face from each to the two vertices
+    // before it.
+    let unmatched = Point::new(f64::NAN, f64::NAN, f64::NAN);
+    let mut positions = Vec::new();
+    let mut new_index = Vec::new();
+    let mut faces = Vec::new();
+    let mut pixels = 0;
+    for (k, p) in measured.positions().iter().enumerate() {
+        if k % 5 == 0 {
+            let pixel = positions.len() as u32;
+            positions.push(unmatched);
+            pixels += 1;
+            if pixel >= 2 {
+                faces.push([pixel, pixel - 1, pixel - 2]);
+            }
+        }
+        new_index.push(positions.len() as u32);
+        positions.push(*p);
+    }
+    faces.extend(
+        measured
+            .faces
+            .iter()
+            .map(|f| f.map(|i| new_index[i as usize])),
+    );
+    let organized = TriangleMesh::new(PointCloud::from_positions(positions), faces);
+    write(dir.path(), "organized.ply", &organized);
+
+    let report = |measured: &str, json: &str| {
+        let out = treadmap(
+            &[
+                "compare",
+                "--estimate",
+                "estimate.ply",
+                "--measured",
+                measured,
+                "--json",
+                json,
+            ],
+            dir.path(),
+        );
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        (out.stderr, read_json(&dir.path().join(json)))
+    };
+    let (_, plain) = report("measured.ply", "plain.json");
+    let (warned, with_pixels) = report("organized.ply", "organized.json");
+    let left_out =
+        format!("{pixels} vertices with non-finite coordinates (unmatched pixels) left out");
+    assert!(warned.contains(&left_out), "{warned}");
+    assert!(
+        with_pixels["warnings"][0]
+            .as_str()
+            .unwrap()
+            .contains(&left_out)
+    );
+    for field in ["n_compared", "rms_mm", "max_abs_mm", "histogram", "icp"] {
+        assert_eq!(with_pixels[field], plain[field], "{field}");
+    }
+
+    // With no pixel matched, the file is refused.
+    let all_unmatched = TriangleMesh::new(
+        PointCloud::from_positions(vec![unmatched; 3]),
+        vec![[0, 1, 2]],
+    );
+    write(dir.path(), "measured.ply", &all_unmatched);
+    compare_fails(
+        dir.path(),
+        &[],
+        "measured.ply",
+        "none of its 3 vertices has finite coordinates",
+    );
+}
+
 #[test]
 fn mesh_without_faces_is_refused() {
     let dir = tempfile::tempdir().unwrap();

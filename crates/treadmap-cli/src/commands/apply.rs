@@ -1,7 +1,7 @@
 //! `treadmap apply`: a measured inner cloud of a loaded tyre and the tags seen in it, plus the
 //! map → the estimated deformed outer tread, as a PLY mesh in the measurement's frame.
 
-use crate::inputs::{read_cloud_mm, read_scan_mm, read_tags_mm};
+use crate::inputs::{UnitsFix, read_cloud_mm, read_measured_mm, read_scan_mm, read_tags_mm};
 use crate::paths::{ensure_none_is_input, ensure_not_input};
 use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
@@ -492,7 +492,7 @@ fn fit_turn(
     tags_path: &Path,
     inner: &Path,
 ) -> Result<TurnFit> {
-    let measured = read_scan_mm(measured_path, args.units)?;
+    let (measured, _) = read_measured_mm(measured_path, args.units, UnitsFix::PassUnits)?;
     let surface = MeshSurface::new(&measured, Orientation::AsWound)
         .map_err(|e| anyhow!("{}: {e}", measured_path.display()))?;
     fit_section_turn(

@@ -3,7 +3,7 @@
 //! histogram, a distance-coloured PLY, a (u, v) heat map and a histogram picture.
 
 use super::{number, positive};
-use crate::inputs::{UnitsFix, refuse_non_mm};
+use crate::inputs::{UnitsFix, read_measured_mm, refuse_non_mm};
 use crate::paths::ensure_not_input;
 use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
@@ -260,12 +260,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     } else {
         None
     };
-    let measured = treadmap_io::read_scan(&args.measured)?.mesh;
-    refuse_non_mm(
-        &args.measured,
-        measured.vertices.bounds(),
-        UnitsFix::Convert,
-    )?;
+    let (measured, left_out) = read_measured_mm(&args.measured, None, UnitsFix::Convert)?;
     let orientation = if args.flip_normals {
         Orientation::Flipped
     } else {
@@ -275,6 +270,11 @@ pub fn run(args: CompareArgs) -> Result<()> {
         MeshSurface::new(&measured, orientation).map_err(|e| anyhow!("{mesh_name}: {e}"))?;
     let topology = surface.topology_counts();
     let mut warnings = Vec::new();
+    if left_out > 0 {
+        warnings.push(format!(
+            "{mesh_name}: {left_out} vertices with non-finite coordinates (unmatched pixels) left out, with the faces that used them"
+        ));
+    }
     if topology.inconsistently_oriented_edges > 0 {
         warnings.push(format!(
             "{mesh_name}: {} edges join faces wound in opposite directions; the sign of distances near them may be wrong",

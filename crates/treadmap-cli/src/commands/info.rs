@@ -245,8 +245,8 @@ fn render_text(d: &Description) -> String {
             if *non_finite_points > 0 {
                 out.push_str(&format!(
                     "  non-finite   {} vertices (NaN or infinite coordinates, left out of the \
-bounds and area; `apply` leaves them out of a camera cloud and `convert --drop-non-finite` \
-out of a copy, other commands refuse the file)\n",
+bounds and area; `apply` leaves them out of a camera cloud, `compare` out of a measured mesh \
+and `convert --drop-non-finite` out of a copy, other inputs refuse the file)\n",
                     thousands(*non_finite_points)
                 ));
             }
