@@ -43,17 +43,36 @@ pub fn refuse_non_mm(path: &Path, bounds: Option<Bounds>, fix: UnitsFix) -> Resu
     Ok(())
 }
 
-/// A scan in mm: scaled by `units` when given, refused when it looks like metres otherwise.
-pub fn read_scan_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMesh> {
-    let mut mesh = treadmap_io::read_scan(path)?.mesh;
+/// The scan at `path`, read with `non_finite`; refused when it has no vertex.
+fn read_vertices(path: &Path, non_finite: NonFinitePoints) -> Result<TriangleMesh> {
+    let mesh = treadmap_io::read_scan_with(path, non_finite)?.mesh;
     if mesh.vertices.is_empty() {
         bail!("{}: no vertices", path.display());
     }
+    Ok(mesh)
+}
+
+/// `mesh` scaled to mm by `units` when given; refused when its `bounds` look like another
+/// unit otherwise.
+fn in_mm(
+    path: &Path,
+    mut mesh: TriangleMesh,
+    bounds: Option<Bounds>,
+    units: Option<LengthUnit>,
+    fix: UnitsFix,
+) -> Result<TriangleMesh> {
     match units {
         Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
-        None => refuse_non_mm(path, mesh.vertices.bounds(), UnitsFix::PassUnits)?,
+        None => refuse_non_mm(path, bounds, fix)?,
     }
     Ok(mesh)
+}
+
+/// A scan in mm: scaled by `units` when given, refused when it looks like metres otherwise.
+pub fn read_scan_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMesh> {
+    let mesh = read_vertices(path, NonFinitePoints::Refuse)?;
+    let bounds = mesh.vertices.bounds();
+    in_mm(path, mesh, bounds, units, UnitsFix::PassUnits)
 }
 
 /// A camera's cloud in mm, likewise, its points with a NaN or infinite coordinate kept for
@@ -61,10 +80,7 @@ pub fn read_scan_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMe
 /// structured-light, stereo and DIC systems export) marks its unmatched pixels so. A cloud
 /// without a single finite point is refused.
 pub fn read_cloud_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleMesh> {
-    let mut mesh = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?.mesh;
-    if mesh.vertices.is_empty() {
-        bail!("{}: no vertices", path.display());
-    }
+    let mesh = read_vertices(path, NonFinitePoints::Keep)?;
     let Some(bounds) = Bounds::of_points(mesh.positions().iter().filter(|p| is_finite_point(p)))
     else {
         bail!(
@@ -73,11 +89,7 @@ pub fn read_cloud_mm(path: &Path, units: Option<LengthUnit>) -> Result<TriangleM
             mesh.vertices.len()
         );
     };
-    match units {
-        Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
-        None => refuse_non_mm(path, Some(bounds), UnitsFix::PassUnits)?,
-    }
-    Ok(mesh)
+    in_mm(path, mesh, Some(bounds), units, UnitsFix::PassUnits)
 }
 
 /// A measured surface of the loaded tyre (a camera's or scanner's view of its outside, to
@@ -89,7 +101,7 @@ pub fn read_measured_mm(
     units: Option<LengthUnit>,
     fix: UnitsFix,
 ) -> Result<(TriangleMesh, usize)> {
-    let mut mesh = treadmap_io::read_scan_with(path, NonFinitePoints::Keep)?.mesh;
+    let mut mesh = read_vertices(path, NonFinitePoints::Keep)?;
     let given = mesh.vertices.len();
     if mesh.vertices.first_non_finite().is_some() {
         mesh = mesh.without_non_finite();
@@ -100,12 +112,9 @@ pub fn read_measured_mm(
             path.display()
         );
     }
-    match units {
-        Some(u) => mesh.vertices.scale(u.millimetres_per_unit()),
-        None => refuse_non_mm(path, mesh.vertices.bounds(), fix)?,
-    }
     let left_out = given - mesh.vertices.len();
-    Ok((mesh, left_out))
+    let bounds = mesh.vertices.bounds();
+    Ok((in_mm(path, mesh, bounds, units, fix)?, left_out))
 }
 
 /// A tag list in mm, likewise.
