@@ -241,9 +241,6 @@ pub fn run(args: CompareArgs) -> Result<()> {
     if estimate.vertices.is_empty() {
         bail!("{est_name}: the estimate has no points");
     }
-    if let Some(i) = estimate.vertices.first_non_finite() {
-        bail!("{est_name}: point {i} has a non-finite coordinate");
-    }
     refuse_non_mm(
         &args.estimate,
         estimate.vertices.bounds(),
