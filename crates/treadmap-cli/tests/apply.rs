@@ -12,10 +12,11 @@ mod common;
 
 use common::{assert_clean_failure, treadmap};
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
-use treadmap::apply::{ApplySettings, Estimator};
+use treadmap::apply::{ApplySettings, Estimator, FrameEstimate};
 use treadmap::bake::{BakeInput, BakeParams, bake};
 use treadmap::{Point, PointCloud, Tag, TagSet, TriangleMesh};
 use treadmap_synth::generate::{generate_case, generate_reference};
@@ -862,6 +863,58 @@ fn an_estimator_leaves_out_non_finite_points_frame_after_frame() {
         estimator.estimate(&all_unmatched, &tags),
         Err(treadmap::apply::ApplyError::NoFinitePoints)
     ));
+}
+
+/// Clones of one estimator, estimating frames side by side on rayon's threads and in either
+/// order: each estimate is the one a fresh estimator makes of its frame alone, to the bit.
+#[test]
+fn frames_side_by_side_on_clones_are_each_frame_s_own_estimate() {
+    let (map, cloud, tags) = synthetic_frame();
+    // The second frame: the first seen by a camera placed elsewhere.
+    let elsewhere_from_camera = Isometry3::from_parts(
+        Translation3::new(40.0, -25.0, 10.0),
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
+    );
+    let moved: Vec<Point> = cloud
+        .positions
+        .iter()
+        .map(|p| elsewhere_from_camera * p)
+        .collect();
+    let moved_tags = TagSet::new(
+        tags.iter()
+            .map(|t| Tag {
+                id: t.id,
+                centre: elsewhere_from_camera * t.centre,
+                normal: None,
+            })
+            .collect(),
+    )
+    .unwrap();
+    let frames = [(&cloud.positions[..], &tags), (&moved[..], &moved_tags)];
+    let alone: Vec<Vec<Point>> = frames
+        .iter()
+        .map(|(points, tags)| estimate(&map, points, tags).vertices.positions)
+        .collect();
+    assert_ne!(alone[0], alone[1]);
+    let estimator = Estimator::new(&map, None, ApplySettings::default()).unwrap();
+    let mut workers: Vec<(Estimator, FrameEstimate)> = (0..frames.len())
+        .map(|_| (estimator.clone(), FrameEstimate::default()))
+        .collect();
+    for round in 0..2 {
+        let done: Vec<(usize, Vec<Point>)> = workers
+            .par_iter_mut()
+            .enumerate()
+            .map(|(w, (estimator, frame))| {
+                let k = (w + round) % frames.len();
+                let (points, tags) = frames[k];
+                estimator.estimate_into(points, tags, frame).unwrap();
+                (k, estimator.mesh_of(frame).mesh.vertices.positions)
+            })
+            .collect();
+        for (k, positions) in done {
+            assert!(positions == alone[k], "round {round}, frame {k}");
+        }
+    }
 }
 
 #[test]

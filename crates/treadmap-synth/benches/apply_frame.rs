@@ -7,6 +7,8 @@
 //! `map_300k_neutral` on a map baked on the neutral surface (`bake --neutral-offset 3`);
 //! the `_chart_at_map_nodes` rows find the chart at the map's 1 mm nodes (`apply
 //! --chart-spacing 0`) instead of at 2 mm carried to them (the default).
+//! `map_300k_side_by_side` is the default frame estimated one to a core, as `apply --frames`
+//! estimates a list: its time is a frame's share of a batch.
 //!
 //! `shell_frame` is the shell method's frame at full size: the `synth` default reference
 //! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
@@ -19,6 +21,7 @@
 
 use criterion::measurement::WallTime;
 use criterion::{BenchmarkGroup, Criterion, criterion_group, criterion_main};
+use rayon::prelude::*;
 use std::hint::black_box;
 use treadmap::apply::{ApplySettings, Estimator, FrameEstimate, Method, Obstacle};
 use treadmap::bake::{BakeInput, BakeParams, ThicknessMap, bake};
@@ -139,6 +142,30 @@ fn apply_frame(c: &mut Criterion) {
         estimator.set_obstacle(Some(obstacle));
         bench_frames(&mut group, name, estimator, &cloud, &case.tags, false);
     }
+    // The default frame, as many side by side as rayon has threads, each on its own clone
+    // of the estimator and its own copy of the cloud (as a frame list's frames are): the time
+    // is the batch's divided by its frames, what a frame costs at that throughput.
+    let estimator = Estimator::new(&map, None, ApplySettings::default()).expect("estimator");
+    let mut workers: Vec<(Estimator, FrameEstimate, Vec<treadmap::Point>)> = (0
+        ..rayon::current_num_threads())
+        .map(|_| (estimator.clone(), FrameEstimate::default(), cloud.clone()))
+        .collect();
+    let side_by_side = workers.len() as u32;
+    group.bench_function("map_300k_side_by_side", |b| {
+        b.iter_custom(|batches| {
+            let clock = std::time::Instant::now();
+            for _ in 0..batches {
+                workers
+                    .par_iter_mut()
+                    .for_each(|(estimator, frame, cloud)| {
+                        estimator
+                            .estimate_into(black_box(cloud), &case.tags, frame)
+                            .expect("estimate");
+                    });
+            }
+            clock.elapsed() / side_by_side
+        })
+    });
     group.finish();
 }
 

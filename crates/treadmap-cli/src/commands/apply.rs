@@ -6,6 +6,7 @@ use crate::paths::{ensure_none_is_input, ensure_not_input};
 use crate::report::{self, report};
 use anyhow::{Context, Result, anyhow, bail};
 use clap::{Args, ValueEnum};
+use rayon::prelude::*;
 use std::path::{Path, PathBuf};
 use treadmap::apply::{
     ApplyError, ApplySettings, Estimator, FrameEstimate, Method, Obstacle, RowAnchor, SectionTurn,
@@ -515,7 +516,14 @@ fn fit_turn(
 /// The per-frame summary table `--frames` writes.
 const FRAME_TABLE: &str = "frames.csv";
 
-/// Many frames with one estimator: `--frames LIST` → a folder of estimates and `frames.csv`.
+/// The most frames estimated side by side: each holds its cloud, the estimator's buffers and
+/// its estimate (80 MB more peak memory per frame for the synthetic 300 000-point frames),
+/// so many cores do not take many GB.
+const MAX_FRAMES_SIDE_BY_SIDE: usize = 8;
+
+/// Many frames with one map: `--frames LIST` → a folder of estimates and `frames.csv`.
+/// Frames are estimated side by side, one to a core (see [`Estimator`]), each read, estimated
+/// and written by the core it is on; the table is written in the list's order.
 /// Everything is assembled in a hidden folder and moved into place when every frame has been
 /// estimated: a frame that fails stops the run and leaves the output folder as it was.
 fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
@@ -537,94 +545,78 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         .collect();
     ensure_none_is_input(outputs.iter().map(PathBuf::as_path), &inputs)?;
     let method = settings.method.name();
-    let mut estimator = estimator(args, settings)?;
+    let estimator = estimator(args, settings)?;
     let default_obstacle = estimator.obstacle().cloned();
-    // Each obstacle mesh is read once, however many frames stand on it.
+    // The frame's own file first, then where the frame is in the list.
+    let in_frame = |k: usize, e: anyhow::Error| {
+        anyhow!(
+            "{e:#} ({} line {}, frame {} of {})",
+            list.display(),
+            frames[k].line,
+            k + 1,
+            frames.len()
+        )
+    };
+    // Every frame's obstacle before any frame is estimated, each mesh read once however many
+    // frames stand on it: a bad one stops the run before the work.
     let mut meshes: Vec<(PathBuf, Obstacle)> = Vec::new();
+    let mut obstacles = Vec::with_capacity(frames.len());
+    for (k, f) in frames.iter().enumerate() {
+        obstacles.push(match &f.obstacle {
+            None => None,
+            Some(cell) => Some(
+                frame_obstacle(cell, &mut meshes, args.units)
+                    .map_err(|e| in_frame(k, anyhow!("{e:#}")))?,
+            ),
+        });
+    }
     let staged = treadmap_io::StagedOutput::new(&args.out, ".treadmap-apply-", "the estimates")?;
     let bar = crate::commands::progress_bar(frames.len() as u64);
     let mut table = String::from(
         "name,inner,vertices,nodes,nodes_valid,nodes_bridged,nodes_holes,points_used,points_non_finite,tags_used,tags_rejected,registration_rms_mm,refinement_rms_mm,estimate_ms,pressed,max_compression_mm\n",
     );
+    let side_by_side = rayon::current_num_threads()
+        .min(MAX_FRAMES_SIDE_BY_SIDE)
+        .min(frames.len())
+        .max(1);
+    let mut workers: Vec<(Estimator, FrameEstimate)> = (0..side_by_side)
+        .map(|_| (estimator.clone(), FrameEstimate::default()))
+        .collect();
+    drop(estimator);
     let (mut estimating, mut meshing) = (std::time::Duration::ZERO, std::time::Duration::ZERO);
     let started = std::time::Instant::now();
-    let mut frame = FrameEstimate::default();
-    for (k, f) in frames.iter().enumerate() {
-        // The frame's own file first, then where the frame is in the list.
-        let at = || {
-            format!(
-                "{} line {}, frame {} of {}",
-                list.display(),
-                f.line,
-                k + 1,
-                frames.len()
-            )
-        };
-        let in_frame = |e: anyhow::Error| anyhow!("{e:#} ({})", at());
-        let cloud = read_cloud_mm(&f.inner, args.units).map_err(in_frame)?;
-        let tags = read_tags_mm(&f.tags, args.units).map_err(in_frame)?;
-        let own_obstacle = match &f.obstacle {
-            None => None,
-            Some(cell) => Some(
-                frame_obstacle(cell, &mut meshes, args.units)
-                    .map_err(|e| anyhow!("{e:#}"))
-                    .map_err(in_frame)?,
-            ),
-        };
-        estimator.set_obstacle(
-            own_obstacle
-                .as_ref()
-                .map(|(o, _)| o.clone())
-                .or_else(|| default_obstacle.clone()),
-        );
-        let clock = std::time::Instant::now();
-        estimator
-            .estimate_into(cloud.positions(), &tags, &mut frame)
-            .map_err(|e| match (&e, &own_obstacle) {
-                (ApplyError::Obstacle(_), Some((_, what))) => in_frame(anyhow!("{what}: {e}")),
-                _ => in_frame(error_on_file(e, args, &f.tags, &f.inner)),
-            })?;
-        let took = clock.elapsed();
-        estimating += took;
-        let clock = std::time::Instant::now();
-        let estimate = estimator.mesh_of(&frame);
-        meshing += clock.elapsed();
-        if estimate.mesh.vertices.is_empty() {
-            bail!(
-                "{}: no node of the map was found on the measured surface ({})",
-                f.inner.display(),
-                at()
-            );
+    let order: Vec<usize> = (0..frames.len()).collect();
+    for batch in order.chunks(side_by_side) {
+        let done: Vec<Result<EstimatedFrame>> = workers
+            .par_iter_mut()
+            .zip(batch)
+            .map(|((estimator, frame), &k)| {
+                let f = &frames[k];
+                let own_obstacle = obstacles[k].as_ref();
+                estimator.set_obstacle(
+                    own_obstacle
+                        .map(|(o, _)| o.clone())
+                        .or_else(|| default_obstacle.clone()),
+                );
+                let estimated = estimate_frame(FrameJob {
+                    args,
+                    frame: f,
+                    own_obstacle: own_obstacle.map(|(_, what)| what.as_str()),
+                    estimator,
+                    buffers: frame,
+                    out: &staged.path(&format!("{}.ply", f.name)),
+                    method,
+                });
+                estimated.map_err(|e| in_frame(k, e))
+            })
+            .collect();
+        for (&k, done) in batch.iter().zip(done) {
+            let done = done?;
+            estimating += done.estimating;
+            meshing += done.meshing;
+            table.push_str(&frame_row(&frames[k], &done));
+            bar.inc(1);
         }
-        let s = &estimate.summary;
-        treadmap_io::write_scan(
-            &staged.path(&format!("{}.ply", f.name)),
-            &estimate.mesh,
-            &write_options(method),
-        )?;
-        let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
-        table.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2},{}\n",
-            f.name,
-            csv_cell(&f.inner.display().to_string()),
-            estimate.mesh.vertices.len(),
-            s.nodes,
-            s.nodes_valid,
-            s.nodes_bridged,
-            s.nodes_holes,
-            s.points_used,
-            s.points_non_finite,
-            ids(&s.tags_used),
-            ids(&s.tags_rejected),
-            s.registration_rms_mm,
-            s.refinement_rms_mm,
-            took.as_secs_f64() * 1e3,
-            s.obstacle.as_ref().map_or(",".into(), |o| format!(
-                "{},{:.4}",
-                o.pressed, o.max_compression_mm
-            ))
-        ));
-        bar.inc(1);
     }
     treadmap_io::write_bytes_atomically(&staged.path(FRAME_TABLE), table.as_bytes())?;
     staged.finish()?;
@@ -636,13 +628,99 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         args.out.display()
     );
     report!(
-        "  {:.1} frames/s estimating ({:.2} ms a frame, then {:.2} ms meshing it), {:.1} frames/s with reading and writing",
-        n / estimating.as_secs_f64().max(f64::MIN_POSITIVE),
+        "  {:.1} frames/s with reading and writing, {side_by_side} side by side; a frame took {:.2} ms to estimate and {:.2} ms to mesh on its core",
+        n / started.elapsed().as_secs_f64().max(f64::MIN_POSITIVE),
         estimating.as_secs_f64() * 1e3 / n,
         meshing.as_secs_f64() * 1e3 / n,
-        n / started.elapsed().as_secs_f64().max(f64::MIN_POSITIVE)
     );
     Ok(())
+}
+
+/// One frame of a list for the core it is estimated on.
+struct FrameJob<'a> {
+    args: &'a ApplyArgs,
+    frame: &'a treadmap_io::frames::FrameEntry,
+    /// What the frame's own obstacle is called in errors (`None`: --obstacle's, or none).
+    own_obstacle: Option<&'a str>,
+    estimator: &'a mut Estimator,
+    buffers: &'a mut FrameEstimate,
+    out: &'a Path,
+    method: &'a str,
+}
+
+/// A frame estimated and written: what its row of `frames.csv` says.
+struct EstimatedFrame {
+    vertices: usize,
+    summary: treadmap::apply::EstimateSummary,
+    estimating: std::time::Duration,
+    meshing: std::time::Duration,
+}
+
+/// Reads one frame of a list, estimates it and writes its estimate (errors name its files,
+/// not yet its line).
+fn estimate_frame(job: FrameJob) -> Result<EstimatedFrame> {
+    let FrameJob {
+        args,
+        frame: f,
+        own_obstacle,
+        estimator,
+        buffers,
+        out,
+        method,
+    } = job;
+    let cloud = read_cloud_mm(&f.inner, args.units)?;
+    let tags = read_tags_mm(&f.tags, args.units)?;
+    let clock = std::time::Instant::now();
+    estimator
+        .estimate_into(cloud.positions(), &tags, buffers)
+        .map_err(|e| match (&e, own_obstacle) {
+            (ApplyError::Obstacle(_), Some(what)) => anyhow!("{what}: {e}"),
+            _ => error_on_file(e, args, &f.tags, &f.inner),
+        })?;
+    let estimating = clock.elapsed();
+    let clock = std::time::Instant::now();
+    let estimate = estimator.mesh_of(buffers);
+    let meshing = clock.elapsed();
+    if estimate.mesh.vertices.is_empty() {
+        bail!(
+            "{}: no node of the map was found on the measured surface",
+            f.inner.display()
+        );
+    }
+    treadmap_io::write_scan(out, &estimate.mesh, &write_options(method))?;
+    Ok(EstimatedFrame {
+        vertices: estimate.mesh.vertices.len(),
+        summary: estimate.summary,
+        estimating,
+        meshing,
+    })
+}
+
+/// A frame's row of `frames.csv`.
+fn frame_row(f: &treadmap_io::frames::FrameEntry, done: &EstimatedFrame) -> String {
+    let s = &done.summary;
+    let ids = |ids: &[u32]| ids.iter().map(u32::to_string).collect::<Vec<_>>().join(" ");
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{:.4},{:.4},{:.2},{}\n",
+        f.name,
+        csv_cell(&f.inner.display().to_string()),
+        done.vertices,
+        s.nodes,
+        s.nodes_valid,
+        s.nodes_bridged,
+        s.nodes_holes,
+        s.points_used,
+        s.points_non_finite,
+        ids(&s.tags_used),
+        ids(&s.tags_rejected),
+        s.registration_rms_mm,
+        s.refinement_rms_mm,
+        done.estimating.as_secs_f64() * 1e3,
+        s.obstacle.as_ref().map_or(",".into(), |o| format!(
+            "{},{:.4}",
+            o.pressed, o.max_compression_mm
+        ))
+    )
 }
 
 /// A frame's own obstacle, and what its errors name (a mesh is read once for all frames).

@@ -30,6 +30,7 @@ use crate::geometry::{
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::sync::Arc;
 
 /// A row of the map counts towards the mean meridian profile when at least this share of
 /// its columns has reference surface.
@@ -232,9 +233,17 @@ pub struct FrameEstimate {
 }
 
 /// A map made ready for estimating frame after frame.
+///
+/// A clone shares the map and the shell's coordinates and has buffers of its own. For
+/// throughput, estimate frames side by side, a clone and a [`FrameEstimate`] for each core
+/// (with rayon, `workers.par_iter_mut().zip(frames)`): the passes of one frame split over
+/// the cores wait for each other a dozen times a frame, and frames one to a core do not,
+/// while rayon still lends a core that is done to a frame that is not. A clone's estimates
+/// are those of the estimator it was cloned from (no frame depends on the ones before it).
+#[derive(Clone)]
 pub struct Estimator {
     settings: ApplySettings,
-    map: ThicknessMap,
+    map: Arc<ThicknessMap>,
     /// The map's nodes, which the frame's estimate has.
     nodes: NodeGrid,
     /// The nodes the deformed chart is found at: the map's, or coarser ones
@@ -246,7 +255,7 @@ pub struct Estimator {
     tag_u: Vec<(u32, f64)>,
     heights: Interp1,
     constant: Option<f64>,
-    shell: Option<ShellCoordinates>,
+    shell: Option<Arc<ShellCoordinates>>,
     grid: SurfaceGrid,
     chart: DeformedChart,
     anchors: Vec<TagAnchor>,
@@ -256,7 +265,7 @@ pub struct Estimator {
     refiner: SurfaceRefiner,
     /// The map's thickness with each station's column of nodes contiguous (the map itself
     /// is stored v-major), for the per-frame offset pass.
-    thickness_by_station: Vec<f32>,
+    thickness_by_station: Arc<[f32]>,
     /// What the estimate may not pass (output frame).
     obstacle: Option<Obstacle>,
     reference_rows: ReferenceRowLengths,
@@ -383,7 +392,11 @@ impl Estimator {
                 let outer = reference_outer.ok_or(ApplyError::ShellNeedsOuter)?;
                 let wheel_from_scanner =
                     pose_from_rows(&map.info.wheel_from_scanner).ok_or(ApplyError::MapFrame)?;
-                Some(ShellCoordinates::compute(map, outer, &wheel_from_scanner)?)
+                Some(Arc::new(ShellCoordinates::compute(
+                    map,
+                    outer,
+                    &wheel_from_scanner,
+                )?))
             }
             _ => None,
         };
@@ -407,7 +420,7 @@ impl Estimator {
         };
         Ok(Estimator {
             settings,
-            map: map.clone(),
+            map: Arc::new(map.clone()),
             nodes,
             chart_nodes,
             fine_nodes: chart_grid.map(|_| FineNodes::default()),
@@ -458,7 +471,7 @@ impl Estimator {
     /// What was done about the reference scan's noise in the shell method's heights (`None`
     /// for the other methods, and when the map was baked without denoising).
     pub fn shell_denoise(&self) -> Option<&crate::bake::DenoiseSummary> {
-        self.shell.as_ref().and_then(ShellCoordinates::denoise)
+        self.shell.as_deref().and_then(ShellCoordinates::denoise)
     }
 
     pub fn map(&self) -> &ThicknessMap {
