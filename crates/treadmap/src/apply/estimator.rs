@@ -796,35 +796,40 @@ pub struct Estimate {
 pub fn node_mesh(frame: &FrameEstimate, grid: &crate::chart::ChartGrid) -> TriangleMesh {
     let columns = frame.columns;
     let n = frame.nodes.valid.len();
+    let valid = frame.nodes.valid.iter().filter(|&&v| v).count();
     let mut index = vec![u32::MAX; n];
-    let mut positions = Vec::with_capacity(n);
-    let mut normals = Vec::with_capacity(n);
-    let (mut u, mut v, mut thickness, mut quality, mut bridged, mut beyond_hole) = (
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-        Vec::new(),
-    );
+    let mut positions = Vec::with_capacity(valid);
+    let mut normals = Vec::with_capacity(valid);
+    let field = || Vec::with_capacity(valid);
+    let (mut u, mut v, mut thickness, mut quality, mut bridged, mut beyond_hole) =
+        (field(), field(), field(), field(), field(), field());
     let pressed = frame.compression.len() == n;
-    let mut compression = Vec::new();
-    for (k, slot) in index.iter_mut().enumerate() {
-        if !frame.nodes.valid[k] {
-            continue;
-        }
-        *slot = positions.len() as u32;
-        positions.push(frame.nodes.outer[k]);
-        normals.push(frame.nodes.normals[k]);
-        let (r, j) = (k / columns, k % columns);
-        u.push(grid.u(frame.stations[r]));
-        v.push(grid.v(j));
-        thickness.push(frame.nodes.thickness[k] as f64);
-        quality.push(frame.nodes.quality[k] as f64);
-        bridged.push(if frame.nodes.bridged[k] { 1.0 } else { 0.0 });
-        beyond_hole.push(if frame.nodes.beyond_hole[k] { 1.0 } else { 0.0 });
-        if pressed {
-            compression.push(frame.compression[k] as f64);
+    let mut compression = if pressed { field() } else { Vec::new() };
+    // Row by row: a node's station and column from the loops, not a division per node.
+    debug_assert_eq!(
+        n,
+        frame.stations.len() * columns,
+        "a node per station and column"
+    );
+    for (r, &station) in frame.stations.iter().enumerate() {
+        let u_of_row = grid.u(station);
+        for j in 0..columns {
+            let k = r * columns + j;
+            if !frame.nodes.valid[k] {
+                continue;
+            }
+            index[k] = positions.len() as u32;
+            positions.push(frame.nodes.outer[k]);
+            normals.push(frame.nodes.normals[k]);
+            u.push(u_of_row);
+            v.push(grid.v(j));
+            thickness.push(frame.nodes.thickness[k] as f64);
+            quality.push(frame.nodes.quality[k] as f64);
+            bridged.push(if frame.nodes.bridged[k] { 1.0 } else { 0.0 });
+            beyond_hole.push(if frame.nodes.beyond_hole[k] { 1.0 } else { 0.0 });
+            if pressed {
+                compression.push(frame.compression[k] as f64);
+            }
         }
     }
     let mut faces = Vec::with_capacity(2 * positions.len());
