@@ -880,7 +880,8 @@ impl SurfaceGrid {
                 part.cells.clear();
                 part.cells.resize(cells, CellSums::EMPTY);
                 // Zipped slices rather than indices: without a bounds check per point and
-                // array the loop took 1.35 ms for 300 000 points on one thread, not 2.4.
+                // array the loop takes about 1.5 ms for 300 000 points on one thread, not
+                // 2.2 (BENCHMARKS.md, stop 39).
                 let first = (t * per_thread).min(n);
                 let last = (first + per_thread).min(n);
                 let points = theta[first..last]
