@@ -1253,6 +1253,13 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
     let run = apply_frames(&dir, "list.csv", &list, "estimates", &[]);
     assert_eq!(run.code, 0, "{}", run.stderr);
     assert!(run.stdout.contains("wrote 2 estimates"), "{}", run.stdout);
+    // Side by side on a machine of more than one thread (rayon's pool), else one at a time.
+    let at_once = if rayon::current_num_threads() > 1 {
+        "frames/s with reading and writing, 2 side by side;"
+    } else {
+        "frames/s with reading and writing, one at a time;"
+    };
+    assert!(run.stdout.contains(at_once), "{}", run.stdout);
     let single = apply(root, "map", "single.ply");
     assert!(single.contains("wrote"), "{single}");
     let vertices = |path: &Path| {

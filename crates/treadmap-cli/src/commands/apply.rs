@@ -627,8 +627,12 @@ fn run_frames(args: &ApplyArgs, list: &Path) -> Result<()> {
         frames.len(),
         args.out.display()
     );
+    let at_once = match side_by_side {
+        1 => "one at a time".to_string(),
+        k => format!("{k} side by side"),
+    };
     report!(
-        "  {:.1} frames/s with reading and writing, {side_by_side} side by side; a frame took {:.2} ms to estimate and {:.2} ms to mesh on its core",
+        "  {:.1} frames/s with reading and writing, {at_once}; a frame took {:.2} ms to estimate and {:.2} ms to mesh on its core",
         n / started.elapsed().as_secs_f64().max(f64::MIN_POSITIVE),
         estimating.as_secs_f64() * 1e3 / n,
         meshing.as_secs_f64() * 1e3 / n,
