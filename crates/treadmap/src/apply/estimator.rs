@@ -235,7 +235,7 @@ pub struct FrameEstimate {
 /// A map made ready for estimating frame after frame.
 ///
 /// A clone shares the map and the shell's coordinates and has buffers of its own (copies of
-/// the original's: clone before the first frame, and nothing is copied but settings). For
+/// the original's: clone before the first frame, and only small per-map tables are copied). For
 /// throughput, estimate frames side by side, a clone and a [`FrameEstimate`] for each core
 /// (with rayon, `workers.par_iter_mut().zip(frames)`): the passes of one frame split over
 /// the cores wait for each other a dozen times a frame, and frames one to a core do not,
