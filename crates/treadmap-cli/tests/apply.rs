@@ -1308,6 +1308,13 @@ fn a_frame_list_estimates_every_frame_with_one_map() {
         !dir.join("new").exists(),
         "a failed run left its output folder"
     );
+    // Two failing frames estimated side by side: the first in the list is the one named,
+    // whichever core finishes first.
+    let both_bad = "inner,tags,name\n../s/plate_30/inner.ply,two.csv,first\nmissing.ply,../s/plate_30/tags.csv,second\n";
+    let run = apply_frames(&dir, "both_bad.csv", both_bad, "new", &[]);
+    assert_clean_failure(&run, "two.csv", "both_bad.csv line 2, frame 1 of 2");
+    assert!(!run.stderr.contains("missing.ply"), "{}", run.stderr);
+    assert!(!dir.join("new").exists());
 
     // --frames with --inner is a usage error; a list naming two frames alike is refused.
     let run = apply_frames(&dir, "list.csv", &list, "o", &["--inner", "x.ply"]);
