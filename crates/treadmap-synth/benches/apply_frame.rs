@@ -7,8 +7,8 @@
 //! `map_300k_neutral` on a map baked on the neutral surface (`bake --neutral-offset 3`);
 //! the `_chart_at_map_nodes` rows find the chart at the map's 1 mm nodes (`apply
 //! --chart-spacing 0`) instead of at 2 mm carried to them (the default).
-//! `map_300k_side_by_side` is the default frame estimated one to a core, as `apply --frames`
-//! estimates a list: its time is a frame's share of a batch.
+//! `map_300k_side_by_side` and `shell_300k_side_by_side` are the default frames estimated one
+//! to a core, as `apply --frames` estimates a list: their time is a frame's share of a batch.
 //!
 //! `shell_frame` is the shell method's frame at full size: the `synth` default reference
 //! (1.5 mm edges, a million vertices to carry, of which the view holds a seventh) and the
@@ -142,30 +142,16 @@ fn apply_frame(c: &mut Criterion) {
         estimator.set_obstacle(Some(obstacle));
         bench_frames(&mut group, name, estimator, &cloud, &case.tags, false);
     }
-    // The default frame, as many side by side as rayon has threads, each on its own clone
-    // of the estimator and its own copy of the cloud (as a frame list's frames are): the time
-    // is the batch's divided by its frames, what a frame costs at that throughput.
+    // The default frame, one to a core (as `apply --frames` estimates a list).
     let estimator = Estimator::new(&map, None, ApplySettings::default()).expect("estimator");
-    let mut workers: Vec<(Estimator, FrameEstimate, Vec<treadmap::Point>)> = (0
-        ..rayon::current_num_threads())
-        .map(|_| (estimator.clone(), FrameEstimate::default(), cloud.clone()))
-        .collect();
-    let side_by_side = workers.len() as u32;
-    group.bench_function("map_300k_side_by_side", |b| {
-        b.iter_custom(|batches| {
-            let clock = std::time::Instant::now();
-            for _ in 0..batches {
-                workers
-                    .par_iter_mut()
-                    .for_each(|(estimator, frame, cloud)| {
-                        estimator
-                            .estimate_into(black_box(cloud), &case.tags, frame)
-                            .expect("estimate");
-                    });
-            }
-            clock.elapsed() / side_by_side
-        })
-    });
+    bench_side_by_side(
+        &mut group,
+        "map_300k_side_by_side",
+        &estimator,
+        &cloud,
+        &case.tags,
+        false,
+    );
     group.finish();
 }
 
@@ -190,6 +176,42 @@ fn bench_frames(
             } else {
                 black_box(frame.nodes.outer.len())
             }
+        })
+    });
+}
+
+/// Frames side by side: as many as rayon has threads, each on its own clone of `estimator`
+/// and its own copy of the cloud (as a frame list's frames are). The time is the batch's
+/// divided by its frames, what a frame costs at that throughput.
+fn bench_side_by_side(
+    group: &mut BenchmarkGroup<'_, WallTime>,
+    name: &str,
+    estimator: &Estimator,
+    cloud: &[treadmap::Point],
+    tags: &treadmap::TagSet,
+    meshed: bool,
+) {
+    let mut workers: Vec<(Estimator, FrameEstimate, Vec<treadmap::Point>)> = (0
+        ..rayon::current_num_threads())
+        .map(|_| (estimator.clone(), FrameEstimate::default(), cloud.to_vec()))
+        .collect();
+    let side_by_side = workers.len() as u32;
+    group.bench_function(name, |b| {
+        b.iter_custom(|batches| {
+            let clock = std::time::Instant::now();
+            for _ in 0..batches {
+                workers
+                    .par_iter_mut()
+                    .for_each(|(estimator, frame, cloud)| {
+                        estimator
+                            .estimate_into(black_box(cloud), tags, frame)
+                            .expect("estimate");
+                        if meshed {
+                            black_box(estimator.mesh_of(frame).mesh.vertices.len());
+                        }
+                    });
+            }
+            clock.elapsed() / side_by_side
         })
     });
 }
@@ -226,6 +248,16 @@ fn shell_frame(c: &mut Criterion) {
         estimator.set_obstacle(obstacle);
         bench_frames(&mut group, name, estimator, &cloud, &case.tags, true);
     }
+    let estimator =
+        Estimator::new(&map, Some(&reference.outer), settings.clone()).expect("estimator");
+    bench_side_by_side(
+        &mut group,
+        "shell_300k_side_by_side",
+        &estimator,
+        &cloud,
+        &case.tags,
+        true,
+    );
     group.finish();
 }
 
