@@ -101,20 +101,30 @@ pub fn read_measured_mm(
     units: Option<LengthUnit>,
     fix: UnitsFix,
 ) -> Result<(TriangleMesh, usize)> {
-    let mut mesh = read_vertices(path, NonFinitePoints::Keep)?;
+    let mesh = read_vertices(path, NonFinitePoints::Keep)?;
     let given = mesh.vertices.len();
-    if mesh.vertices.first_non_finite().is_some() {
-        mesh = mesh.without_non_finite();
-    }
+    let mesh = finite_only(path, mesh)?;
+    let left_out = given - mesh.vertices.len();
+    let bounds = mesh.vertices.bounds();
+    Ok((in_mm(path, mesh, bounds, units, fix)?, left_out))
+}
+
+/// `mesh` (read from `path`) without its vertices that have a NaN or infinite coordinate and
+/// the faces that use them; refused when no vertex is left.
+pub fn finite_only(path: &Path, mesh: TriangleMesh) -> Result<TriangleMesh> {
+    let given = mesh.vertices.len();
+    let mesh = if mesh.vertices.first_non_finite().is_some() {
+        mesh.without_non_finite()
+    } else {
+        mesh
+    };
     if mesh.vertices.is_empty() {
         bail!(
             "{}: none of its {given} vertices has finite coordinates",
             path.display()
         );
     }
-    let left_out = given - mesh.vertices.len();
-    let bounds = mesh.vertices.bounds();
-    Ok((in_mm(path, mesh, bounds, units, fix)?, left_out))
+    Ok(mesh)
 }
 
 /// A tag list in mm, likewise.

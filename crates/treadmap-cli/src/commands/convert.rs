@@ -1,6 +1,7 @@
 //! `treadmap convert IN OUT`: any scan format to any other, keeping what the target can hold;
 //! `--units` rescales to millimetres on the way.
 
+use crate::inputs::finite_only;
 use crate::paths::ensure_not_input;
 use anyhow::{Result, bail};
 use clap::{Args, ValueEnum};
@@ -76,13 +77,7 @@ pub fn run(args: ConvertArgs) -> Result<()> {
     let mut scan = treadmap_io::read_scan_with(&args.input, non_finite)?;
     let (vertices_read, faces_read) = (scan.mesh.vertices.len(), scan.mesh.faces.len());
     if args.drop_non_finite {
-        scan.mesh = scan.mesh.without_non_finite();
-        if scan.mesh.vertices.is_empty() {
-            bail!(
-                "{}: none of its {vertices_read} vertices has finite coordinates",
-                args.input.display()
-            );
-        }
+        scan.mesh = finite_only(&args.input, std::mem::take(&mut scan.mesh))?;
     }
     if factor != 1.0 {
         scan.mesh.vertices.scale(factor);
