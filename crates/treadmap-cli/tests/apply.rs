@@ -865,6 +865,26 @@ fn an_estimator_leaves_out_non_finite_points_frame_after_frame() {
     ));
 }
 
+/// A frame's cloud and tags as a camera at `moved_from_camera` sees them.
+fn seen_from(
+    moved_from_camera: &Isometry3<f64>,
+    cloud: &[Point],
+    tags: &TagSet,
+) -> (Vec<Point>, TagSet) {
+    let moved_cloud = cloud.iter().map(|p| moved_from_camera * p).collect();
+    let moved_tags = TagSet::new(
+        tags.iter()
+            .map(|t| Tag {
+                id: t.id,
+                centre: moved_from_camera * t.centre,
+                normal: None,
+            })
+            .collect(),
+    )
+    .unwrap();
+    (moved_cloud, moved_tags)
+}
+
 /// Clones of one estimator, estimating frames side by side on rayon's threads and in either
 /// order: each estimate is the one a fresh estimator makes of its frame alone, to the bit.
 #[test]
@@ -875,21 +895,7 @@ fn frames_side_by_side_on_clones_are_each_frame_s_own_estimate() {
         Translation3::new(40.0, -25.0, 10.0),
         UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 0.3),
     );
-    let moved: Vec<Point> = cloud
-        .positions
-        .iter()
-        .map(|p| elsewhere_from_camera * p)
-        .collect();
-    let moved_tags = TagSet::new(
-        tags.iter()
-            .map(|t| Tag {
-                id: t.id,
-                centre: elsewhere_from_camera * t.centre,
-                normal: None,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let (moved, moved_tags) = seen_from(&elsewhere_from_camera, &cloud.positions, &tags);
     let frames = [(&cloud.positions[..], &tags), (&moved[..], &moved_tags)];
     let alone: Vec<Vec<Point>> = frames
         .iter()
@@ -928,21 +934,7 @@ fn estimate_does_not_depend_on_the_measurement_frame() {
             2.1,
         ),
     );
-    let moved_cloud: Vec<Point> = cloud
-        .positions
-        .iter()
-        .map(|p| moved_from_camera * p)
-        .collect();
-    let moved_tags = TagSet::new(
-        tags.iter()
-            .map(|t| Tag {
-                id: t.id,
-                centre: moved_from_camera * t.centre,
-                normal: None,
-            })
-            .collect(),
-    )
-    .unwrap();
+    let (moved_cloud, moved_tags) = seen_from(&moved_from_camera, &cloud.positions, &tags);
     let second = estimate(&map, &moved_cloud, &moved_tags);
     assert_eq!(first.vertices.len(), second.vertices.len());
     assert!(first.vertices.len() > 10_000);
